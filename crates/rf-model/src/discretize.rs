@@ -1,0 +1,95 @@
+//! Time discretisation of x' = A x + b u with the input held over a sample.
+//!
+//! - [`euler`]: eq. (42), A_d = I + t_s A, b_d = t_s b (the paper's choice).
+//! - [`zoh`]: the exact zero-order hold, A_d = e^{A t_s},
+//!   b_d = ∫₀^{t_s} e^{Aτ} dτ b, by scaling and squaring of a Taylor series
+//!   for the pair (E(h), G(h)) = (e^{Ah}, ∫₀^h e^{Aτ}dτ) with the doubling
+//!   rules E(2h) = E(h)², G(2h) = (I + E(h)) G(h).
+//!
+//! Both are generic in the state dimension and allocate nothing.
+
+use crate::error::ModelError;
+use nalgebra::{SMatrix, SVector};
+
+/// Euler discretisation, eq. (42).
+pub fn euler<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+    ts: f64,
+) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ModelError> {
+    check_inputs(a, b, ts)?;
+    Ok((SMatrix::<f64, N, N>::identity() + a * ts, b * ts))
+}
+
+/// Exact zero-order-hold discretisation (matrix exponential).
+pub fn zoh<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+    ts: f64,
+) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ModelError> {
+    check_inputs(a, b, ts)?;
+    let (e, g) = exp_and_integral(a, ts);
+    Ok((e, g * b))
+}
+
+/// (e^{A t}, ∫₀^t e^{Aτ} dτ) for t >= 0.
+pub fn exp_and_integral<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    t: f64,
+) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+    let norm = a.abs().row_sum().max() * t; // induced inf-norm of A t
+                                            // Scale so that ||A h|| <= 1/4: 18 Taylor terms then reach machine precision.
+    let mut s = 0u32;
+    let mut scaled = norm;
+    while scaled > 0.25 && s < 64 {
+        scaled *= 0.5;
+        s += 1;
+    }
+    let h = t / f64::from(2u32).powi(s as i32);
+    let ah = a * h;
+    let id = SMatrix::<f64, N, N>::identity();
+    // E = Σ (Ah)^k / k!, G = h Σ (Ah)^k / (k+1)!
+    let mut term = id; // (Ah)^k / k!
+    let mut e = id;
+    let mut g = id; // accumulates Σ (Ah)^k/(k+1)!, times h at the end
+    for k in 1..18u32 {
+        term = term * ah / f64::from(k);
+        e += term;
+        g += term / f64::from(k + 1);
+    }
+    g *= h;
+    for _ in 0..s {
+        g = (id + e) * g;
+        e = e * e;
+    }
+    (e, g)
+}
+
+fn check_inputs<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+    ts: f64,
+) -> Result<(), ModelError> {
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(ModelError::InvalidArgument {
+            name: "ts",
+            value: ts,
+            reason: "the sampling time must be finite and > 0 s",
+        });
+    }
+    if let Some(v) = a.iter().find(|v| !v.is_finite()) {
+        return Err(ModelError::InvalidArgument {
+            name: "A",
+            value: *v,
+            reason: "all entries must be finite",
+        });
+    }
+    if let Some(v) = b.iter().find(|v| !v.is_finite()) {
+        return Err(ModelError::InvalidArgument {
+            name: "b",
+            value: *v,
+            reason: "all entries must be finite",
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! # rf-model: the physics of a high-speed rack feeder
+//!
+//! The κ-scheduled elastic multibody design model of "Model Predictive
+//! Trajectory Control for High-Speed Rack Feeders" (section 2 and 4.4):
+//! a carriage (m_S) driven along the rack, an elastic Bernoulli beam (ρ, A,
+//! E, I_zB, l) with one Ritz function (2), a cage (m_K, θ_K) at the height
+//! x_K = κ l and an end mass m_E at the tip. Both drives are
+//! velocity-controlled (first-order lags T_1y, T_1x).
+//!
+//! - [`params`]: [`Params`] with validation and TOML (strings only: this
+//!   crate does no I/O).
+//! - [`matrices`]: M, D, K (5)-(7), M_y, D_y (10)-(11), A_y, b_y (13),
+//!   c_y (43), A_x, b_x (15).
+//! - [`discretize`]: Euler (42) and the exact zero-order hold.
+//! - [`feedforward`]: transfer function (44), feedforward gains (45)-(47),
+//!   desired state and input (48)-(53).
+//! - [`plant`]: the design model as a simulated plant (RK4 between samples).
+//!
+//! SI units throughout. Nothing here allocates after construction.
+
+// The physics follows the paper's symbols (m_S, T_1y, I_zB, A, E ...).
+#![allow(non_snake_case)]
+
+pub mod discretize;
+pub mod error;
+pub mod feedforward;
+pub mod matrices;
+pub mod params;
+pub mod plant;
+
+pub use error::ModelError;
+pub use feedforward::{
+    desired_state, feedforward_gains, transfer_function, DesiredState, DesiredStateMap,
+    TransferFunction,
+};
+pub use matrices::{mass_damping_stiffness, state_space, vertical_state_space, HorizontalModel};
+pub use params::{Params, PARAM_NAMES};
+
+/// The default sampling time of the control loop, t_s = 3 ms \[s\].
+pub const TS_DEFAULT: f64 = 0.003;

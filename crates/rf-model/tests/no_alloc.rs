@@ -1,0 +1,45 @@
+//! Evaluating the model allocates nothing (counting global allocator).
+
+use alloc_counter::{count_allocations, CountingAlloc};
+use rf_model::discretize::{euler, zoh};
+use rf_model::plant::{DesignPlant, Plant};
+use rf_model::{
+    desired_state, feedforward_gains, mass_damping_stiffness, state_space, transfer_function,
+    Params,
+};
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+#[test]
+fn model_evaluation_allocates_nothing() {
+    let p = Params::lab_rig();
+    let mut plant = DesignPlant::new(p, 0.0, 0.9, 4).unwrap();
+    let (acc, n) = count_allocations(|| {
+        let mut acc = 0.0;
+        for i in 0..1000 {
+            let kappa = i as f64 / 999.0;
+            let (m, _, k) = mass_damping_stiffness(&p, kappa).unwrap();
+            let s = state_space(&p, kappa).unwrap();
+            let (ad, bd) = euler(&s.a, &s.b, 0.003).unwrap();
+            let (az, bz) = zoh(&s.a, &s.b, 0.003).unwrap();
+            let tf = transfer_function(&p, kappa).unwrap();
+            let kv = feedforward_gains(&p, kappa).unwrap();
+            let d = desired_state(&p, kappa, &[0.1, 1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+            let _ = p.validate();
+            plant.step(0.1, 0.0, 0.003).unwrap();
+            acc += m[(1, 1)]
+                + k[(1, 1)]
+                + ad[(3, 1)]
+                + bd[3]
+                + az[(3, 1)]
+                + bz[3]
+                + tf.num[0]
+                + kv[3]
+                + d.x_d[1];
+        }
+        acc + plant.state().y_K
+    });
+    assert!(acc.is_finite());
+    assert_eq!(n, 0, "model evaluation allocated {n} times");
+}

@@ -1,0 +1,126 @@
+//! Parameter validation (one failing case per rule) and the TOML round trip.
+
+use rf_model::{ModelError, Params, PARAM_NAMES};
+
+#[test]
+fn lab_rig_is_valid() {
+    Params::lab_rig().validate().unwrap();
+    assert_eq!(Params::default(), Params::lab_rig());
+}
+
+#[test]
+fn every_field_rejects_non_finite_values() {
+    let p = Params::lab_rig();
+    for name in PARAM_NAMES {
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let e = p.with(name, bad).unwrap_err();
+            match &e {
+                ModelError::InvalidParameter { name: n, rule, .. } => {
+                    assert_eq!(*n, name);
+                    assert_eq!(*rule, "finite");
+                }
+                other => panic!("{name}: unexpected {other:?}"),
+            }
+            assert!(e.to_string().contains(name), "{e}");
+        }
+    }
+}
+
+#[test]
+fn positive_fields_reject_zero_and_negative() {
+    let p = Params::lab_rig();
+    for name in [
+        "m_S", "m_K", "rho", "A", "E", "I_zB", "l", "T_1y", "T_1x", "g",
+    ] {
+        for bad in [0.0, -1.0] {
+            let e = p.with(name, bad).unwrap_err();
+            assert!(
+                matches!(e, ModelError::InvalidParameter { name: n, rule: "> 0", .. } if n == name),
+                "{name} = {bad}: {e:?}"
+            );
+            assert!(e.to_string().contains(&format!("{bad}")), "{e}");
+        }
+    }
+}
+
+#[test]
+fn non_negative_fields_accept_zero_reject_negative() {
+    let p = Params::lab_rig();
+    for name in ["theta_K", "m_E", "k_d"] {
+        p.with(name, 0.0).unwrap();
+        let e = p.with(name, -1e-9).unwrap_err();
+        assert!(
+            matches!(e, ModelError::InvalidParameter { name: n, rule: ">= 0", .. } if n == name),
+            "{e:?}"
+        );
+    }
+}
+
+#[test]
+fn a_beam_that_buckles_is_rejected() {
+    // A heavy cage on a slender beam: K22(1) < 0 although K22(0) > 0.
+    let p = Params::lab_rig();
+    let e = p.with("m_K", 400.0).unwrap_err();
+    assert!(matches!(e, ModelError::Buckling { kappa, k22 } if kappa == 1.0 && k22 < 0.0));
+    assert!(e.to_string().contains("buckles"));
+    // ... and K22(0) alone would still have been positive: the check is over all kappa.
+    let p_heavy = Params { m_K: 400.0, ..p };
+    assert!(rf_model::matrices::k22(&p_heavy, 0.0) > 0.0);
+    // A soft beam buckles everywhere.
+    assert!(matches!(p.with("E", 1e6), Err(ModelError::Buckling { .. })));
+}
+
+#[test]
+fn set_leaves_value_unchanged_on_error() {
+    let mut p = Params::lab_rig();
+    assert!(p.set("m_K", -3.0).is_err());
+    assert_eq!(p, Params::lab_rig());
+    p.set("m_K", 8.0).unwrap();
+    assert_eq!(p.m_K, 8.0);
+    assert!(p.set("mass", 1.0).is_err());
+}
+
+#[test]
+fn toml_round_trip_is_exact() {
+    let p = Params::lab_rig().with("m_K", 6.123456789012345).unwrap();
+    let s = p.to_toml_string();
+    let q = Params::from_toml_str(&s).unwrap();
+    assert_eq!(p, q);
+    for name in PARAM_NAMES {
+        assert!(s.contains(&format!("{name} = ")), "{s}");
+    }
+}
+
+#[test]
+fn toml_rejects_unknown_missing_and_invalid() {
+    let good = Params::lab_rig().to_toml_string();
+    let unknown = format!("{good}m_X = 1.0\n");
+    let e = Params::from_toml_str(&unknown).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::Toml(m) if m.contains("m_X")),
+        "{e}"
+    );
+
+    let missing: String = good
+        .lines()
+        .filter(|l| !l.starts_with("k_d"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = Params::from_toml_str(&missing).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::Toml(m) if m.contains("k_d")),
+        "{e}"
+    );
+
+    let wrong_type = good.replace("m_K = 6.0", "m_K = \"six\"");
+    assert!(matches!(
+        Params::from_toml_str(&wrong_type),
+        Err(ModelError::Toml(_))
+    ));
+
+    let negative = good.replace("m_K = 6.0", "m_K = -6.0");
+    assert!(matches!(
+        Params::from_toml_str(&negative),
+        Err(ModelError::InvalidParameter { name: "m_K", .. })
+    ));
+}
