@@ -15,6 +15,9 @@
 //! - [`feedforward`]: transfer function (44), feedforward gains (45)-(47),
 //!   desired state and input (48)-(53).
 //! - [`plant`]: the design model as a simulated plant (RK4 between samples).
+//! - [`truth`]: the truth plant (N Ritz functions, moving-cage terms kept).
+//! - [`sensors`]: the rig's sensors (noise, quantisation, delay) and
+//!   [`SensedPlant`].
 //!
 //! SI units throughout. Nothing here allocates after construction.
 
@@ -27,6 +30,8 @@ pub mod feedforward;
 pub mod matrices;
 pub mod params;
 pub mod plant;
+pub mod sensors;
+pub mod truth;
 
 pub use error::ModelError;
 pub use feedforward::{
@@ -35,6 +40,10 @@ pub use feedforward::{
 };
 pub use matrices::{mass_damping_stiffness, state_space, vertical_state_space, HorizontalModel};
 pub use params::{Params, PARAM_NAMES};
+pub use sensors::{ChannelNoise, Measurement, SensedPlant, SensorConfig, SensorInput, Sensors};
+pub use truth::{
+    BeamMatrices, DeflectionShape, Drive, RitzBasis, TruthConfig, TruthPlant, TruthState, MAX_MODES,
+};
 
 /// The default sampling time of the control loop, t_s = 3 ms \[s\].
 pub const TS_DEFAULT: f64 = 0.003;

@@ -172,6 +172,7 @@ impl Params {
     /// - all values finite;
     /// - m_S, m_K, ρ, A, E, I_zB, l, T_1y, T_1x, g > 0;
     /// - θ_K, m_E, k_d >= 0;
+    /// - the model's matrices are finite (no overflow from extreme magnitudes);
     /// - the beam does not buckle: K22(κ) of eq. (7) > 0 for every κ in \[0, 1\].
     ///
     /// K22 is monotonically decreasing in κ: the κ-dependent term of (7) is
@@ -203,6 +204,20 @@ impl Params {
                     value,
                     rule: ">= 0",
                 });
+            }
+        }
+        for kappa in [0.0, 1.0] {
+            let checks = [
+                ("K22", crate::matrices::k22(self, kappa)),
+                ("m22", crate::matrices::m22(self, kappa)),
+                ("M12", crate::matrices::m12(self, kappa)),
+                ("D22", crate::matrices::d22(self)),
+                ("M11", self.m_S + self.rho * self.A * self.l + self.m_K + self.m_E),
+            ];
+            for (quantity, value) in checks {
+                if !value.is_finite() {
+                    return Err(ModelError::NonFiniteModel { quantity, value });
+                }
             }
         }
         let k22_min = crate::matrices::k22(self, 1.0);

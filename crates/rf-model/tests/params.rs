@@ -124,3 +124,11 @@ fn toml_rejects_unknown_missing_and_invalid() {
         Err(ModelError::InvalidParameter { name: "m_K", .. })
     ));
 }
+
+#[test]
+fn overflowing_combinations_are_rejected() {
+    // Each value is positive and finite, but 1/l^3 overflows.
+    let e = Params::lab_rig().with("l", 1e-120).unwrap_err();
+    assert!(matches!(e, ModelError::NonFiniteModel { .. }), "{e:?}");
+    assert!(e.to_string().contains("non-finite"));
+}

@@ -34,3 +34,31 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 pub fn value_error(msg: impl Into<String>) -> PyErr {
     PyValueError::new_err(msg.into())
 }
+
+/// Maps a physics error: invalid parameters and files become
+/// `ParameterError`, a singular matrix `SolverError`, bad arguments `ValueError`.
+pub fn model_err(e: rf_model::ModelError) -> PyErr {
+    use rf_model::ModelError as E;
+    let msg = e.to_string();
+    match e {
+        E::InvalidParameter { .. }
+        | E::Buckling { .. }
+        | E::NonFiniteModel { .. }
+        | E::Toml(_) => ParameterError::new_err(msg),
+        E::Singular(_) => SolverError::new_err(msg),
+        E::InvalidKappa(_) | E::InvalidArgument { .. } => PyValueError::new_err(msg),
+    }
+}
+
+/// Maps a trajectory error: invalid limits or beam length become
+/// `ParameterError`, I/O failures `OSError`, everything else (waypoints,
+/// dwell, ts, malformed CSV naming line and column) `ValueError`.
+pub fn traj_err(e: rf_traj::TrajError) -> PyErr {
+    use rf_traj::TrajError as E;
+    let msg = e.to_string();
+    match e {
+        E::InvalidLimit { .. } | E::InvalidBeamLength(_) => ParameterError::new_err(msg),
+        E::Io(_) => pyo3::exceptions::PyOSError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}

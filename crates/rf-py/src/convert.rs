@@ -1,0 +1,87 @@
+//! Conversions between Python array-likes / numpy arrays and nalgebra types.
+//!
+//! Inputs are taken as array-likes of any dimension so that a wrong shape is
+//! reported as a `ValueError` naming the argument and both shapes (a typed
+//! extraction would give a `TypeError` instead). Non-finite entries are
+//! rejected here too.
+
+use crate::errors::value_error;
+use nalgebra::{SMatrix, SVector};
+use numpy::ndarray::{Array2, Dimension};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+/// Any array-like convertible to a float64 array.
+pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
+
+/// The shape of `a` as a tuple-like string, e.g. `(4, 4)`.
+pub fn shape_str(a: &AnyArray<'_>) -> String {
+    let s = a.shape();
+    match s.len() {
+        1 => format!("({},)", s[0]),
+        _ => format!("({})", s.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// Checks that every entry of `a` is finite.
+pub fn check_finite(name: &str, a: &AnyArray<'_>) -> PyResult<()> {
+    let view = a.as_array();
+    if let Some((idx, v)) = view.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(value_error(format!(
+            "{name} must be finite, but {name}{:?} = {v}",
+            idx.slice()
+        )));
+    }
+    Ok(())
+}
+
+/// Reads an `R`×`C` matrix.
+pub fn read_matrix<const R: usize, const C: usize>(
+    name: &str,
+    a: &AnyArray<'_>,
+) -> PyResult<SMatrix<f64, R, C>> {
+    if a.shape() != [R, C] {
+        return Err(value_error(format!(
+            "{name} must have shape ({R}, {C}), got {}",
+            shape_str(a)
+        )));
+    }
+    check_finite(name, a)?;
+    let v = a.as_array();
+    Ok(SMatrix::from_fn(|i, j| v[[i, j]]))
+}
+
+/// Reads a length-`N` vector.
+pub fn read_vector<const N: usize>(name: &str, a: &AnyArray<'_>) -> PyResult<SVector<f64, N>> {
+    if a.shape() != [N] {
+        return Err(value_error(format!(
+            "{name} must have shape ({N},), got {}",
+            shape_str(a)
+        )));
+    }
+    check_finite(name, a)?;
+    let v = a.as_array();
+    Ok(SVector::from_fn(|i, _| v[[i]]))
+}
+
+/// A numpy (R, C) array from a matrix.
+pub fn matrix_to_py<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &SMatrix<f64, R, C>,
+) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+/// A numpy (N,) array from a slice.
+pub fn slice_to_py<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v)
+}
+
+/// A finite float argument.
+pub fn finite(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(value_error(format!("{name} must be finite, got {v}")))
+    }
+}

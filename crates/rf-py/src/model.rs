@@ -1,0 +1,346 @@
+//! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
+
+use crate::convert::{finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray};
+use crate::errors::{model_err, value_error, ParameterError};
+use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rf_model::{discretize as disc, matrices, Params, PARAM_NAMES};
+
+/// Physical parameters of the rack feeder (SI units, the paper's symbols).
+/// Immutable: use `replace(**changes)` for a validated copy.
+#[pyclass(name = "Params", module = "rackfeeder._rackfeeder", frozen, eq, from_py_object)]
+#[derive(Clone, PartialEq)]
+pub struct PyParams {
+    pub inner: Params,
+}
+
+#[pymethods]
+impl PyParams {
+    #[getter(m_S)]
+    fn m_s(&self) -> f64 {
+        self.inner.m_S
+    }
+
+    #[getter(m_K)]
+    fn m_k(&self) -> f64 {
+        self.inner.m_K
+    }
+
+    #[getter(theta_K)]
+    fn theta_k(&self) -> f64 {
+        self.inner.theta_K
+    }
+
+    #[getter(m_E)]
+    fn m_e(&self) -> f64 {
+        self.inner.m_E
+    }
+
+    #[getter(rho)]
+    fn rho(&self) -> f64 {
+        self.inner.rho
+    }
+
+    #[getter(A)]
+    fn a(&self) -> f64 {
+        self.inner.A
+    }
+
+    #[getter(E)]
+    fn e(&self) -> f64 {
+        self.inner.E
+    }
+
+    #[getter(I_zB)]
+    fn i_zb(&self) -> f64 {
+        self.inner.I_zB
+    }
+
+    #[getter(l)]
+    fn l(&self) -> f64 {
+        self.inner.l
+    }
+
+    #[getter(k_d)]
+    fn k_d(&self) -> f64 {
+        self.inner.k_d
+    }
+
+    #[getter(T_1y)]
+    fn t_1y(&self) -> f64 {
+        self.inner.T_1y
+    }
+
+    #[getter(T_1x)]
+    fn t_1x(&self) -> f64 {
+        self.inner.T_1x
+    }
+
+    #[getter(g)]
+    fn g(&self) -> f64 {
+        self.inner.g
+    }
+
+    /// Builds a validated parameter set; every field is required (keyword-only).
+    #[new]
+    #[pyo3(signature = (*, m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g))]
+    #[allow(non_snake_case)]
+    fn new(
+        m_S: f64,
+        m_K: f64,
+        theta_K: f64,
+        m_E: f64,
+        rho: f64,
+        A: f64,
+        E: f64,
+        I_zB: f64,
+        l: f64,
+        k_d: f64,
+        T_1y: f64,
+        T_1x: f64,
+        g: f64,
+    ) -> PyResult<Self> {
+        Params::new(m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g)
+            .map(|inner| PyParams { inner })
+            .map_err(model_err)
+    }
+
+    /// The representative laboratory rig (not measured: see the docs).
+    #[staticmethod]
+    fn lab_rig() -> Self {
+        PyParams {
+            inner: Params::lab_rig(),
+        }
+    }
+
+    /// A validated copy with some fields changed, e.g. `p.replace(m_K=8.0)`.
+    #[pyo3(signature = (**changes))]
+    fn replace(&self, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        // All changes are applied first and validated once, so that a set of
+        // changes that is valid together is accepted whatever the order.
+        let mut v = self.inner.to_array();
+        if let Some(changes) = changes {
+            for (k, value) in changes.iter() {
+                let name: String = k.extract()?;
+                let Some(i) = PARAM_NAMES.iter().position(|n| *n == name) else {
+                    return Err(ParameterError::new_err(format!(
+                        "unknown parameter {name:?}; expected one of {}",
+                        PARAM_NAMES.join(", ")
+                    )));
+                };
+                v[i] = value.extract().map_err(|_| {
+                    ParameterError::new_err(format!("parameter {name} must be a number, got {value}"))
+                })?;
+            }
+        }
+        let p = Params::from_array(v).map_err(model_err)?;
+        Ok(PyParams { inner: p })
+    }
+
+    /// Reads and validates a TOML parameter file (all 13 keys, no others).
+    #[staticmethod]
+    fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            ParameterError::new_err(format!("cannot read parameter file {}: {e}", path.display()))
+        })?;
+        Params::from_toml_str(&text)
+            .map(|inner| PyParams { inner })
+            .map_err(|e| ParameterError::new_err(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses and validates a TOML document.
+    #[staticmethod]
+    fn from_toml_str(text: &str) -> PyResult<Self> {
+        Params::from_toml_str(text)
+            .map(|inner| PyParams { inner })
+            .map_err(model_err)
+    }
+
+    /// Writes the parameters as TOML.
+    fn to_toml(&self, path: std::path::PathBuf) -> PyResult<()> {
+        std::fs::write(&path, self.inner.to_toml_string()).map_err(|e| {
+            pyo3::exceptions::PyOSError::new_err(format!("cannot write {}: {e}", path.display()))
+        })
+    }
+
+    /// The parameters as a TOML document.
+    fn to_toml_str(&self) -> String {
+        self.inner.to_toml_string()
+    }
+
+    /// The parameters as a dict {name: value}.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, value) in PARAM_NAMES.iter().zip(self.inner.to_array()) {
+            d.set_item(name, value)?;
+        }
+        Ok(d)
+    }
+
+    /// The field names in order.
+    #[staticmethod]
+    fn names() -> Vec<&'static str> {
+        PARAM_NAMES.to_vec()
+    }
+
+    fn __repr__(&self) -> String {
+        let fields: Vec<String> = PARAM_NAMES
+            .iter()
+            .zip(self.inner.to_array())
+            .map(|(n, v)| format!("{n}={v:?}"))
+            .collect();
+        format!("Params({})", fields.join(", "))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let f = slf.get_type().getattr("from_toml_str")?;
+        Ok((f, (slf.get().inner.to_toml_string(),)))
+    }
+}
+
+type Arr2<'py> = Bound<'py, PyArray2<f64>>;
+type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+
+#[pyfunction]
+fn mass_damping_stiffness<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
+    let (m, d, k) = rf_model::mass_damping_stiffness(&p.inner, kappa).map_err(model_err)?;
+    Ok((matrix_to_py(py, &m), matrix_to_py(py, &d), matrix_to_py(py, &k)))
+}
+
+#[pyfunction]
+fn velocity_controlled_matrices<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
+    let (m, d) = matrices::velocity_controlled_matrices(&p.inner, kappa).map_err(model_err)?;
+    Ok((matrix_to_py(py, &m), matrix_to_py(py, &d)))
+}
+
+#[pyfunction]
+fn state_space<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+) -> PyResult<(Arr2<'py>, Arr1<'py>, Arr1<'py>)> {
+    let s = rf_model::state_space(&p.inner, kappa).map_err(model_err)?;
+    Ok((
+        matrix_to_py(py, &s.a),
+        slice_to_py(py, s.b.as_slice()),
+        slice_to_py(py, s.c.as_slice()),
+    ))
+}
+
+#[pyfunction]
+fn vertical_state_space<'py>(py: Python<'py>, p: &PyParams) -> (Arr2<'py>, Arr1<'py>) {
+    let (a, b) = rf_model::vertical_state_space(&p.inner);
+    (matrix_to_py(py, &a), slice_to_py(py, b.as_slice()))
+}
+
+#[pyfunction]
+fn first_mode(p: &PyParams, kappa: f64) -> PyResult<(f64, f64)> {
+    matrices::first_mode(&p.inner, kappa).map_err(model_err)
+}
+
+fn discretize_n<'py, const N: usize>(
+    py: Python<'py>,
+    a: &AnyArray<'py>,
+    b: &AnyArray<'py>,
+    ts: f64,
+    method: &str,
+) -> PyResult<(Arr2<'py>, Arr1<'py>)> {
+    let a = read_matrix::<N, N>("A", a)?;
+    let b = read_vector::<N>("b", b)?;
+    let (ad, bd) = match method {
+        "euler" => disc::euler(&a, &b, ts),
+        "zoh" => disc::zoh(&a, &b, ts),
+        other => {
+            return Err(value_error(format!(
+                "unknown method {other:?}: expected \"euler\" or \"zoh\""
+            )))
+        }
+    }
+    .map_err(model_err)?;
+    Ok((matrix_to_py(py, &ad), slice_to_py(py, bd.as_slice())))
+}
+
+#[pyfunction]
+#[pyo3(signature = (A, b, ts, method = "euler"))]
+#[allow(non_snake_case)]
+fn discretize<'py>(
+    py: Python<'py>,
+    A: AnyArray<'py>,
+    b: AnyArray<'py>,
+    ts: f64,
+    method: &str,
+) -> PyResult<(Arr2<'py>, Arr1<'py>)> {
+    let s = A.shape();
+    if s.len() != 2 || s[0] != s[1] {
+        return Err(value_error(format!(
+            "A must be a square (n, n) matrix, got shape {}",
+            shape_str(&A)
+        )));
+    }
+    match s[0] {
+        1 => discretize_n::<1>(py, &A, &b, ts, method),
+        2 => discretize_n::<2>(py, &A, &b, ts, method),
+        3 => discretize_n::<3>(py, &A, &b, ts, method),
+        4 => discretize_n::<4>(py, &A, &b, ts, method),
+        5 => discretize_n::<5>(py, &A, &b, ts, method),
+        6 => discretize_n::<6>(py, &A, &b, ts, method),
+        7 => discretize_n::<7>(py, &A, &b, ts, method),
+        8 => discretize_n::<8>(py, &A, &b, ts, method),
+        n => Err(value_error(format!(
+            "discretize supports state dimensions 1..=8, got A of shape ({n}, {n})"
+        ))),
+    }
+}
+
+#[pyfunction]
+fn transfer_function<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
+    let tf = rf_model::transfer_function(&p.inner, kappa).map_err(model_err)?;
+    Ok((slice_to_py(py, &tf.num), slice_to_py(py, &tf.den)))
+}
+
+#[pyfunction]
+fn feedforward_gains<'py>(py: Python<'py>, p: &PyParams, kappa: f64) -> PyResult<Arr1<'py>> {
+    let k = rf_model::feedforward_gains(&p.inner, kappa).map_err(model_err)?;
+    Ok(slice_to_py(py, &k))
+}
+
+#[pyfunction]
+fn desired_state<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+    y_derivs: AnyArray<'py>,
+) -> PyResult<(Arr1<'py>, f64, f64)> {
+    let y = read_vector::<6>("y_derivs", &y_derivs)?;
+    let y: [f64; 6] = y.into();
+    let d = rf_model::desired_state(&p.inner, finite("kappa", kappa)?, &y).map_err(model_err)?;
+    Ok((slice_to_py(py, d.x_d.as_slice()), d.u_d, d.u_d_dot))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyParams>()?;
+    m.add("TS_DEFAULT", rf_model::TS_DEFAULT)?;
+    m.add_function(wrap_pyfunction!(mass_damping_stiffness, m)?)?;
+    m.add_function(wrap_pyfunction!(velocity_controlled_matrices, m)?)?;
+    m.add_function(wrap_pyfunction!(state_space, m)?)?;
+    m.add_function(wrap_pyfunction!(vertical_state_space, m)?)?;
+    m.add_function(wrap_pyfunction!(first_mode, m)?)?;
+    m.add_function(wrap_pyfunction!(discretize, m)?)?;
+    m.add_function(wrap_pyfunction!(transfer_function, m)?)?;
+    m.add_function(wrap_pyfunction!(feedforward_gains, m)?)?;
+    m.add_function(wrap_pyfunction!(desired_state, m)?)?;
+    Ok(())
+}
