@@ -94,6 +94,8 @@ pub struct DesiredStateMap {
     delta3: f64,
     delta4: f64,
     lhs_inv: Matrix2<f64>,
+    /// Series coefficients of −M21/q(s), q(s) = (m22 − c₂M21)s² + D22 s + K22.
+    series: [f64; 4],
 }
 
 impl DesiredStateMap {
@@ -117,6 +119,11 @@ impl DesiredStateMap {
             .ok_or(ModelError::Singular("desired state (49)-(52)"))?;
         let delta3 = m21 / k;
         let delta4 = m21 * (t - d / k) / k;
+        // 1/q(s) = (1/K)[1 − a s + (a² − b) s² + (2ab − a³) s³ + …],
+        // a = D22/K22, b = (m22 − c₂ M21)/K22.
+        let (a, b) = (d / k, (m - c2 * m21) / k);
+        let g = -m21 / k;
+        let series = [g, -g * a, g * (a * a - b), g * (2.0 * a * b - a * a * a)];
         Ok(DesiredStateMap {
             k_v,
             c2,
@@ -126,6 +133,7 @@ impl DesiredStateMap {
             delta3,
             delta4,
             lhs_inv,
+            series,
         })
     }
 
@@ -150,6 +158,34 @@ impl DesiredStateMap {
         let rhs_b = r_dot / t - r / (t * t) - mm * (u_dot / t - w / (t * t)) + dm * mm * w / t;
         let v = self.lhs_inv * Vector2::new(rhs_a, rhs_b);
         let (v1, v1_dot) = (v[0], v[1]);
+        DesiredState {
+            x_d: Vector4::new(y[0] - c2 * v1, v1, y[1] - c2 * v1_dot, v1_dot),
+            u_d: u,
+            u_d_dot: u_dot,
+        }
+    }
+}
+
+impl DesiredStateMap {
+    /// The desired state from the same truncated series as the feedforward
+    /// gains (beyond the paper): the design model's exact inverse at frozen κ
+    /// gives V_1/Y_Kd = −M21 s²/q(s) and Y_S/Y_Kd = 1 − c₂ V_1/Y_Kd, with
+    /// q(s) = (m22 − c₂M21)s² + D22 s + K22; expanded at s = 0,
+    /// v_1d = Σ_j g_j y_Kd^(j+2), j = 0..3 (needs y_Kd up to the 5th
+    /// derivative), v̇_1d = Σ_j g_j y_Kd^(j+3), j = 0..2, y_Sd = y_Kd − c₂ v_1d,
+    /// ẏ_Sd = ẏ_Kd − c₂ v̇_1d. Consistent with u_d (48), which is the same
+    /// expansion of s(T_1y s + 1) Y_S/Y_Kd: unlike the algebraic solution of
+    /// (49)-(52) it does not force the error of the truncated u_d into the
+    /// state, which matters where the higher derivatives dominate (the start
+    /// and end of a move). u_d and u̇_d are as in [`eval`](Self::eval).
+    pub fn eval_series(&self, y: &[f64; 6]) -> DesiredState {
+        let k = &self.k_v;
+        let g = &self.series;
+        let u = self.input(y);
+        let u_dot = k[0] * y[1] + k[1] * y[2] + k[2] * y[3] + k[3] * y[4] + k[4] * y[5];
+        let v1 = g[0] * y[2] + g[1] * y[3] + g[2] * y[4] + g[3] * y[5];
+        let v1_dot = g[0] * y[3] + g[1] * y[4] + g[2] * y[5];
+        let c2 = self.c2;
         DesiredState {
             x_d: Vector4::new(y[0] - c2 * v1, v1, y[1] - c2 * v1_dot, v1_dot),
             u_d: u,

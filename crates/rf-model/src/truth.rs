@@ -246,11 +246,11 @@ impl RitzBasis {
         for k in 1..n {
             let mut psi = [0.0; NCOEF];
             psi[k + 2] = 1.0; // ξ^(k+2): ξ³, ξ⁴, …
-            // Modified Gram-Schmidt, twice for robustness.
+                              // Modified Gram-Schmidt, twice for robustness.
             for _ in 0..2 {
-                for j in 0..k {
-                    let proj = inner(&psi, &xi_coef[j]) / inner(&xi_coef[j], &xi_coef[j]);
-                    for (p, c) in psi.iter_mut().zip(&xi_coef[j]) {
+                for phi_j in &xi_coef[..k] {
+                    let proj = inner(&psi, phi_j) / inner(phi_j, phi_j);
+                    for (p, c) in psi.iter_mut().zip(phi_j) {
                         *p -= proj * c;
                     }
                 }

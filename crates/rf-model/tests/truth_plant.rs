@@ -26,11 +26,28 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
 
+/// m22 of eq. (5) from the energy T: the cage term is m_K φ₁(x_K)² =
+/// m_K κ⁴ (3 − κ)² / 4. Eq. (5) as printed (and `matrices::m22`) has
+/// m_K κ² (3 − κ)² / 4, inconsistent with its own M12 = … + m_K φ₁(x_K) and
+/// with T (see docs/truth-plant.md); both agree at κ = 0 and κ = 1.
+fn m22_from_energy(p: &Params, kappa: f64) -> f64 {
+    let k2 = kappa * kappa;
+    33.0 / 140.0 * p.rho * p.A * p.l
+        + 6.0 * p.rho * p.I_zB / (5.0 * p.l)
+        + 0.25 * p.m_K * k2 * k2 * (3.0 - kappa).powi(2)
+        + 9.0 * p.theta_K * k2 / (p.l * p.l) * (1.0 - kappa + 0.25 * k2)
+        + p.m_E
+}
+
 #[test]
 fn n1_reproduces_eq_5_to_7() {
     for p in [
         Params::lab_rig(),
-        Params::lab_rig().with("theta_K", 0.3).unwrap().with("m_E", 0.0).unwrap(),
+        Params::lab_rig()
+            .with("theta_K", 0.3)
+            .unwrap()
+            .with("m_E", 0.0)
+            .unwrap(),
     ] {
         let tp = truth(p, 1, 10, 0.0);
         for kappa in KAPPAS {
@@ -38,7 +55,6 @@ fn n1_reproduces_eq_5_to_7() {
             let (m, d, k) = mass_damping_stiffness(&p, kappa).unwrap();
             assert!(rel(bm.m_yy, m[(0, 0)]) < 1e-12);
             assert!(rel(bm.m_qy[0], m[(0, 1)]) < 1e-12, "M12 at {kappa}");
-            assert!(rel(bm.m_qq[(0, 0)], m[(1, 1)]) < 1e-12, "m22 at {kappa}");
             assert!(rel(bm.d[(0, 0)], d[(1, 1)]) < 1e-12, "D22");
             assert!(
                 rel(bm.k[(0, 0)], k[(1, 1)]) < 1e-12,
@@ -46,13 +62,29 @@ fn n1_reproduces_eq_5_to_7() {
                 bm.k[(0, 0)],
                 k[(1, 1)]
             );
-            // The clamped frequency is the design model's first mode.
-            let (f, _) = matrices::first_mode(&p, kappa).unwrap();
-            assert!(rel(tp.frequencies(kappa).unwrap()[0], f) < 1e-12);
-            // The free pencil: ω² = K22 M11 / det M.
-            let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(0, 1)];
+            // m22: the closed form from the energy, exactly.
+            let m22 = m22_from_energy(&p, kappa);
+            assert!(rel(bm.m_qq[(0, 0)], m22) < 1e-12, "m22 at {kappa}");
+            // Against `matrices::m22` (eq. 5 as printed): equal, or different
+            // by exactly the κ² vs κ⁴ term of the cage.
+            let typo = 0.25 * p.m_K * (kappa.powi(2) - kappa.powi(4)) * (3.0 - kappa).powi(2);
+            let diff = m[(1, 1)] - bm.m_qq[(0, 0)];
+            assert!(
+                diff.abs() < 1e-12 * m22 || (diff - typo).abs() < 1e-12 * m22,
+                "m22 at {kappa}: matrices {} truth {}",
+                m[(1, 1)],
+                bm.m_qq[(0, 0)]
+            );
+            // Clamped frequency = sqrt(K22/m22); free: ω² = K22 M11 / det M.
+            let w = (k[(1, 1)] / m22).sqrt() / (2.0 * std::f64::consts::PI);
+            assert!(rel(tp.frequencies(kappa).unwrap()[0], w) < 1e-12);
+            let det = m[(0, 0)] * m22 - m[(0, 1)] * m[(0, 1)];
             let f_free = (k[(1, 1)] * m[(0, 0)] / det).sqrt() / (2.0 * std::f64::consts::PI);
             assert!(rel(tp.frequencies_free(kappa).unwrap()[0], f_free) < 1e-10);
+            if kappa == 0.0 || kappa == 1.0 {
+                let (f, _) = matrices::first_mode(&p, kappa).unwrap();
+                assert!(rel(tp.frequencies(kappa).unwrap()[0], f) < 1e-12);
+            }
         }
     }
 }
@@ -92,14 +124,27 @@ fn frequencies_converge_with_n() {
             let f5 = truth(p, 5, 10, 0.0);
             let f6 = truth(p, 6, 10, 0.0);
             for (a, b) in [
-                (f5.frequencies(kappa).unwrap(), f6.frequencies(kappa).unwrap()),
+                (
+                    f5.frequencies(kappa).unwrap(),
+                    f6.frequencies(kappa).unwrap(),
+                ),
                 (
                     f5.frequencies_free(kappa).unwrap(),
                     f6.frequencies_free(kappa).unwrap(),
                 ),
             ] {
-                assert!(rel(a[0], b[0]) < 1e-3, "mode 1 at {kappa}: {} vs {}", a[0], b[0]);
-                assert!(rel(a[1], b[1]) < 1e-2, "mode 2 at {kappa}: {} vs {}", a[1], b[1]);
+                assert!(
+                    rel(a[0], b[0]) < 1e-3,
+                    "mode 1 at {kappa}: {} vs {}",
+                    a[0],
+                    b[0]
+                );
+                assert!(
+                    rel(a[1], b[1]) < 1e-2,
+                    "mode 2 at {kappa}: {} vs {}",
+                    a[1],
+                    b[1]
+                );
                 // Ritz: more functions never raise a frequency.
                 assert!(b[0] <= a[0] * (1.0 + 1e-12) && b[1] <= a[1] * (1.0 + 1e-12));
             }
@@ -126,21 +171,19 @@ fn bare_cantilever_limit() {
         for i in 0..3 {
             let want = beta[i] * beta[i] * c;
             // Rotatory inertia (ρ I_zB) lowers the Ritz value slightly.
-            assert!(rel(f[i], want) < tol[i], "N={n} mode {}: {} vs {want}", i + 1, f[i]);
+            assert!(
+                rel(f[i], want) < tol[i],
+                "N={n} mode {}: {} vs {want}",
+                i + 1,
+                f[i]
+            );
         }
     }
 }
 
 /// The frozen-κ linear model of `BeamMatrices`, integrated by the test's own
 /// RK4: state [y_S, ẏ_S, q, q̇], first-order drive.
-fn frozen_rk4(
-    p: &Params,
-    bm: &BeamMatrices,
-    x: &mut Vec<f64>,
-    v_S: f64,
-    dt: f64,
-    substeps: usize,
-) {
+fn frozen_rk4(p: &Params, bm: &BeamMatrices, x: &mut [f64], v_S: f64, dt: f64, substeps: usize) {
     let n = bm.m_qq.nrows();
     let minv = bm.m_qq.clone().try_inverse().unwrap();
     let f = |x: &[f64]| -> Vec<f64> {
@@ -172,7 +215,11 @@ fn frozen_rk4(
 fn v_profile(k: usize) -> f64 {
     // A fast smooth move: sin² ramp to 2.5 m/s in 0.3 s, cruise, down again.
     let t = k as f64 * TS_DEFAULT;
-    let ramp = |s: f64| (std::f64::consts::FRAC_PI_2 * s.clamp(0.0, 1.0)).sin().powi(2);
+    let ramp = |s: f64| {
+        (std::f64::consts::FRAC_PI_2 * s.clamp(0.0, 1.0))
+            .sin()
+            .powi(2)
+    };
     2.5 * (ramp(t / 0.3) - ramp((t - 0.6) / 0.3))
 }
 
@@ -204,8 +251,10 @@ fn cage_still_matches_frozen_kappa_model() {
 
 #[test]
 fn n1_with_cage_still_matches_design_plant() {
+    // κ = 0 and 1 only: there eq. (5) as printed (`DesignPlant`) and the
+    // energy agree; in between they differ by the m22 term (see above).
     let p = Params::lab_rig();
-    for kappa in [0.0, 0.45, 1.0] {
+    for kappa in [0.0, 1.0] {
         let mut tp = truth(p, 1, 10, kappa * p.l);
         let mut dp = DesignPlant::new(p, 0.0, kappa * p.l, 10).unwrap();
         let mut worst: f64 = 0.0;
@@ -232,9 +281,12 @@ fn n1_with_cage_still_matches_design_plant() {
 #[test]
 fn energy_is_conserved_without_damping_and_inputs() {
     let p = Params::lab_rig().with("k_d", 0.0).unwrap();
-    for (modes, substeps) in [(1, 10), (3, 40), (6, 10)] {
+    // Enough sub-steps for RK4 to resolve the highest (stiff) Ritz mode; the
+    // stability guard alone keeps N = 6 stable, not energy-accurate to 1e-7.
+    for (modes, substeps) in [(1, 10), (3, 40), (6, 400)] {
         let mut tp = truth(p, modes, substeps, 0.4 * p.l);
-        tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad).unwrap();
+        tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad)
+            .unwrap();
         // Give the higher modes energy too.
         let mut s = tp.truth_state();
         for i in 0..modes {
@@ -296,10 +348,12 @@ impl Lagrangian<'_> {
         });
         let axial = |x: f64, cage: bool| {
             let s = self.v(1, x, q);
-            let load = p.rho * p.A * p.g * (l - x) + p.m_E * p.g + if cage { p.m_K * p.g } else { 0.0 };
+            let load =
+                p.rho * p.A * p.g * (l - x) + p.m_E * p.g + if cage { p.m_K * p.g } else { 0.0 };
             0.5 * load * s * s
         };
-        let geo = simpson(0.0, xk, ni, |x| axial(x, true)) + simpson(xk, l, ni, |x| axial(x, false));
+        let geo =
+            simpson(0.0, xk, ni, |x| axial(x, true)) + simpson(xk, l, ni, |x| axial(x, false));
         t - (bend - geo)
     }
     /// ∂L/∂q̇ and ∂L/∂q by central differences (exact for a quadratic L).
@@ -336,12 +390,19 @@ fn moving_cage_satisfies_euler_lagrange_independently() {
         .unwrap();
     let n = 3;
     let mut tp = truth(p, n, 4, 0.3 * p.l);
-    tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad).unwrap();
+    tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad)
+        .unwrap();
     let mut s = tp.truth_state();
     s.x_K_dot = 1.5;
     s.q_dot = [0.05, -0.01, 0.002, 0.0, 0.0, 0.0];
     tp.set_state(&s).unwrap();
-    let lag = Lagrangian { p, b: tp.basis(), n }.b.clone();
+    let lag = Lagrangian {
+        p,
+        b: tp.basis(),
+        n,
+    }
+    .b
+    .clone();
     let lag = Lagrangian { p, b: &lag, n };
     let dt = 2e-5;
     let (v_S, v_K) = (1.0, 2.0);
@@ -362,17 +423,23 @@ fn moving_cage_satisfies_euler_lagrange_independently() {
     let b = lag.b;
     let xk = s1.x_K;
     let (a, bb, c, dd) = (b.eval(0, xk), b.eval(1, xk), b.eval(2, xk), b.eval(3, xk));
-    let dotn = |u: &[f64; 6], v: &[f64; 6]| u.iter().zip(v).take(n).map(|(u, v)| u * v).sum::<f64>();
+    let dotn =
+        |u: &[f64; 6], v: &[f64; 6]| u.iter().zip(v).take(n).map(|(u, v)| u * v).sum::<f64>();
     let xkd = s1.x_K_dot;
     let xkdd = (v_K - xkd) / p.T_1x;
-    let s_k = 2.0 * xkd * dotn(&bb, &s1.q_dot) + xkd * xkd * dotn(&c, &s1.q) + xkdd * dotn(&bb, &s1.q);
-    let s_t = 2.0 * xkd * dotn(&c, &s1.q_dot) + xkd * xkd * dotn(&dd, &s1.q) + xkdd * dotn(&c, &s1.q);
+    let s_k =
+        2.0 * xkd * dotn(&bb, &s1.q_dot) + xkd * xkd * dotn(&c, &s1.q) + xkdd * dotn(&bb, &s1.q);
+    let s_t =
+        2.0 * xkd * dotn(&c, &s1.q_dot) + xkd * xkd * dotn(&dd, &s1.q) + xkdd * dotn(&c, &s1.q);
     for i in 0..n {
         let dp = (p2[i] - p0[i]) / (2.0 * dt);
         let damp: f64 = (0..n).map(|j| d[(i, j)] * s1.q_dot[j]).sum();
         let residual = dp - gq1[i] + damp;
         let moving = (p.m_K * a[i] * s_k + p.theta_K * bb[i] * s_t).abs();
-        assert!(moving > 1e-2, "mode {i}: the moving-cage terms are not negligible ({moving})");
+        assert!(
+            moving > 1e-2,
+            "mode {i}: the moving-cage terms are not negligible ({moving})"
+        );
         assert!(
             residual.abs() < 1e-4 * dp.abs().max(moving),
             "mode {i}: residual {residual}, d/dt p = {dp}, moving-cage terms {moving}"
@@ -411,11 +478,15 @@ fn halving_the_substep_changes_a_fast_move_by_less_than_1_percent() {
 fn state_reporting_and_tip_deflection() {
     let p = Params::lab_rig();
     let mut tp = truth(p, 4, 10, 0.5 * p.l);
-    tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad).unwrap();
+    tp.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad)
+        .unwrap();
     assert!((tp.tip_deflection() - 0.01).abs() < 1e-15);
     let q = tp.modal_coordinates().to_vec();
     assert_eq!(q.len(), 4);
-    assert!(q[1..].iter().any(|v| v.abs() > 1e-7), "a tip load bends the higher functions");
+    assert!(
+        q[1..].iter().any(|v| v.abs() > 1e-7),
+        "a tip load bends the higher functions"
+    );
     assert!(tp.modal_velocities().iter().all(|v| *v == 0.0));
     let s = tp.state();
     assert_eq!(s.v_1, q[0]);
@@ -426,14 +497,25 @@ fn state_reporting_and_tip_deflection() {
     let c = tp.basis().eval(2, 0.0);
     let g: f64 = c.iter().zip(&q).map(|(c, q)| c * q).sum::<f64>() / c[0];
     assert!((tp.gauge_deflection() - g).abs() < 1e-15);
-    assert!((tp.gauge_deflection() - q[0]).abs() > 1e-6, "higher modes visible");
+    // The static tip-load shape is nearly φ₁ itself; put in a higher mode.
+    let mut s2 = tp.truth_state();
+    s2.q[1] += 1e-3;
+    tp.set_state(&s2).unwrap();
+    let g2: f64 = c.iter().zip(&s2.q).map(|(c, q)| c * q).sum::<f64>() / c[0];
+    assert!((tp.gauge_deflection() - g2).abs() < 1e-15);
+    assert!(
+        (tp.gauge_deflection() - s2.q[0]).abs() > 1e-4,
+        "higher modes visible"
+    );
     // q₁ only.
-    tp.set_tip_deflection(0.01, DeflectionShape::FirstRitzOnly).unwrap();
+    tp.set_tip_deflection(0.01, DeflectionShape::FirstRitzOnly)
+        .unwrap();
     assert_eq!(tp.modal_coordinates(), &[0.01, 0.0, 0.0, 0.0]);
     assert!((tp.gauge_deflection() - 0.01).abs() < 1e-15);
     // N = 1: both shapes agree.
     let mut t1 = truth(p, 1, 10, 0.0);
-    t1.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad).unwrap();
+    t1.set_tip_deflection(0.01, DeflectionShape::StaticTipLoad)
+        .unwrap();
     assert!((t1.modal_coordinates()[0] - 0.01).abs() < 1e-15);
 }
 
@@ -444,7 +526,8 @@ fn undamped_free_decay_has_the_clamped_frequency() {
     let p = Params::lab_rig().with("k_d", 0.0).unwrap();
     let mut tp = truth(p, 1, 10, 0.5 * p.l);
     let f = tp.frequencies(0.5).unwrap()[0];
-    tp.set_tip_deflection(0.01, DeflectionShape::FirstRitzOnly).unwrap();
+    tp.set_tip_deflection(0.01, DeflectionShape::FirstRitzOnly)
+        .unwrap();
     let mut crossings = 0;
     let mut last = tp.state().v_1;
     let steps = 2000;
@@ -497,7 +580,10 @@ fn invalid_inputs_are_errors_naming_the_field() {
         substeps: 0,
         ..TruthConfig::default()
     };
-    assert!(TruthPlant::new(p, cfg, 0.0, 0.5).unwrap_err().to_string().contains("substeps"));
+    assert!(TruthPlant::new(p, cfg, 0.0, 0.5)
+        .unwrap_err()
+        .to_string()
+        .contains("substeps"));
     let cfg = TruthConfig {
         drive: Drive::SecondOrder {
             omega: -1.0,
@@ -505,12 +591,23 @@ fn invalid_inputs_are_errors_naming_the_field() {
         },
         ..TruthConfig::default()
     };
-    assert!(TruthPlant::new(p, cfg, 0.0, 0.5).unwrap_err().to_string().contains("omega"));
+    assert!(TruthPlant::new(p, cfg, 0.0, 0.5)
+        .unwrap_err()
+        .to_string()
+        .contains("omega"));
     let e = TruthPlant::new(p, TruthConfig::default(), 0.0, 2.0).unwrap_err();
     assert!(e.to_string().contains("x_K"), "{e}");
     let mut tp = truth(p, 3, 10, 1.79);
-    assert!(tp.step(f64::NAN, 0.0, TS_DEFAULT).unwrap_err().to_string().contains("v_S"));
-    assert!(tp.step(0.0, 0.0, 0.0).unwrap_err().to_string().contains("dt"));
+    assert!(tp
+        .step(f64::NAN, 0.0, TS_DEFAULT)
+        .unwrap_err()
+        .to_string()
+        .contains("v_S"));
+    assert!(tp
+        .step(0.0, 0.0, 0.0)
+        .unwrap_err()
+        .to_string()
+        .contains("dt"));
     assert!(tp.frequencies(1.5).is_err());
     // The cage leaves the beam: error, state unchanged.
     let before = tp.truth_state();

@@ -1,0 +1,243 @@
+//! The decentralised controller of section 3 and 4.4 and its control cycle.
+//!
+//! - Vertical axis, eq. (16): v_K = K_R (x_Kd − x_K) + ẋ_Kd + T_1x ẍ_Kd.
+//! - Horizontal axis: the terminal-state MPC of mpc-core on the Euler-
+//!   discretised design model (42), started from the reference input vector
+//!   u^(d) (warm start (b), eq. 35-37) with the desired state x_d (53) at
+//!   the end of the horizon; v_S = v\[0\] (37).
+//!
+//! # Memory
+//! [`Controller::new`] allocates the reference (trajectory length plus one
+//! horizon), the MPC's workspace and two input vectors of length M.
+//! [`Controller::cycle`] allocates nothing (a test proves it with a counting
+//! allocator) and is deterministic.
+
+use crate::config::{ControllerConfig, Scheduling, WarmStart};
+use crate::error::ControlError;
+use crate::reference::{discrete_model, Reference};
+use mpc_core::{LtvModel, StepInfo, TerminalMpc};
+use nalgebra::Vector4;
+use rf_model::Params;
+use rf_traj::Trajectory;
+
+/// The state the controller acts on (measured, or estimated by an observer).
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StateMeasurement {
+    /// Carriage position y_S \[m\].
+    pub y_S: f64,
+    /// Tip deflection v_1 \[m\].
+    pub v_1: f64,
+    /// Carriage velocity ẏ_S \[m/s\].
+    pub y_S_dot: f64,
+    /// Deflection rate v̇_1 \[m/s\].
+    pub v_1_dot: f64,
+    /// Cage height x_K \[m\].
+    pub x_K: f64,
+    /// Cage vertical velocity ẋ_K \[m/s\] (not used by (16); kept for observers).
+    pub x_K_dot: f64,
+}
+
+impl StateMeasurement {
+    const NAMES: [&'static str; 6] = ["y_S", "v_1", "y_S_dot", "v_1_dot", "x_K", "x_K_dot"];
+
+    /// The values in field order.
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.y_S,
+            self.v_1,
+            self.y_S_dot,
+            self.v_1_dot,
+            self.x_K,
+            self.x_K_dot,
+        ]
+    }
+
+    /// From values in field order.
+    pub fn from_array(a: [f64; 6]) -> Self {
+        StateMeasurement {
+            y_S: a[0],
+            v_1: a[1],
+            y_S_dot: a[2],
+            v_1_dot: a[3],
+            x_K: a[4],
+            x_K_dot: a[5],
+        }
+    }
+
+    fn check(&self) -> Result<(), ControlError> {
+        for (field, value) in Self::NAMES.iter().zip(self.to_array()) {
+            if !value.is_finite() {
+                return Err(ControlError::NonFiniteMeasurement { field, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The two velocity commands of one cycle and what produced them.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    /// Carriage velocity command v_S \[m/s\] (within ±v_S_max).
+    pub v_S: f64,
+    /// Cage velocity command v_K \[m/s\] (within ±v_K_max).
+    pub v_K: f64,
+    /// The feedforward input u_d of this sample \[m/s\].
+    pub u_d: f64,
+    /// `true` if a command had to be limited.
+    pub saturated: bool,
+    /// The MPC step's diagnostics (`None` with the MPC off).
+    pub mpc: Option<StepInfo>,
+}
+
+/// The decentralised rack-feeder controller for one planned trajectory.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    params: Params,
+    cfg: ControllerConfig,
+    reference: Reference,
+    mpc: TerminalMpc<4>,
+    model: LtvModel<4>,
+    /// The improved input vector v_{k,M} of the last step.
+    v: Vec<f64>,
+    /// The initial input vector for warm start (a).
+    u_shift: Vec<f64>,
+    started: bool,
+}
+
+impl Controller {
+    /// Prepares the controller for `traj` with the design parameters `params`.
+    pub fn new(
+        params: Params,
+        cfg: ControllerConfig,
+        traj: &Trajectory,
+    ) -> Result<Self, ControlError> {
+        let reference = Reference::new(traj, &params, &cfg)?;
+        let m = cfg.horizon;
+        Ok(Controller {
+            params,
+            cfg,
+            reference,
+            mpc: TerminalMpc::new(m, cfg.mpc)?,
+            model: LtvModel::new(m)?,
+            v: vec![0.0; m],
+            u_shift: vec![0.0; m],
+            started: false,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The design parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The precomputed reference.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// The number of samples of the trajectory.
+    pub fn samples(&self) -> usize {
+        self.reference.samples
+    }
+
+    /// The last improved input vector v_{k,M}.
+    pub fn input_vector(&self) -> &[f64] {
+        &self.v
+    }
+
+    /// Swaps in new design parameters (e.g. a new m_K after a pick) and
+    /// recomputes the reference in place. Meant to be called between moves;
+    /// allocates nothing. On error the controller keeps its old parameters.
+    pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
+        params.validate()?;
+        if let Err(e) = self.reference.recompute(&params, &self.cfg) {
+            // Restore the consistent state with the old parameters.
+            self.reference.recompute(&self.params, &self.cfg)?;
+            return Err(e);
+        }
+        self.params = params;
+        Ok(())
+    }
+
+    /// Resets the warm start (e.g. when the controller is switched on).
+    pub fn reset(&mut self) {
+        self.started = false;
+    }
+
+    /// One control cycle at sample `k` (clamped to the last sample past the
+    /// end, where the plan rests) from the measured or estimated state.
+    /// Allocates nothing.
+    pub fn cycle(&mut self, k: usize, meas: &StateMeasurement) -> Result<Command, ControlError> {
+        meas.check()?;
+        let k = k.min(self.reference.samples.saturating_sub(1));
+        let r = &self.reference;
+        let p = &self.params;
+        let cfg = &self.cfg;
+        let m = cfg.horizon;
+
+        // Vertical axis, eq. (16).
+        let xr = r.x[k];
+        let v_K_raw = cfg.K_R * (xr[0] - meas.x_K) + xr[1] + p.T_1x * xr[2];
+
+        // Horizontal axis.
+        let u_d = r.u_d[k];
+        let mut info = None;
+        let v_S_raw = if cfg.mpc_enabled {
+            let kappa = meas.x_K / p.l;
+            if !(0.0..=1.0).contains(&kappa) {
+                return Err(ControlError::MeasuredKappaOutOfRange {
+                    x_K: meas.x_K,
+                    kappa,
+                });
+            }
+            match cfg.scheduling {
+                Scheduling::Frozen => {
+                    let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization)?;
+                    self.model.set_all(&a, &b);
+                }
+                Scheduling::Planned => {
+                    for i in 0..m {
+                        self.model.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
+                    }
+                }
+            }
+            let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
+            let x_d = r.x_d[k + m];
+            let u_init: &[f64] = match cfg.warm_start {
+                WarmStart::Reference => &r.u_d[k..k + m],
+                WarmStart::Shift => {
+                    if self.started {
+                        self.u_shift.copy_from_slice(&self.v);
+                        mpc_core::shift(&mut self.u_shift, r.u_d[k + m - 1]);
+                    } else {
+                        self.u_shift.copy_from_slice(&r.u_d[k..k + m]);
+                    }
+                    &self.u_shift
+                }
+            };
+            let step = self.mpc.step(&self.model, &x0, u_init, &x_d, &mut self.v)?;
+            self.started = true;
+            info = Some(step);
+            self.v[0]
+        } else {
+            u_d
+        };
+
+        let v_S = v_S_raw.clamp(-cfg.v_S_max, cfg.v_S_max);
+        let v_K = v_K_raw.clamp(-cfg.v_K_max, cfg.v_K_max);
+        Ok(Command {
+            v_S,
+            v_K,
+            u_d,
+            saturated: v_S != v_S_raw || v_K != v_K_raw,
+            mpc: info,
+        })
+    }
+}

@@ -1,0 +1,28 @@
+//! # rf-control: the rack feeder's controller, control cycle and closed loop
+//!
+//! Decentralised control (paper section 3, 4.4): P + feedforward for the
+//! vertical axis (16), the terminal-state MPC of `mpc-core` for the
+//! horizontal axis on the κ-scheduled design model of `rf-model`, with the
+//! reference (u_d, x_d, κ) computed ahead from an `rf-traj` trajectory.
+//!
+//! - [`config`]: [`ControllerConfig`] (horizon, μ, η, scheduling, limits …).
+//! - [`reference`]: the precomputed per-sample reference.
+//! - [`controller`]: [`Controller::cycle`], allocation-free.
+//! - [`sim`]: closed-loop simulation against a plant, with sensors, delay
+//!   and the Fig. 8 disturbance.
+//! - [`metrics`]: the figures of a run.
+
+#![allow(non_snake_case)]
+
+pub mod config;
+pub mod controller;
+pub mod error;
+pub mod metrics;
+pub mod reference;
+pub mod sim;
+
+pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
+pub use controller::{Command, Controller, StateMeasurement};
+pub use error::ControlError;
+pub use metrics::Metrics;
+pub use sim::{simulate, simulate_with_plant, Disturbance, SensorConfig, SimConfig, SimResult};

@@ -1,0 +1,204 @@
+//! The reference computed ahead for a known trajectory (paper, after eq. 37):
+//! per sample k the planned κ, the feedforward input u_d (48), the desired
+//! state x_d (53) and, for planned scheduling, the discretised model.
+//!
+//! Everything is allocated in [`Reference::new`] for the trajectory plus one
+//! horizon past its end (the plan holds its final rest value there), and can
+//! be recomputed in place for new parameters ([`Reference::recompute`]).
+
+use crate::config::{ControllerConfig, Discretization, ReferenceMethod};
+use crate::error::ControlError;
+use nalgebra::{Matrix4, Vector4};
+use rf_model::discretize::{euler, zoh};
+use rf_model::feedforward::DesiredStateMap;
+use rf_model::matrices::state_space_unchecked;
+use rf_model::Params;
+use rf_traj::Trajectory;
+
+/// Precomputed per-sample reference; index k is the sample at t_k = t_0 + k t_s.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// y_Kd and derivatives 1..5 per sample.
+    pub y: Vec<[f64; 6]>,
+    /// x_Kd and derivatives 1..2 per sample.
+    pub x: Vec<[f64; 3]>,
+    /// Planned κ = x_Kd / l.
+    pub kappa: Vec<f64>,
+    /// Feedforward input u_d (48) at the planned κ \[m/s\].
+    pub u_d: Vec<f64>,
+    /// Desired state x_d (53) at the planned κ.
+    pub x_d: Vec<Vector4<f64>>,
+    /// Discretised A_y at the planned κ (planned scheduling only, else empty).
+    pub a_d: Vec<Matrix4<f64>>,
+    /// Discretised b_y at the planned κ (planned scheduling only, else empty).
+    pub b_d: Vec<Vector4<f64>>,
+    /// Samples of the trajectory itself (the rest is the horizon's tail).
+    pub samples: usize,
+    t0: f64,
+    ts: f64,
+}
+
+/// The discretised prediction model at κ.
+pub fn discrete_model(
+    p: &Params,
+    kappa: f64,
+    ts: f64,
+    method: Discretization,
+) -> Result<(Matrix4<f64>, Vector4<f64>), ControlError> {
+    let m = state_space_unchecked(p, kappa);
+    Ok(match method {
+        Discretization::Euler => euler(&m.a, &m.b, ts)?,
+        Discretization::Zoh => zoh(&m.a, &m.b, ts)?,
+    })
+}
+
+impl Reference {
+    /// Computes the reference of `traj` for the parameters `p`.
+    pub fn new(
+        traj: &Trajectory,
+        p: &Params,
+        cfg: &ControllerConfig,
+    ) -> Result<Self, ControlError> {
+        cfg.validate()?;
+        traj.validate()?;
+        if (traj.ts - cfg.ts).abs() > 1e-9 * cfg.ts {
+            return Err(ControlError::InvalidConfig {
+                field: "ts",
+                value: cfg.ts,
+                rule: "equal to the trajectory's sampling time",
+            });
+        }
+        let samples = traj.len();
+        let n = samples + cfg.horizon + 1;
+        let planned = cfg.scheduling == crate::config::Scheduling::Planned;
+        let mut r = Reference {
+            y: (0..n).map(|k| traj.y_at_index(k)).collect(),
+            x: (0..n).map(|k| traj.x_at_index(k)).collect(),
+            kappa: vec![0.0; n],
+            u_d: vec![0.0; n],
+            x_d: vec![Vector4::zeros(); n],
+            a_d: if planned {
+                vec![Matrix4::zeros(); n]
+            } else {
+                Vec::new()
+            },
+            b_d: if planned {
+                vec![Vector4::zeros(); n]
+            } else {
+                Vec::new()
+            },
+            samples,
+            t0: traj.t[0],
+            ts: traj.ts,
+        };
+        r.recompute(p, cfg)?;
+        Ok(r)
+    }
+
+    /// Recomputes κ, u_d, x_d (and the planned models) in place for new
+    /// parameters, e.g. a payload change between moves. Allocates nothing.
+    pub fn recompute(&mut self, p: &Params, cfg: &ControllerConfig) -> Result<(), ControlError> {
+        for k in 0..self.y.len() {
+            let x_K = self.x[k][0];
+            let kappa = x_K / p.l;
+            if !(0.0..=1.0).contains(&kappa) {
+                return Err(ControlError::PlannedHeightOutsideBeam {
+                    t: self.time(k),
+                    x_K,
+                    l: p.l,
+                });
+            }
+            let map = DesiredStateMap::new(p, kappa)?;
+            let d = map.eval(&self.y[k]);
+            self.kappa[k] = kappa;
+            self.u_d[k] = d.u_d;
+            self.x_d[k] = d.x_d;
+            if !self.a_d.is_empty() {
+                let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization)?;
+                self.a_d[k] = a;
+                self.b_d[k] = b;
+            }
+        }
+        if cfg.reference == ReferenceMethod::Inverse {
+            self.exact_inverse(p)?;
+        }
+        Ok(())
+    }
+
+    /// Replaces u_d and x_d by the causal exact inverse of the design model
+    /// (beyond the paper): with the cage held exactly on y_Kd, the beam obeys
+    /// its zero dynamics (m22 − c₂M21) v̈_1 + D22 v̇_1 + K22 v_1 = −M21 ÿ_Kd
+    /// (c₂ = κ²(3 − κ)/2 at the planned κ), integrated forward with RK4 at
+    /// t_s; then y_Sd = y_Kd − c₂ v_1d, u_d = ẏ_Sd + T_1y ÿ_Sd. Requires
+    /// m22 − c₂M21 > 0 (minimum phase) along the trajectory.
+    fn exact_inverse(&mut self, p: &Params) -> Result<(), ControlError> {
+        use rf_model::matrices::{d22, k22, m12, m22, ritz_at_cage};
+        for k in 0..self.y.len() {
+            let kappa = self.kappa[k];
+            let mp = m22(p, kappa) - ritz_at_cage(kappa) * m12(p, kappa);
+            if mp <= 0.0 {
+                return Err(ControlError::InvalidConfig {
+                    field: "reference",
+                    value: kappa,
+                    rule: "'inverse' needs a minimum-phase design model (m22 - c2 M21 > 0); \
+                           at this planned kappa it is not: use 'paper'",
+                });
+            }
+        }
+        let h = self.ts;
+        let (mut v, mut vd) = (0.0f64, 0.0f64);
+        let f = |kappa: f64, yddot: f64, v: f64, vd: f64| -> f64 {
+            let c2 = ritz_at_cage(kappa);
+            let mp = m22(p, kappa) - c2 * m12(p, kappa);
+            (-m12(p, kappa) * yddot - d22(p) * vd - k22(p, kappa) * v) / mp
+        };
+        for k in 0..self.y.len() {
+            let kappa = self.kappa[k];
+            let y = self.y[k];
+            let c2 = ritz_at_cage(kappa);
+            let vdd = f(kappa, y[2], v, vd);
+            // ÿ_S = ÿ_K - c2 v̈1 ; u = ẏ_S + T ÿ_S
+            let ys = y[0] - c2 * v;
+            let ysd = y[1] - c2 * vd;
+            let ysdd = y[2] - c2 * vdd;
+            self.u_d[k] = ysd + p.T_1y * ysdd;
+            self.x_d[k] = Vector4::new(ys, v, ysd, vd);
+            // RK4 over one sample with ÿ_K linearly interpolated.
+            let (k2i, y2n) = if k + 1 < self.y.len() {
+                (self.kappa[k + 1], self.y[k + 1][2])
+            } else {
+                (kappa, y[2])
+            };
+            let km = 0.5 * (kappa + k2i);
+            let ym = 0.5 * (y[2] + y2n);
+            let a1 = (vd, vdd);
+            let a2 = (
+                vd + 0.5 * h * a1.1,
+                f(km, ym, v + 0.5 * h * a1.0, vd + 0.5 * h * a1.1),
+            );
+            let a3 = (
+                vd + 0.5 * h * a2.1,
+                f(km, ym, v + 0.5 * h * a2.0, vd + 0.5 * h * a2.1),
+            );
+            let a4 = (vd + h * a3.1, f(k2i, y2n, v + h * a3.0, vd + h * a3.1));
+            v += h / 6.0 * (a1.0 + 2.0 * a2.0 + 2.0 * a3.0 + a4.0);
+            vd += h / 6.0 * (a1.1 + 2.0 * a2.1 + 2.0 * a3.1 + a4.1);
+        }
+        Ok(())
+    }
+
+    /// The time of sample k \[s\].
+    pub fn time(&self, k: usize) -> f64 {
+        self.t0 + k as f64 * self.ts
+    }
+
+    /// The number of stored samples (trajectory + one horizon).
+    pub fn len(&self) -> usize {
+        self.y.len()
+    }
+
+    /// Whether no samples are stored (never, for a valid trajectory).
+    pub fn is_empty(&self) -> bool {
+        self.y.is_empty()
+    }
+}

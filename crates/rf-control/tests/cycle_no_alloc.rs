@@ -1,0 +1,153 @@
+//! A control cycle allocates nothing and is deterministic.
+
+use alloc_counter::{count_allocations, CountingAlloc};
+use rf_control::{
+    simulate, Controller, ControllerConfig, Scheduling, SimConfig, StateMeasurement, WarmStart,
+};
+use rf_model::plant::{DesignPlant, Plant};
+use rf_model::Params;
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+fn closed_loop_cycles(cfg: ControllerConfig) -> (Vec<f64>, u64) {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let mut ctrl = Controller::new(p, cfg, &traj).unwrap();
+    let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).unwrap();
+    let mut out = vec![0.0; 2 * traj.len()];
+    let (_, n) = count_allocations(|| {
+        for k in 0..traj.len() {
+            let s = plant.state();
+            let m = StateMeasurement {
+                y_S: s.y_S,
+                v_1: s.v_1,
+                y_S_dot: s.y_S_dot,
+                v_1_dot: s.v_1_dot,
+                x_K: s.x_K,
+                x_K_dot: s.x_K_dot,
+            };
+            let c = ctrl.cycle(k, &m).unwrap();
+            out[2 * k] = c.v_S;
+            out[2 * k + 1] = c.v_K;
+            plant.step(c.v_S, c.v_K, 0.003).unwrap();
+        }
+    });
+    (out, n)
+}
+
+#[test]
+fn control_cycles_allocate_nothing() {
+    for cfg in [
+        ControllerConfig::default(),
+        ControllerConfig {
+            scheduling: Scheduling::Planned,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            warm_start: WarmStart::Shift,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            mpc_enabled: false,
+            ..ControllerConfig::default()
+        },
+    ] {
+        let (_, n) = closed_loop_cycles(cfg);
+        assert_eq!(n, 0, "{cfg:?}: {n} allocations in the control loop");
+    }
+}
+
+#[test]
+fn payload_update_between_moves_allocates_nothing() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let mut ctrl = Controller::new(p, ControllerConfig::default(), &traj).unwrap();
+    let heavier = p.with("m_K", 12.0).unwrap();
+    let (r, n) = count_allocations(|| ctrl.set_params(heavier));
+    r.unwrap();
+    assert_eq!(n, 0);
+    assert_eq!(ctrl.params().m_K, 12.0);
+    // An invalid update is refused and leaves the controller as it was.
+    let bad = Params { m_K: -1.0, ..p };
+    assert!(ctrl.set_params(bad).is_err());
+    assert_eq!(ctrl.params().m_K, 12.0);
+}
+
+#[test]
+fn closed_loop_is_bit_identical_across_runs() {
+    let (a, _) = closed_loop_cycles(ControllerConfig::default());
+    let (b, _) = closed_loop_cycles(ControllerConfig::default());
+    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    // The same holds for a noisy simulation with a fixed seed.
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let sim = SimConfig {
+        sensors: rf_control::SensorConfig::RIG,
+        delay_steps: 1,
+        seed: 42,
+        ..SimConfig::default()
+    };
+    let r1 = simulate(&traj, &p, &ControllerConfig::default(), &sim).unwrap();
+    let r2 = simulate(&traj, &p, &ControllerConfig::default(), &sim).unwrap();
+    assert!(r1
+        .y_K
+        .iter()
+        .zip(&r2.y_K)
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(r1
+        .u_y
+        .iter()
+        .zip(&r2.u_y)
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
+    let r3 = simulate(
+        &traj,
+        &p,
+        &ControllerConfig::default(),
+        &SimConfig { seed: 43, ..sim },
+    )
+    .unwrap();
+    assert!(
+        r1.y_K != r3.y_K,
+        "a different seed must give different noise"
+    );
+}
+
+#[test]
+fn bad_measurements_and_configs_are_errors() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let mut ctrl = Controller::new(p, ControllerConfig::default(), &traj).unwrap();
+    let m = StateMeasurement {
+        x_K: 0.45,
+        v_1: f64::NAN,
+        ..StateMeasurement::default()
+    };
+    let e = ctrl.cycle(0, &m).unwrap_err();
+    assert!(e.to_string().contains("v_1"), "{e}");
+    let m = StateMeasurement {
+        x_K: 2.5,
+        ..StateMeasurement::default()
+    };
+    assert!(ctrl.cycle(0, &m).unwrap_err().to_string().contains("kappa"));
+    for cfg in [
+        ControllerConfig {
+            horizon: 0,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            K_R: -1.0,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            v_S_max: 0.0,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            ts: 0.004,
+            ..ControllerConfig::default()
+        },
+    ] {
+        assert!(Controller::new(p, cfg, &traj).is_err(), "{cfg:?}");
+    }
+}
