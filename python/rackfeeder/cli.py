@@ -29,6 +29,122 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+METRIC_COLUMNS = [
+    ("max_abs_e_y_motion", "max|e_y| motion"),
+    ("max_abs_e_y_rest", "max|e_y| rest"),
+    ("max_abs_e_y_arrived", "max|e_y| arrived"),
+    ("max_abs_e_x", "max|e_x|"),
+    ("rms_e_y", "rms e_y"),
+    ("residual_v_1", "max|v_1| rest"),
+]
+
+
+def metrics_table(runs: dict[str, rf.SimResult]) -> str:
+    """A Markdown table of the metrics in mm, one row per run."""
+    head = "| controller | " + " | ".join(f"{c} [mm]" for _, c in METRIC_COLUMNS)
+    head += " | max|u_y| [m/s] | cycle p50 / p99 [us] |"
+    lines = [head, "|" + "---|" * (len(METRIC_COLUMNS) + 3)]
+    for name, r in runs.items():
+        m = r.metrics
+        ct = r.cycle_time_percentiles()
+        cells = " | ".join(f"{1e3 * m[k]:.4f}" for k, _ in METRIC_COLUMNS)
+        lines.append(
+            f"| {name} | {cells} | {m['max_abs_u_y']:.3f} | "
+            f"{1e6 * ct['p50']:.2f} / {1e6 * ct['p99']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def _settling_time(r: rf.SimResult, t_from: float, level: float) -> float | None:
+    """Time after ``t_from`` from which |v_1| stays below ``level``."""
+    import numpy as np
+
+    idx = np.nonzero((r.t >= t_from) & (np.abs(r.v_1) >= level))[0]
+    if idx.size == 0:
+        return 0.0
+    last = idx[-1]
+    if last + 1 >= r.t.size:
+        return None
+    return float(r.t[last + 1] - t_from)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from rackfeeder import plots
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    p = rf.Params.from_toml(args.params) if args.params else rf.Params.lab_rig()
+    traj = rf.scenarios.paper(p)
+    print(f"rackfeeder demo: paper scenario ({traj.duration:.2f} s, {len(traj)} samples of 3 ms)")
+    configs = {
+        "MPC M=35 frozen (paper)": rf.ControllerConfig(),
+        "MPC M=35 planned": rf.ControllerConfig(scheduling="planned"),
+        "MPC M=35 exact-inverse ref.": rf.ControllerConfig(reference="inverse"),
+        "feedforward only": rf.ControllerConfig(mpc=False),
+    }
+    runs = {}
+    t0 = time.perf_counter()
+    for i, (name, cfg) in enumerate(configs.items(), 1):
+        print(f"  [{i}/{len(configs) + 2}] {name} ...", flush=True)
+        runs[name] = rf.simulate(traj, params=p, controller=cfg)
+    # Fig. 8: the beam deflected by 10 mm at rest at kappa = 0.5.
+    t_on, v0 = 1.0, 0.010
+    rest = rf.plan_moves([(0.5, 0.5 * p.l)], dwell=22.0)
+    print(f"  [{len(configs) + 1}/{len(configs) + 2}] disturbance, control on at {t_on} s ...")
+    on = rf.simulate(rest, params=p, plant=rf.PlantConfig(disturbance_v_1=v0, disturbance_t_on=t_on))
+    print(f"  [{len(configs) + 2}/{len(configs) + 2}] disturbance, control off ...")
+    off = rf.simulate(
+        rest, params=p, plant=rf.PlantConfig(disturbance_v_1=v0, disturbance_t_on=float("inf"))
+    )
+    elapsed = time.perf_counter() - t0
+    table = metrics_table(runs)
+    settle_on = _settling_time(on, t_on, 0.05 * v0)
+    settle_off = _settling_time(off, 0.0, 0.05 * v0)
+    dist = (
+        f"Disturbance (Fig. 8): v_1(0) = {1e3 * v0:g} mm at kappa = 0.5. With control on at "
+        f"{t_on:g} s, |v_1| < 5 % after {settle_on:.3f} s (max |v_S| {on.metrics['max_abs_u_y']:.3f}"
+        " m/s); without control: "
+        + (f"after {settle_off:.1f} s" if settle_off is not None else "not within 22 s")
+        + "."
+    )
+    print()
+    print(table)
+    print()
+    print(dist)
+    figs = [
+        plots.fig4_trajectories(runs["MPC M=35 frozen (paper)"], out / "fig4_trajectories.png"),
+        plots.fig5_6_errors(runs, out / "fig5_6_errors.png"),
+        plots.fig7_bending(runs["MPC M=35 frozen (paper)"], out / "fig7_bending.png"),
+        plots.fig8_disturbance(on, off, t_on, out / "fig8_disturbance.png"),
+    ]
+    report = out / "report.md"
+    report.write_text(
+        "# rackfeeder demo\n\n"
+        "Paper scenario (Fig. 4) on the design-model plant, `lab_rig` (representative "
+        "parameters), exact model, no noise, no delay. Metrics are defined in "
+        "`rackfeeder.simulation`.\n\n"
+        + table
+        + "\n\n"
+        + dist
+        + "\n\n"
+        + "\n".join(f"![{f.stem}]({f.name})" for f in figs)
+        + f"\n\nSimulated in {elapsed:.2f} s.\n"
+    )
+    print(f"\nwrote {report} and {len(figs)} figures to {out}/ (simulations took {elapsed:.2f} s)")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from rackfeeder.runconfig import run_from_toml
+
+    res = run_from_toml(args.config)
+    print(metrics_table({args.config: res}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rackfeeder",
@@ -40,6 +156,13 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--params", help="parameter TOML file (default: the embedded lab_rig)")
     m.add_argument("--kappa", default="0,0.25,0.5,0.75,1", help="comma-separated kappa values")
     m.set_defaults(func=_cmd_model)
+    d = sub.add_parser("demo", help="the paper scenario in closed loop: metrics, figures, report")
+    d.add_argument("--out", default="rackfeeder-demo", help="output folder (default ./rackfeeder-demo)")
+    d.add_argument("--params", help="parameter TOML file (default: the embedded lab_rig)")
+    d.set_defaults(func=_cmd_demo)
+    s = sub.add_parser("simulate", help="run a closed-loop simulation from a TOML run file")
+    s.add_argument("--config", required=True, help="run configuration (see docs/simulate.md)")
+    s.set_defaults(func=_cmd_simulate)
     return parser
 
 
