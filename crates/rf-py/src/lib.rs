@@ -7,10 +7,12 @@
 
 use pyo3::prelude::*;
 
+mod control;
 mod convert;
 mod errors;
 mod model;
 mod mpc;
+mod plant;
 mod traj;
 
 #[pymodule]
@@ -20,5 +22,7 @@ fn _rackfeeder(m: &Bound<'_, PyModule>) -> PyResult<()> {
     model::register(m)?;
     mpc::register(m)?;
     traj::register(m)?;
+    control::register(m)?;
+    plant::register(m)?;
     Ok(())
 }

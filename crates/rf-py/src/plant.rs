@@ -1,0 +1,418 @@
+//! Bindings of the truth plant and the rig's sensors (`rf_model::truth`,
+//! `rf_model::sensors`): `Plant` (a `SensedPlant`) and `Measurement`.
+//! Conversion and error mapping only.
+
+use crate::errors::{model_err, value_error};
+use crate::model::PyParams;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rf_model::plant::Plant;
+use rf_model::{
+    ChannelNoise, DeflectionShape, Drive, Measurement, Params, SensedPlant, SensorConfig,
+    TruthConfig, TruthPlant, MAX_MODES,
+};
+
+/// One measurement of the rig's sensors (noisy, quantised, delayed).
+#[pyclass(name = "Measurement", module = "rackfeeder._rackfeeder", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyMeasurement {
+    inner: Measurement,
+}
+
+#[pymethods]
+impl PyMeasurement {
+    /// Carriage position [m].
+    #[getter(y_S)]
+    fn y_s(&self) -> f64 {
+        self.inner.y_S
+    }
+
+    /// Cage height [m].
+    #[getter(x_K)]
+    fn x_k(&self) -> f64 {
+        self.inner.x_K
+    }
+
+    /// Strain-gauge bending as the equivalent tip deflection of φ₁ [m].
+    #[getter(v_1_gauge)]
+    fn v_1_gauge(&self) -> f64 {
+        self.inner.v_1_gauge
+    }
+
+    /// Alias of `v_1_gauge` (the measured v_1) [m].
+    #[getter(v_1)]
+    fn v_1(&self) -> f64 {
+        self.inner.v_1_gauge
+    }
+
+    /// The time the sample was taken [s] (lags the present by the delay).
+    #[getter(t)]
+    fn t(&self) -> f64 {
+        self.inner.t
+    }
+
+    /// `{"y_S", "x_K", "v_1", "v_1_gauge", "t"}`.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("y_S", self.inner.y_S)?;
+        d.set_item("x_K", self.inner.x_K)?;
+        d.set_item("v_1", self.inner.v_1_gauge)?;
+        d.set_item("v_1_gauge", self.inner.v_1_gauge)?;
+        d.set_item("t", self.inner.t)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let m = &self.inner;
+        format!(
+            "Measurement(y_S={:?}, x_K={:?}, v_1_gauge={:?}, t={:?})",
+            m.y_S, m.x_K, m.v_1_gauge, m.t
+        )
+    }
+}
+
+/// The truth plant (N Ritz functions, moving-cage terms kept) sampled by the
+/// rig's sensors every `ts`: `meas = plant.step(v_S, v_K)`.
+#[pyclass(name = "Plant", module = "rackfeeder._rackfeeder")]
+pub struct PyPlant {
+    inner: SensedPlant,
+}
+
+fn drive_from(name: &str, omega: Option<f64>, zeta: Option<f64>) -> PyResult<Drive> {
+    match name {
+        "first_order" => {
+            if omega.is_some() || zeta.is_some() {
+                return Err(value_error(
+                    "drive_omega / drive_zeta are only for drive=\"second_order\"",
+                ));
+            }
+            Ok(Drive::FirstOrder)
+        }
+        "second_order" => {
+            let omega = omega.ok_or_else(|| {
+                value_error("drive=\"second_order\" needs drive_omega [rad/s] (> 0)")
+            })?;
+            Ok(Drive::SecondOrder {
+                omega,
+                zeta: zeta.unwrap_or(0.7),
+            })
+        }
+        other => Err(value_error(format!(
+            "drive must be \"first_order\" or \"second_order\", got {other:?}"
+        ))),
+    }
+}
+
+fn shape_from(name: &str) -> PyResult<DeflectionShape> {
+    match name {
+        "static_tip_load" => Ok(DeflectionShape::StaticTipLoad),
+        "first_ritz_only" => Ok(DeflectionShape::FirstRitzOnly),
+        other => Err(value_error(format!(
+            "shape must be \"static_tip_load\" or \"first_ritz_only\", got {other:?}"
+        ))),
+    }
+}
+
+fn dmatrix_to_py<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+/// Reads an optional length-N coordinate vector into a padded array.
+fn read_modal(
+    name: &str,
+    v: Option<Vec<f64>>,
+    n: usize,
+    current: [f64; MAX_MODES],
+) -> PyResult<[f64; MAX_MODES]> {
+    let Some(v) = v else {
+        return Ok(current);
+    };
+    if v.len() != n {
+        return Err(value_error(format!(
+            "{name} must have length modes = {n}, got {}",
+            v.len()
+        )));
+    }
+    let mut out = [0.0; MAX_MODES];
+    out[..n].copy_from_slice(&v);
+    Ok(out)
+}
+
+impl PyPlant {
+    fn truth(&self) -> &TruthPlant {
+        self.inner.truth()
+    }
+
+    fn kappa_or_present(&self, kappa: Option<f64>) -> f64 {
+        kappa.unwrap_or_else(|| self.truth().state().x_K / self.truth().length())
+    }
+}
+
+#[pymethods]
+impl PyPlant {
+    /// A plant at rest at (y_S, x_K). `params`: the plant's own `Params`
+    /// (default `Params.lab_rig()`), possibly mismatched against the
+    /// controller's. Noise σ and quanta in metres (see docs/truth-plant.md).
+    #[new]
+    #[pyo3(signature = (
+        params=None, *, modes=3, noise=true, delay_steps=1, seed=0, ts=0.003,
+        y_S=0.0, x_K=0.45, drive="first_order", drive_omega=None, drive_zeta=None,
+        substeps=10, sigma_y=5e-6, quantum_y=10e-6, sigma_x=5e-6, quantum_x=10e-6,
+        sigma_gauge=20e-6, quantum_gauge=0.0
+    ))]
+    #[allow(non_snake_case)]
+    fn new(
+        params: Option<PyParams>,
+        modes: usize,
+        noise: bool,
+        delay_steps: usize,
+        seed: u64,
+        ts: f64,
+        y_S: f64,
+        x_K: f64,
+        drive: &str,
+        drive_omega: Option<f64>,
+        drive_zeta: Option<f64>,
+        substeps: usize,
+        sigma_y: f64,
+        quantum_y: f64,
+        sigma_x: f64,
+        quantum_x: f64,
+        sigma_gauge: f64,
+        quantum_gauge: f64,
+    ) -> PyResult<Self> {
+        let p = params.map(|p| p.inner).unwrap_or_else(Params::lab_rig);
+        let cfg = TruthConfig {
+            modes,
+            drive: drive_from(drive, drive_omega, drive_zeta)?,
+            substeps,
+        };
+        let plant = TruthPlant::new(p, cfg, y_S, x_K).map_err(model_err)?;
+        let sensors = SensorConfig {
+            carriage: ChannelNoise {
+                sigma: sigma_y,
+                quantum: quantum_y,
+            },
+            cage: ChannelNoise {
+                sigma: sigma_x,
+                quantum: quantum_x,
+            },
+            gauge: ChannelNoise {
+                sigma: sigma_gauge,
+                quantum: quantum_gauge,
+            },
+            delay_steps,
+            noise,
+            seed,
+        };
+        let inner = SensedPlant::new(plant, sensors, ts).map_err(model_err)?;
+        Ok(PyPlant { inner })
+    }
+
+    /// Holds the velocity commands (v_S, v_K) [m/s] for one `ts`, then returns
+    /// the measurement available at the new time (taken `delay_steps` ago).
+    /// On error the plant is unchanged.
+    #[allow(non_snake_case)]
+    fn step(&mut self, v_S: f64, v_K: f64) -> PyResult<PyMeasurement> {
+        self.inner
+            .step(v_S, v_K)
+            .map(|inner| PyMeasurement { inner })
+            .map_err(model_err)
+    }
+
+    /// The measurement available now (without stepping).
+    #[getter]
+    fn measurement(&self) -> PyMeasurement {
+        PyMeasurement {
+            inner: self.inner.measurement(),
+        }
+    }
+
+    /// The true state: a dict with t, y_S, y_S_dot, y_S_ddot, x_K, x_K_dot,
+    /// v_1 (= q₁), v_1_dot, y_K (all modes), tip, v_1_gauge (noise-free),
+    /// energy, q and q_dot (numpy, length `modes`).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let tp = self.truth();
+        let s = tp.truth_state();
+        let ps = tp.state();
+        let d = PyDict::new(py);
+        d.set_item("t", self.inner.time())?;
+        d.set_item("y_S", s.y_S)?;
+        d.set_item("y_S_dot", s.y_S_dot)?;
+        d.set_item("y_S_ddot", s.y_S_ddot)?;
+        d.set_item("x_K", s.x_K)?;
+        d.set_item("x_K_dot", s.x_K_dot)?;
+        d.set_item("v_1", ps.v_1)?;
+        d.set_item("v_1_dot", ps.v_1_dot)?;
+        d.set_item("y_K", ps.y_K)?;
+        d.set_item("tip", tp.tip_deflection())?;
+        d.set_item("v_1_gauge", tp.gauge_deflection())?;
+        d.set_item("energy", tp.energy())?;
+        d.set_item("q", PyArray1::from_slice(py, tp.modal_coordinates()))?;
+        d.set_item("q_dot", PyArray1::from_slice(py, tp.modal_velocities()))?;
+        Ok(d)
+    }
+
+    /// Sets parts of the true state (keywords left out keep their value);
+    /// `q`, `q_dot` have length `modes`. The change reaches the measurements
+    /// after the delay. `y_S_ddot` is used by the second-order drive only.
+    #[pyo3(signature = (*, y_S=None, y_S_dot=None, y_S_ddot=None, x_K=None, x_K_dot=None, q=None, q_dot=None))]
+    #[allow(non_snake_case)]
+    fn set_state(
+        &mut self,
+        y_S: Option<f64>,
+        y_S_dot: Option<f64>,
+        y_S_ddot: Option<f64>,
+        x_K: Option<f64>,
+        x_K_dot: Option<f64>,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<()> {
+        let n = self.truth().modes();
+        let mut s = self.truth().truth_state();
+        s.y_S = y_S.unwrap_or(s.y_S);
+        s.y_S_dot = y_S_dot.unwrap_or(s.y_S_dot);
+        s.y_S_ddot = y_S_ddot.unwrap_or(s.y_S_ddot);
+        s.x_K = x_K.unwrap_or(s.x_K);
+        s.x_K_dot = x_K_dot.unwrap_or(s.x_K_dot);
+        s.q = read_modal("q", q, n, s.q)?;
+        s.q_dot = read_modal("q_dot", q_dot, n, s.q_dot)?;
+        self.inner.truth_mut().set_state(&s).map_err(model_err)
+    }
+
+    /// Deflects the beam at rest: tip deflection v(l) = `delta` [m], q̇ = 0.
+    /// `shape`: "static_tip_load" (K(κ) q ∝ φ(l), default) or "first_ritz_only".
+    #[pyo3(signature = (delta, shape="static_tip_load"))]
+    fn set_tip_deflection(&mut self, delta: f64, shape: &str) -> PyResult<()> {
+        let shape = shape_from(shape)?;
+        self.inner
+            .truth_mut()
+            .set_tip_deflection(delta, shape)
+            .map_err(model_err)
+    }
+
+    /// The first `modes` bending frequencies [Hz] with the carriage clamped
+    /// (velocity-controlled), at `kappa` (default: the present cage height).
+    #[pyo3(signature = (kappa=None))]
+    fn frequencies<'py>(
+        &self,
+        py: Python<'py>,
+        kappa: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = self
+            .truth()
+            .frequencies(self.kappa_or_present(kappa))
+            .map_err(model_err)?;
+        Ok(PyArray1::from_vec(py, f))
+    }
+
+    /// The first `modes` bending frequencies [Hz] with a free carriage.
+    #[pyo3(signature = (kappa=None))]
+    fn frequencies_free<'py>(
+        &self,
+        py: Python<'py>,
+        kappa: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = self
+            .truth()
+            .frequencies_free(self.kappa_or_present(kappa))
+            .map_err(model_err)?;
+        Ok(PyArray1::from_vec(py, f))
+    }
+
+    /// The assembled beam matrices at `kappa`: a dict with M_yy (float),
+    /// M_qy (N,), M_qq, D, K, K_elastic (N, N).
+    #[pyo3(signature = (kappa=None))]
+    fn matrices<'py>(&self, py: Python<'py>, kappa: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
+        let bm = self
+            .truth()
+            .matrices(self.kappa_or_present(kappa))
+            .map_err(model_err)?;
+        let d = PyDict::new(py);
+        d.set_item("M_yy", bm.m_yy)?;
+        d.set_item("M_qy", PyArray1::from_slice(py, bm.m_qy.as_slice()))?;
+        d.set_item("M_qq", dmatrix_to_py(py, &bm.m_qq))?;
+        d.set_item("D", dmatrix_to_py(py, &bm.d))?;
+        d.set_item("K", dmatrix_to_py(py, &bm.k))?;
+        d.set_item("K_elastic", dmatrix_to_py(py, &bm.k_elastic))?;
+        Ok(d)
+    }
+
+    /// The Ritz functions' k-th x-derivative (k = 0..3) at heights `x` [m]:
+    /// an array (len(x), modes).
+    fn ritz<'py>(
+        &self,
+        py: Python<'py>,
+        k: usize,
+        x: Vec<f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if k > 3 {
+            return Err(value_error(format!(
+                "derivative order k must be 0..3, got {k}"
+            )));
+        }
+        let n = self.truth().modes();
+        let b = self.truth().basis();
+        let rows: Vec<[f64; MAX_MODES]> = x.iter().map(|x| b.eval(k, *x)).collect();
+        Ok(Array2::from_shape_fn((x.len(), n), |(i, j)| rows[i][j]).into_pyarray(py))
+    }
+
+    /// Present time [s].
+    #[getter]
+    fn t(&self) -> f64 {
+        self.inner.time()
+    }
+
+    /// Sampling time [s].
+    #[getter]
+    fn ts(&self) -> f64 {
+        self.inner.ts()
+    }
+
+    /// Number of Ritz functions N.
+    #[getter]
+    fn modes(&self) -> usize {
+        self.truth().modes()
+    }
+
+    /// RK4 sub-steps per sample actually used (>= the configured minimum).
+    #[getter]
+    fn substeps(&self) -> usize {
+        self.truth().substeps_for(self.inner.ts())
+    }
+
+    /// The measurement delay in samples.
+    #[getter]
+    fn delay_steps(&self) -> usize {
+        self.inner.sensors().config().delay_steps
+    }
+
+    /// The plant's own parameters.
+    #[getter]
+    fn params(&self) -> PyParams {
+        PyParams {
+            inner: *self.truth().params(),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.truth().config();
+        format!(
+            "Plant(modes={}, drive={:?}, ts={}, delay_steps={}, t={})",
+            c.modes,
+            c.drive,
+            self.inner.ts(),
+            self.inner.sensors().config().delay_steps,
+            self.inner.time()
+        )
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyPlant>()?;
+    m.add_class::<PyMeasurement>()?;
+    Ok(())
+}

@@ -1,0 +1,61 @@
+"""rackfeeder: model predictive trajectory control for high-speed rack feeders.
+
+The numerics live in the Rust core (``rackfeeder._rackfeeder``); this package
+arranges them into a Python API for planning, simulation, identification and
+test harnesses. SI units everywhere.
+"""
+
+from rackfeeder import model
+from rackfeeder._rackfeeder import (
+    TS_DEFAULT,
+    ParameterError,
+    Params,
+    SolverError,
+    __version__,
+)
+
+__all__ = [
+    "TS_DEFAULT",
+    "ParameterError",
+    "Params",
+    "SolverError",
+    "__version__",
+    "model",
+]
+
+# ---- trajectory (rf-traj) ----
+from rackfeeder import scenarios, trajectory  # noqa: E402
+from rackfeeder.trajectory import (  # noqa: E402
+    Limits,
+    Move,
+    Trajectory,
+    plan_moves,
+    read_trajectory_csv,
+    trajectory_from_csv_string,
+)
+
+__all__ += [
+    "Limits",
+    "Move",
+    "Trajectory",
+    "plan_moves",
+    "read_trajectory_csv",
+    "scenarios",
+    "trajectory",
+    "trajectory_from_csv_string",
+]
+
+# ---- plant (truth plant, sensors) ----
+from rackfeeder._rackfeeder import Measurement, Plant  # noqa: E402
+
+__all__ += ["Measurement", "Plant"]
+
+# ---- closed loop (rf-control) ----
+from rackfeeder.simulation import (  # noqa: E402
+    ControllerConfig,
+    PlantConfig,
+    SimResult,
+    simulate,
+)
+
+__all__ += ["ControllerConfig", "PlantConfig", "SimResult", "simulate"]
