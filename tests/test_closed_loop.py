@@ -160,3 +160,66 @@ def test_demo_cli_writes_report(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and "kappa" in bad.stderr
+
+
+def test_payload_scheduling_beats_unscheduled():
+    """+100 % payload at the first waypoint: the scheduled controller tracks better."""
+    p = rf.Params.lab_rig()
+    traj = rf.scenarios.paper(p)
+    runs = {
+        sched: rf.simulate(
+            traj,
+            params=p,
+            plant=rf.PlantConfig(payload_waypoint=1, payload_m_K=2 * p.m_K, payload_scheduled=sched),
+        )
+        for sched in (False, True)
+    }
+    assert runs[True].metrics["max_abs_e_y_motion"] < runs[False].metrics["max_abs_e_y_motion"]
+    # Before the payload change both runs are identical.
+    t_end = traj.moves[0].t_end
+    before = traj.t < t_end
+    np.testing.assert_array_equal(runs[True].u_y[before], runs[False].u_y[before])
+    with pytest.raises(ValueError, match="payload.waypoint"):
+        rf.simulate(traj, params=p, plant=rf.PlantConfig(payload_waypoint=9, payload_m_K=9.0))
+    with pytest.raises(rf.ParameterError, match="m_K"):
+        rf.simulate(traj, params=p, plant=rf.PlantConfig(payload_waypoint=1, payload_m_K=-1.0))
+
+
+def test_kalman_observer_compensates_the_delay():
+    """Rig sensors (positions + gauge, noise) and one sample of delay, N = 1 truth plant
+    with the energy-consistent design model: finite differences cost ~v*t_s, the Kalman
+    filter with delay compensation does not."""
+    p = rf.Params.lab_rig()
+    traj = rf.scenarios.paper(p)
+    plant = rf.PlantConfig(kind="truth", modes=1, noise=True, delay_steps=1)
+    res = {
+        obs: rf.simulate(
+            traj,
+            params=p,
+            controller=rf.ControllerConfig(observer=obs, cage_inertia="energy"),
+            plant=plant,
+        )
+        for obs in ("none", "kalman")
+    }
+    fd, kf = res["none"].metrics, res["kalman"].metrics
+    assert fd["max_abs_e_y_motion"] > 4e-3  # about 2 m/s * 3 ms
+    assert kf["max_abs_e_y_motion"] < 1.5e-3
+    assert kf["max_abs_e_x"] < 1.0e-3
+
+
+def test_truth_plant_kind_tracks_with_the_energy_consistent_model():
+    """With N = 1 and the energy-consistent cage term the design model is the truth
+    plant's own model at frozen kappa: a horizontal move at fixed height tracks well."""
+    p = rf.Params.lab_rig()
+    traj = rf.plan_moves([(0.0, 0.5 * p.l), (0.8, 0.5 * p.l)], dwell=0.3)
+    cfg = rf.ControllerConfig(cage_inertia="energy")
+    design = rf.simulate(traj, params=p, controller=cfg)
+    truth = rf.simulate(
+        traj, params=p, controller=cfg, plant=rf.PlantConfig(kind="truth", modes=1)
+    )
+    assert truth.metrics["max_abs_e_y_motion"] < 1.5e-3
+    assert design.metrics["max_abs_e_y_motion"] < 5e-3
+    with pytest.raises(ValueError, match="kind"):
+        rf.simulate(traj, params=p, plant=rf.PlantConfig(kind="real"))
+    with pytest.raises(ValueError, match="observer"):
+        rf.simulate(traj, params=p, controller=rf.ControllerConfig(observer="luenberger"))

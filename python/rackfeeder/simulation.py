@@ -44,7 +44,12 @@ class ControllerConfig:
     ``discretization`` "euler" (42) or "zoh"; ``warm_start`` "reference" (35)
     or "shift" (32); ``reference`` "paper" ((45)-(53)) or "inverse" (the
     causal exact inverse, beyond the paper); ``K_R`` [1/s] of (16);
-    ``v_max`` = (|v_S| limit, |v_K| limit) [m/s].
+    ``v_max`` = (|v_S| limit, |v_K| limit) [m/s]; ``observer`` "state" (the
+    full state is measured), "none" (measured positions and gauge,
+    finite-difference velocities, no delay compensation) or "kalman" (Kalman
+    filter with input-disturbance state and delay compensation);
+    ``cage_inertia`` "paper" (m22 of eq. 5 as printed) or "energy" (the cage
+    term from the kinetic energy, consistent with the truth plant).
     """
 
     horizon: int = 35
@@ -63,11 +68,19 @@ class ControllerConfig:
     K_R: float = 20.0
     v_max: tuple[float, float] = (3.0, 2.5)
     ts: float = 0.003
+    observer: Literal["state", "none", "kalman"] = "state"
+    cage_inertia: Literal["paper", "energy"] = "paper"
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Settings of the simulated plant (the design model, RK4 between samples).
+    """Settings of the simulated plant.
+
+    ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
+    ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
+    positions and the foot strain gauge). ``payload_waypoint`` (1 = end of the
+    first move) and ``payload_m_K`` [kg] change the plant's cage mass there;
+    ``payload_scheduled`` updates the controller's model with it.
 
     ``noise`` switches on the rig's sensor noise and quantisation (positions
     sigma 5 um with 10 um steps, deflection sigma 20 um, velocities sigma
@@ -78,12 +91,17 @@ class PlantConfig:
     ``float('inf')`` = never).
     """
 
+    kind: Literal["design", "truth"] = "design"
+    modes: int = 3
     substeps: int = 4
     noise: bool = False
     delay_steps: int = 0
     disturbance_v_1: float | None = None
     disturbance_t_on: float | None = None
     sigma: tuple[float, float, float, float, float, float] | None = None
+    payload_waypoint: int | None = None
+    payload_m_K: float | None = None
+    payload_scheduled: bool = True
 
 
 @dataclass(frozen=True)

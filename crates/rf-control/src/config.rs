@@ -66,6 +66,10 @@ pub struct ControllerConfig {
     pub warm_start: WarmStart,
     /// How u^(d) and x_d are formed.
     pub reference: ReferenceMethod,
+    /// The cage term of m22 in the design model (eq. 5 as printed, or from the energy).
+    pub cage_inertia: rf_model::CageInertia,
+    /// What the controller is fed with (full state, finite differences, Kalman).
+    pub observer: crate::observer::ObserverKind,
     /// Proportional gain K_R of the vertical axis (16) \[1/s\].
     pub K_R: f64,
     /// Limit of the carriage's velocity command |v_S| \[m/s\].
@@ -88,6 +92,8 @@ impl Default for ControllerConfig {
             discretization: Discretization::Euler,
             warm_start: WarmStart::Reference,
             reference: ReferenceMethod::Paper,
+            cage_inertia: rf_model::CageInertia::AsPrinted,
+            observer: crate::observer::ObserverKind::State,
             K_R: 20.0,
             v_S_max: 3.0,
             v_K_max: 2.5,

@@ -199,7 +199,8 @@ impl Controller {
             }
             match cfg.scheduling {
                 Scheduling::Frozen => {
-                    let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization)?;
+                    let (a, b) =
+                        discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
                     self.model.set_all(&a, &b);
                 }
                 Scheduling::Planned => {

@@ -8,6 +8,9 @@
 //! - [`config`]: [`ControllerConfig`] (horizon, μ, η, scheduling, limits …).
 //! - [`reference`]: the precomputed per-sample reference.
 //! - [`controller`]: [`Controller::cycle`], allocation-free.
+//! - [`observer`]: Kalman filter with disturbance state and delay
+//!   compensation; finite differences.
+//! - [`control_loop`]: estimator + controller, the cycle the daemon runs.
 //! - [`sim`]: closed-loop simulation against a plant, with sensors, delay
 //!   and the Fig. 8 disturbance.
 //! - [`metrics`]: the figures of a run.
@@ -15,14 +18,21 @@
 #![allow(non_snake_case)]
 
 pub mod config;
+pub mod control_loop;
 pub mod controller;
 pub mod error;
 pub mod metrics;
+pub mod observer;
 pub mod reference;
 pub mod sim;
 
 pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
+pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
+pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
 pub use error::ControlError;
 pub use metrics::Metrics;
-pub use sim::{simulate, simulate_with_plant, Disturbance, SensorConfig, SimConfig, SimResult};
+pub use sim::{
+    simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
+    SimResult,
+};

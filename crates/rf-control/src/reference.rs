@@ -11,7 +11,7 @@ use crate::error::ControlError;
 use nalgebra::{Matrix4, Vector4};
 use rf_model::discretize::{euler, zoh};
 use rf_model::feedforward::DesiredStateMap;
-use rf_model::matrices::state_space_unchecked;
+use rf_model::matrices::{state_space_with, CageInertia};
 use rf_model::Params;
 use rf_traj::Trajectory;
 
@@ -44,8 +44,9 @@ pub fn discrete_model(
     kappa: f64,
     ts: f64,
     method: Discretization,
+    cage: CageInertia,
 ) -> Result<(Matrix4<f64>, Vector4<f64>), ControlError> {
-    let m = state_space_unchecked(p, kappa);
+    let m = state_space_with(p, kappa, cage);
     Ok(match method {
         Discretization::Euler => euler(&m.a, &m.b, ts)?,
         Discretization::Zoh => zoh(&m.a, &m.b, ts)?,
@@ -108,19 +109,19 @@ impl Reference {
                     l: p.l,
                 });
             }
-            let map = DesiredStateMap::new(p, kappa)?;
+            let map = DesiredStateMap::with_cage(p, kappa, cfg.cage_inertia)?;
             let d = map.eval(&self.y[k]);
             self.kappa[k] = kappa;
             self.u_d[k] = d.u_d;
             self.x_d[k] = d.x_d;
             if !self.a_d.is_empty() {
-                let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization)?;
+                let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
                 self.a_d[k] = a;
                 self.b_d[k] = b;
             }
         }
         if cfg.reference == ReferenceMethod::Inverse {
-            self.exact_inverse(p)?;
+            self.exact_inverse(p, cfg.cage_inertia)?;
         }
         Ok(())
     }
@@ -131,8 +132,9 @@ impl Reference {
     /// (c₂ = κ²(3 − κ)/2 at the planned κ), integrated forward with RK4 at
     /// t_s; then y_Sd = y_Kd − c₂ v_1d, u_d = ẏ_Sd + T_1y ÿ_Sd. Requires
     /// m22 − c₂M21 > 0 (minimum phase) along the trajectory.
-    fn exact_inverse(&mut self, p: &Params) -> Result<(), ControlError> {
-        use rf_model::matrices::{d22, k22, m12, m22, ritz_at_cage};
+    fn exact_inverse(&mut self, p: &Params, cage: CageInertia) -> Result<(), ControlError> {
+        use rf_model::matrices::{d22, k22, m12, m22_with, ritz_at_cage};
+        let m22 = |p: &Params, kappa: f64| m22_with(p, kappa, cage);
         for k in 0..self.y.len() {
             let kappa = self.kappa[k];
             let mp = m22(p, kappa) - ritz_at_cage(kappa) * m12(p, kappa);

@@ -7,13 +7,17 @@
 //! sub-steps).
 
 use crate::config::ControllerConfig;
-use crate::controller::{Controller, StateMeasurement};
+use crate::control_loop::{ControlLoop, Input};
+use crate::controller::StateMeasurement;
 use crate::error::ControlError;
+use crate::observer::{ObserverKind, SensorFrame};
 use crate::metrics::{self, Metrics};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 use rf_model::plant::{DesignPlant, Plant};
+use rf_model::sensors::{SensorConfig as RigSensorConfig, SensorInput, Sensors as RigSensors};
+use rf_model::truth::{DeflectionShape, TruthConfig, TruthPlant};
 use rf_model::Params;
 use rf_traj::Trajectory;
 use std::collections::VecDeque;
@@ -76,32 +80,62 @@ pub struct Disturbance {
     pub t_on: f64,
 }
 
+/// Which plant is simulated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantKind {
+    /// The design model (one Ritz function, A_y(κ(t))), [`DesignPlant`].
+    Design,
+    /// The truth plant with N Ritz functions and the cage-motion coupling, [`TruthPlant`].
+    Truth(TruthConfig),
+}
+
+/// A payload change: the cage mass jumps when the plan reaches a waypoint.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PayloadChange {
+    /// Index of the waypoint (1 = the end of the first move) at which it happens.
+    pub waypoint: usize,
+    /// The plant's new cage mass m_K \[kg\].
+    pub m_K: f64,
+    /// Whether the controller's model is updated too (payload scheduling).
+    pub scheduled: bool,
+}
+
 /// Options of a closed-loop simulation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
+    /// The simulated plant.
+    pub plant: PlantKind,
     /// The plant's own parameters (model mismatch); `None` = the controller's.
     pub plant_params: Option<Params>,
     /// RK4 sub-steps per sample.
     pub substeps: usize,
-    /// Sensor model.
+    /// Sensor model of the full-state path ([`ObserverKind::State`]).
     pub sensors: SensorConfig,
+    /// Rig sensors (positions, gauge) with noise on/off for the other observers.
+    pub rig_noise: bool,
     /// Measurement delay in whole samples.
     pub delay_steps: usize,
     /// Fig. 8 disturbance, if any.
     pub disturbance: Option<Disturbance>,
     /// Seed of the noise generator.
     pub seed: u64,
+    /// An optional payload change at a waypoint.
+    pub payload: Option<PayloadChange>,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
+            plant: PlantKind::Design,
             plant_params: None,
             substeps: 4,
             sensors: SensorConfig::IDEAL,
             delay_steps: 0,
             disturbance: None,
             seed: 0,
+            rig_noise: false,
+            payload: None,
         }
     }
 }
@@ -169,9 +203,9 @@ impl Sensors {
     }
 }
 
-/// Runs the closed loop over the whole trajectory against the design-model
-/// plant ([`DesignPlant`]) with the configured mismatch, sensors, delay and
-/// disturbance. The plant starts at rest at the trajectory's first sample
+/// Runs the closed loop over the whole trajectory against the configured
+/// plant with the configured mismatch, sensors, delay, disturbance and
+/// payload change. The plant starts at rest at the trajectory's first sample
 /// (deflected by the disturbance, if any).
 pub fn simulate(
     traj: &Trajectory,
@@ -182,17 +216,28 @@ pub fn simulate(
     let plant_params = sim.plant_params.unwrap_or(*params);
     let y0 = traj.y_at_index(0);
     let x0 = traj.x_at_index(0);
-    let mut plant = DesignPlant::new(plant_params, y0[0], x0[0], sim.substeps)?;
-    if let Some(d) = sim.disturbance {
-        // A static tip deflection with the cage at its planned height: the
-        // carriage sits so that the cage is where the plan says.
-        let c2 = rf_model::matrices::ritz_at_cage(x0[0] / plant_params.l);
-        plant.set_state(&[y0[0] - c2 * d.v_1, d.v_1, 0.0, 0.0, x0[0], 0.0])?;
+    match sim.plant {
+        PlantKind::Design => {
+            let mut plant = DesignPlant::new(plant_params, y0[0], x0[0], sim.substeps)?;
+            if let Some(d) = sim.disturbance {
+                // A static tip deflection with the cage at its planned place.
+                let c2 = rf_model::matrices::ritz_at_cage(x0[0] / plant_params.l);
+                plant.set_state(&[y0[0] - c2 * d.v_1, d.v_1, 0.0, 0.0, x0[0], 0.0])?;
+            }
+            run(traj, params, ctrl_cfg, sim, &mut plant, |p| p.state().v_1)
+        }
+        PlantKind::Truth(cfg) => {
+            let mut plant = TruthPlant::new(plant_params, cfg, y0[0], x0[0])?;
+            if let Some(d) = sim.disturbance {
+                plant.set_tip_deflection(d.v_1, DeflectionShape::StaticTipLoad)?;
+            }
+            run(traj, params, ctrl_cfg, sim, &mut plant, |p| p.gauge_deflection())
+        }
     }
-    simulate_with_plant(traj, params, ctrl_cfg, sim, &mut plant)
 }
 
-/// [`simulate`] against any [`Plant`] (the caller sets its initial state).
+/// [`simulate`] against any [`Plant`] (the caller sets its initial state);
+/// the strain gauge reads the plant's v_1.
 pub fn simulate_with_plant<P: Plant>(
     traj: &Trajectory,
     params: &Params,
@@ -200,8 +245,29 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
-    let mut ctrl = Controller::new(*params, *ctrl_cfg, traj)?;
-    let mut sensors = Sensors::new(sim.sensors, sim.seed)?;
+    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1)
+}
+
+/// The sensor path of a run: the full state (noise, delay line) or the rig's
+/// sensors (positions and gauge, with their own delay ring).
+enum SensorPath {
+    State {
+        sensors: Sensors,
+        delay: VecDeque<[f64; 6]>,
+        delay_steps: usize,
+    },
+    Rig(RigSensors),
+}
+
+fn run<P: Plant>(
+    traj: &Trajectory,
+    params: &Params,
+    ctrl_cfg: &ControllerConfig,
+    sim: &SimConfig,
+    plant: &mut P,
+    gauge: impl Fn(&P) -> f64,
+) -> Result<SimResult, ControlError> {
+    let mut ctrl = ControlLoop::new(*params, *ctrl_cfg, traj, sim.delay_steps)?;
     let n = traj.len();
     let ts = ctrl_cfg.ts;
     let t_on = sim.disturbance.map_or(f64::NEG_INFINITY, |d| d.t_on);
@@ -212,34 +278,71 @@ pub fn simulate_with_plant<P: Plant>(
             rule: "a time in s (or infinity for never)",
         });
     }
-    let mut delay: VecDeque<[f64; 6]> = VecDeque::with_capacity(sim.delay_steps + 1);
+    let payload_time = match sim.payload {
+        None => f64::INFINITY,
+        Some(pc) => {
+            let moves = traj.moves();
+            if pc.waypoint == 0 || pc.waypoint > moves.len() {
+                return Err(ControlError::InvalidConfig {
+                    field: "payload.waypoint",
+                    value: pc.waypoint as f64,
+                    rule: "between 1 and the number of moves",
+                });
+            }
+            params.with("m_K", pc.m_K)?;
+            moves[pc.waypoint - 1].t_end
+        }
+    };
+    let mut payload_done = false;
+    let rig_input = |pl: &P| {
+        let s = pl.state();
+        SensorInput {
+            y_S: s.y_S,
+            x_K: s.x_K,
+            v_1_gauge: gauge(pl),
+        }
+    };
+    let mut path = if ctrl_cfg.observer == ObserverKind::State {
+        SensorPath::State {
+            sensors: Sensors::new(sim.sensors, sim.seed)?,
+            delay: VecDeque::with_capacity(sim.delay_steps + 1),
+            delay_steps: sim.delay_steps,
+        }
+    } else {
+        let mut cfg = if sim.rig_noise {
+            RigSensorConfig::default()
+        } else {
+            RigSensorConfig::ideal(sim.delay_steps)
+        };
+        cfg.delay_steps = sim.delay_steps;
+        cfg.seed = sim.seed;
+        SensorPath::Rig(RigSensors::new(cfg, &rig_input(plant), traj.t[0])?)
+    };
     let mut r = SimResult {
         t: Vec::with_capacity(n),
         ..SimResult::default()
     };
-    let reserve = |v: &mut Vec<f64>| v.reserve_exact(n);
     for v in [
-        &mut r.y_K,
-        &mut r.y_Kd,
-        &mut r.x_K,
-        &mut r.x_Kd,
-        &mut r.y_S,
-        &mut r.v_1,
-        &mut r.v_1d,
-        &mut r.y_K_dot,
-        &mut r.x_K_dot,
-        &mut r.u_y,
-        &mut r.u_x,
-        &mut r.u_d,
+        &mut r.y_K, &mut r.y_Kd, &mut r.x_K, &mut r.x_Kd, &mut r.y_S, &mut r.v_1, &mut r.v_1d,
+        &mut r.y_K_dot, &mut r.x_K_dot, &mut r.u_y, &mut r.u_x, &mut r.u_d,
     ] {
-        reserve(v);
+        v.reserve_exact(n);
     }
     r.cycle_ns.reserve_exact(n);
 
     for k in 0..n {
         let t = traj.t[k];
+        if !payload_done && t >= payload_time {
+            if let Some(pc) = sim.payload {
+                plant.set_payload(pc.m_K)?;
+                if pc.scheduled {
+                    ctrl.set_params(params.with("m_K", pc.m_K)?)?;
+                }
+            }
+            payload_done = true;
+        }
         let s = plant.state();
-        let reference = ctrl.reference();
+        let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));
         r.t.push(t);
         r.y_K.push(s.y_K);
@@ -252,17 +355,35 @@ pub fn simulate_with_plant<P: Plant>(
         r.y_K_dot.push(s.y_S_dot + c2 * s.v_1_dot);
         r.x_K_dot.push(s.x_K_dot);
 
-        let measured = sensors.measure([s.y_S, s.v_1, s.y_S_dot, s.v_1_dot, s.x_K, s.x_K_dot]);
-        delay.push_back(measured);
-        let seen = if delay.len() > sim.delay_steps {
-            delay.pop_front().unwrap_or(measured)
-        } else {
-            delay[0]
+        let input = match &mut path {
+            SensorPath::State {
+                sensors,
+                delay,
+                delay_steps,
+            } => {
+                let measured =
+                    sensors.measure([s.y_S, s.v_1, s.y_S_dot, s.v_1_dot, s.x_K, s.x_K_dot]);
+                delay.push_back(measured);
+                let seen = if delay.len() > *delay_steps {
+                    delay.pop_front().unwrap_or(measured)
+                } else {
+                    delay[0]
+                };
+                Input::State(StateMeasurement::from_array(seen))
+            }
+            SensorPath::Rig(rig) => {
+                let m = rig.sample(&rig_input(plant), t);
+                Input::Sensors(SensorFrame {
+                    y_S: m.y_S,
+                    x_K: m.x_K,
+                    v_1: m.v_1_gauge,
+                })
+            }
         };
 
         let (v_S, v_K, u_d, ns) = if t >= t_on {
             let start = Instant::now();
-            let cmd = ctrl.cycle(k, &StateMeasurement::from_array(seen))?;
+            let cmd = ctrl.cycle(k, &input)?;
             let ns = start.elapsed().as_nanos() as u64;
             r.saturated += usize::from(cmd.saturated);
             (cmd.v_S, cmd.v_K, cmd.u_d, ns)

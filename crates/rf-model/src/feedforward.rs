@@ -24,7 +24,7 @@
 //! at κ = 0.
 
 use crate::error::ModelError;
-use crate::matrices::{check_kappa, d22, k22, m12, m22, ritz_at_cage};
+use crate::matrices::{check_kappa, d22, k22, m12, m22_with, ritz_at_cage, CageInertia};
 use crate::params::Params;
 use nalgebra::{Matrix2, Vector2, Vector4};
 
@@ -38,8 +38,18 @@ pub struct TransferFunction {
 
 /// The transfer function (44) of the horizontal axis at κ.
 pub fn transfer_function(p: &Params, kappa: f64) -> Result<TransferFunction, ModelError> {
+    transfer_function_with(p, kappa, CageInertia::AsPrinted)
+}
+
+/// [`transfer_function`] with the chosen cage term of m22.
+pub fn transfer_function_with(
+    p: &Params,
+    kappa: f64,
+    cage: CageInertia,
+) -> Result<TransferFunction, ModelError> {
     check_kappa(kappa)?;
-    let (t, m21, m, d, k) = (p.T_1y, m12(p, kappa), m22(p, kappa), d22(p), k22(p, kappa));
+    let m = m22_with(p, kappa, cage);
+    let (t, m21, d, k) = (p.T_1y, m12(p, kappa), d22(p), k22(p, kappa));
     let c2 = ritz_at_cage(kappa);
     let tau = 1.0 / t;
     let (al1, al0) = (d / m, k / m);
@@ -101,9 +111,15 @@ pub struct DesiredStateMap {
 impl DesiredStateMap {
     /// Prepares the map at κ.
     pub fn new(p: &Params, kappa: f64) -> Result<Self, ModelError> {
-        let tf = transfer_function(p, kappa)?;
+        Self::with_cage(p, kappa, CageInertia::AsPrinted)
+    }
+
+    /// [`new`](Self::new) with the chosen cage term of m22.
+    pub fn with_cage(p: &Params, kappa: f64, cage: CageInertia) -> Result<Self, ModelError> {
+        let tf = transfer_function_with(p, kappa, cage)?;
         let k_v = gains_from_tf(&tf);
-        let (t, m21, m, d, k) = (p.T_1y, m12(p, kappa), m22(p, kappa), d22(p), k22(p, kappa));
+        let m = m22_with(p, kappa, cage);
+        let (t, m21, d, k) = (p.T_1y, m12(p, kappa), d22(p), k22(p, kappa));
         let c2 = ritz_at_cage(kappa);
         let beta = 1.0 - c2 * m21 / m;
         // Rows: (51)/c₂ and (52)/c₂; columns: v_1, v̇_1.

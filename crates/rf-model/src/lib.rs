@@ -38,7 +38,9 @@ pub use feedforward::{
     desired_state, feedforward_gains, transfer_function, DesiredState, DesiredStateMap,
     TransferFunction,
 };
-pub use matrices::{mass_damping_stiffness, state_space, vertical_state_space, HorizontalModel};
+pub use matrices::{
+    mass_damping_stiffness, state_space, vertical_state_space, CageInertia, HorizontalModel,
+};
 pub use params::{Params, PARAM_NAMES};
 pub use sensors::{ChannelNoise, Measurement, SensedPlant, SensorConfig, SensorInput, Sensors};
 pub use truth::{

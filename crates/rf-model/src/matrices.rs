@@ -30,12 +30,38 @@ pub fn m12(p: &Params, kappa: f64) -> f64 {
     0.375 * p.rho * p.A * p.l + p.m_K * ritz_at_cage(kappa) + p.m_E
 }
 
-/// The generalised beam mass m22 of eq. (5) \[kg\].
+/// Which cage term the generalised beam mass m22 uses.
+///
+/// The paper prints m22 of eq. (5) with m_K κ²(3 − κ)²/4. The kinetic
+/// energy of the cage, ½ m_K (ẏ_S + v̄₁(κl) v̇₁)², with the Ritz function (2)
+/// gives m_K v̄₁(κl)² = m_K κ⁴(3 − κ)²/4 instead (as M12 and c_y (43) do).
+/// Both agree at κ = 0 and κ = 1; at κ = 0.5 the first mode differs by
+/// ~19 % (2.98 Hz printed, 3.54 Hz from the energy). `AsPrinted` is the
+/// default: the project's reference figures are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CageInertia {
+    /// m_K κ²(3 − κ)²/4, eq. (5) as printed.
+    #[default]
+    AsPrinted,
+    /// m_K κ⁴(3 − κ)²/4, consistent with the energies (and the truth plant).
+    FromEnergy,
+}
+
+/// The generalised beam mass m22 of eq. (5) \[kg\] (as printed).
 pub fn m22(p: &Params, kappa: f64) -> f64 {
+    m22_with(p, kappa, CageInertia::AsPrinted)
+}
+
+/// m22 with the chosen cage term, see [`CageInertia`] \[kg\].
+pub fn m22_with(p: &Params, kappa: f64, cage: CageInertia) -> f64 {
     let k2 = kappa * kappa;
+    let cage_k = match cage {
+        CageInertia::AsPrinted => k2,
+        CageInertia::FromEnergy => k2 * k2,
+    };
     33.0 / 140.0 * p.rho * p.A * p.l
         + 6.0 * p.rho * p.I_zB / (5.0 * p.l)
-        + 0.25 * p.m_K * k2 * (3.0 - kappa).powi(2)
+        + 0.25 * p.m_K * cage_k * (3.0 - kappa).powi(2)
         + 9.0 * p.theta_K * k2 / (p.l * p.l) * (1.0 - kappa + 0.25 * k2)
         + p.m_E
 }
@@ -102,9 +128,14 @@ pub fn state_space(p: &Params, kappa: f64) -> Result<HorizontalModel, ModelError
 
 /// [`state_space`] without the κ check, for hot paths whose κ is known valid.
 pub fn state_space_unchecked(p: &Params, kappa: f64) -> HorizontalModel {
+    state_space_with(p, kappa, CageInertia::AsPrinted)
+}
+
+/// A_y, b_y, c_y with the chosen cage term of m22 (no κ check).
+pub fn state_space_with(p: &Params, kappa: f64, cage: CageInertia) -> HorizontalModel {
     let t = p.T_1y;
     let m21 = m12(p, kappa);
-    let m22 = m22(p, kappa);
+    let m22 = m22_with(p, kappa, cage);
     let d22 = d22(p);
     let k22 = k22(p, kappa);
     #[rustfmt::skip]
@@ -132,8 +163,13 @@ pub fn vertical_state_space(p: &Params) -> (Matrix2<f64>, Vector2<f64>) {
 /// position driven through the lag, the beam's mode is that of
 /// m22 s² + D22 s + K22 (the two other eigenvalues are 0 and −1/T_1y).
 pub fn first_mode(p: &Params, kappa: f64) -> Result<(f64, f64), ModelError> {
+    first_mode_with(p, kappa, CageInertia::AsPrinted)
+}
+
+/// [`first_mode`] with the chosen cage term of m22.
+pub fn first_mode_with(p: &Params, kappa: f64, cage: CageInertia) -> Result<(f64, f64), ModelError> {
     check_kappa(kappa)?;
-    let (m, d, k) = (m22(p, kappa), d22(p), k22(p, kappa));
+    let (m, d, k) = (m22_with(p, kappa, cage), d22(p), k22(p, kappa));
     let omega = (k / m).sqrt();
     Ok((
         omega / (2.0 * std::f64::consts::PI),

@@ -37,6 +37,9 @@ pub trait Plant {
     fn state(&self) -> PlantState;
     /// The beam length l \[m\] (to form κ = x_K / l).
     fn length(&self) -> f64;
+    /// Changes the cage mass m_K \[kg\] (a pick or a drop of a payload);
+    /// validated like every parameter change, the plant is unchanged on error.
+    fn set_payload(&mut self, m_K: f64) -> Result<(), ModelError>;
 }
 
 /// The design model as a plant: A_y(κ(t)), b_y(κ(t)) of (13) with
@@ -179,5 +182,10 @@ impl Plant for DesignPlant {
 
     fn length(&self) -> f64 {
         self.p.l
+    }
+
+    fn set_payload(&mut self, m_K: f64) -> Result<(), ModelError> {
+        self.p = self.p.with("m_K", m_K)?;
+        Ok(())
     }
 }

@@ -936,4 +936,11 @@ impl Plant for TruthPlant {
     fn length(&self) -> f64 {
         self.p.l
     }
+
+    fn set_payload(&mut self, m_K: f64) -> Result<(), ModelError> {
+        // The cage terms are evaluated from `p` at every step; the cached
+        // κ-independent beam matrices do not contain m_K.
+        self.p = self.p.with("m_K", m_K)?;
+        Ok(())
+    }
 }

@@ -12,9 +12,11 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rf_control::{
-    ControlError, ControllerConfig, Discretization, Disturbance, ReferenceMethod, Scheduling,
-    SensorConfig, SimConfig, WarmStart,
+    ControlError, ControllerConfig, Discretization, Disturbance, ObserverKind, PayloadChange,
+    PlantKind, ReferenceMethod, Scheduling, SensorConfig, SimConfig, WarmStart,
 };
+use rf_model::truth::TruthConfig;
+use rf_model::CageInertia;
 
 /// Maps a controller error: configuration and input problems are
 /// `ValueError`s, numerical failures `SolverError`s.
@@ -83,9 +85,10 @@ impl<'py> Fields<'_, 'py> {
     }
 }
 
-const CONTROLLER_KEYS: [&str; 16] = [
+const CONTROLLER_KEYS: [&str; 18] = [
     "ts", "horizon", "mu", "eta", "armijo", "iterations", "u_min", "u_max", "penalty_weight",
     "mpc", "scheduling", "discretization", "warm_start", "reference", "K_R", "v_max",
+    "observer", "cage_inertia",
 ];
 
 pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
@@ -136,6 +139,20 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
             &[("paper", ReferenceMethod::Paper), ("inverse", ReferenceMethod::Inverse)],
             def.reference,
         )?,
+        cage_inertia: f.choice(
+            "cage_inertia",
+            &[("paper", CageInertia::AsPrinted), ("energy", CageInertia::FromEnergy)],
+            def.cage_inertia,
+        )?,
+        observer: f.choice(
+            "observer",
+            &[
+                ("state", ObserverKind::State),
+                ("none", ObserverKind::FiniteDifference),
+                ("kalman", ObserverKind::Kalman),
+            ],
+            def.observer,
+        )?,
         K_R: f.get("K_R")?.unwrap_or(def.K_R),
         v_S_max: v_s_max,
         v_K_max: v_k_max,
@@ -144,7 +161,10 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
     Ok(cfg)
 }
 
-const PLANT_KEYS: [&str; 6] = ["substeps", "noise", "delay_steps", "disturbance_v_1", "disturbance_t_on", "sigma"];
+const PLANT_KEYS: [&str; 11] = [
+    "kind", "modes", "substeps", "noise", "delay_steps", "disturbance_v_1", "disturbance_t_on",
+    "sigma", "payload_waypoint", "payload_m_K", "payload_scheduled",
+];
 
 fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, seed: u64) -> PyResult<SimConfig> {
     let f = Fields { what: "plant", d };
@@ -168,7 +188,39 @@ fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, see
     };
     let substeps = f.get::<i64>("substeps")?.unwrap_or(def.substeps as i64);
     let delay = f.get::<i64>("delay_steps")?.unwrap_or(0);
+    let plant = match f.get::<String>("kind")?.as_deref() {
+        None | Some("design") => PlantKind::Design,
+        Some("truth") => {
+            let modes = f.get::<i64>("modes")?.unwrap_or(3);
+            PlantKind::Truth(TruthConfig {
+                modes: usize::try_from(modes)
+                    .map_err(|_| value_error(format!("plant setting modes = {modes} must be 1..=6")))?,
+                substeps: usize::try_from(substeps.max(10)).unwrap_or(10),
+                ..TruthConfig::default()
+            })
+        }
+        Some(other) => {
+            return Err(value_error(format!(
+                "plant setting kind = {other:?}: expected \"design\" or \"truth\""
+            )))
+        }
+    };
+    let payload = match f.get::<i64>("payload_waypoint")? {
+        None => None,
+        Some(w) => Some(PayloadChange {
+            waypoint: usize::try_from(w)
+                .map_err(|_| value_error(format!("plant setting payload_waypoint = {w} must be >= 1")))?,
+            m_K: f
+                .get::<f64>("payload_m_K")?
+                .ok_or_else(|| value_error("plant setting payload_waypoint needs payload_m_K"))?,
+            scheduled: f.get::<bool>("payload_scheduled")?.unwrap_or(true),
+        }),
+    };
+    let rig_noise = f.get::<bool>("noise")?.unwrap_or(false);
     Ok(SimConfig {
+        plant,
+        rig_noise,
+        payload,
         plant_params,
         substeps: usize::try_from(substeps)
             .map_err(|_| value_error(format!("plant setting substeps = {substeps} must be >= 1")))?,

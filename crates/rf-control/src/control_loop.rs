@@ -1,0 +1,116 @@
+//! The control cycle as it runs on the machine: estimator → controller →
+//! disturbance compensation → command limits. Used by the closed-loop
+//! simulation and by the daemon. Allocation-free after construction.
+
+use crate::config::ControllerConfig;
+use crate::controller::{Command, Controller, StateMeasurement};
+use crate::error::ControlError;
+use crate::observer::{FiniteDifference, KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
+use rf_model::Params;
+use rf_traj::Trajectory;
+
+#[derive(Debug, Clone)]
+enum Estimator {
+    State,
+    FiniteDifference(FiniteDifference),
+    Kalman(Box<KalmanObserver>),
+}
+
+/// What a cycle is fed with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Input {
+    /// The full state (only with [`ObserverKind::State`]).
+    State(StateMeasurement),
+    /// The rig's sensors (positions and gauge deflection).
+    Sensors(SensorFrame),
+}
+
+/// Controller plus estimator for one trajectory.
+#[derive(Debug, Clone)]
+pub struct ControlLoop {
+    ctrl: Controller,
+    est: Estimator,
+    last_estimate: StateMeasurement,
+}
+
+impl ControlLoop {
+    /// `delay_steps` is the known measurement delay the Kalman observer
+    /// compensates (ignored by the other estimators).
+    pub fn new(
+        params: Params,
+        cfg: ControllerConfig,
+        traj: &Trajectory,
+        delay_steps: usize,
+    ) -> Result<Self, ControlError> {
+        let ctrl = Controller::new(params, cfg, traj)?;
+        let est = match cfg.observer {
+            ObserverKind::State => Estimator::State,
+            ObserverKind::FiniteDifference => {
+                Estimator::FiniteDifference(FiniteDifference::new(cfg.ts))
+            }
+            ObserverKind::Kalman => Estimator::Kalman(Box::new(KalmanObserver::new(
+                params,
+                cfg.ts,
+                cfg.discretization,
+                cfg.cage_inertia,
+                KalmanTuning::default(),
+                delay_steps,
+            )?)),
+        };
+        Ok(ControlLoop {
+            ctrl,
+            est,
+            last_estimate: StateMeasurement::default(),
+        })
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.ctrl
+    }
+
+    /// The state the controller used in the last cycle.
+    pub fn last_estimate(&self) -> &StateMeasurement {
+        &self.last_estimate
+    }
+
+    /// Swaps in new design parameters (between moves); allocation-free.
+    pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
+        self.ctrl.set_params(params)?;
+        if let Estimator::Kalman(k) = &mut self.est {
+            k.set_params(params);
+        }
+        Ok(())
+    }
+
+    /// One cycle at sample k.
+    pub fn cycle(&mut self, k: usize, input: &Input) -> Result<Command, ControlError> {
+        let (state, offset) = match (&mut self.est, input) {
+            (Estimator::State, Input::State(s)) => (*s, 0.0),
+            (Estimator::FiniteDifference(fd), Input::Sensors(m)) => (fd.update(m), 0.0),
+            (Estimator::Kalman(kf), Input::Sensors(m)) => {
+                let s = kf.update(m)?;
+                (s, kf.input_offset())
+            }
+            (_, _) => {
+                return Err(ControlError::InvalidConfig {
+                    field: "observer",
+                    value: f64::NAN,
+                    rule: "'state' needs the full state; 'none'/'kalman' need sensor frames",
+                })
+            }
+        };
+        self.last_estimate = state;
+        let mut cmd = self.ctrl.cycle(k, &state)?;
+        let cfg = self.ctrl.config();
+        if offset != 0.0 {
+            let raw = cmd.v_S - offset;
+            cmd.v_S = raw.clamp(-cfg.v_S_max, cfg.v_S_max);
+            cmd.saturated |= cmd.v_S != raw;
+        }
+        if let Estimator::Kalman(kf) = &mut self.est {
+            kf.record_input(cmd.v_S, cmd.v_K);
+        }
+        Ok(cmd)
+    }
+}

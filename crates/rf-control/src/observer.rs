@@ -1,0 +1,331 @@
+//! State estimation for the controller: a κ-scheduled Kalman filter with an
+//! input-disturbance state, and compensation of a known measurement delay.
+//!
+//! # Model
+//! Horizontal axis, augmented state z = \[y_S, v_1, ẏ_S, v̇_1, d\]:
+//!
+//! ```text
+//! z_{k+1} = [A_d(κ_k)  b_d(κ_k)] z_k + [b_d(κ_k)] u_k + w_k,   y_k = [1 0 0 0 0] z_k + n_k
+//!           [   0         1    ]       [   0    ]                     [0 1 0 0 0]
+//! ```
+//!
+//! with the design model discretised at the measured κ (Euler (42) or ZOH),
+//! measurements y_S (carriage encoder) and the strain-gauge deflection v_1.
+//! d is an *input disturbance*: a slowly varying offset on the carriage's
+//! velocity command (random walk). It was chosen over an output offset
+//! because the dominant real errors act through the drive (an offset or
+//! gain error of the velocity loop, friction, a lag mismatch) and because an
+//! input disturbance can be cancelled through the actuator: the controller
+//! applies v_S = v\[0\] − d̂, which gives integral action against a constant
+//! offset without touching the MPC. Vertical axis: \[x_K, ẋ_K\] with the lag
+//! (14), measured x_K.
+//!
+//! # Delay compensation
+//! With a measurement delay of D samples the filter runs D samples behind:
+//! at cycle k it predicts to k − D with the input applied then and updates
+//! with the measurement taken at k − D. The present state is then predicted
+//! over the last D applied inputs (a buffer of fixed capacity
+//! [`MAX_DELAY`]), so the MPC sees the state at k.
+//!
+//! Everything is fixed-size: a cycle allocates nothing.
+
+use crate::config::Discretization;
+use crate::controller::StateMeasurement;
+use crate::error::ControlError;
+use crate::reference::discrete_model;
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use rf_model::Params;
+
+/// The largest measurement delay that can be compensated \[samples\].
+pub const MAX_DELAY: usize = 16;
+
+/// Which estimate the controller is fed with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ObserverKind {
+    /// The full state is measured (design-model plant with state sensors,
+    /// or the truth plant's true state: an oracle for comparison).
+    #[default]
+    State,
+    /// Measured positions and deflection; velocities by backward finite
+    /// differences; no delay compensation (the paper's MPC as a user would
+    /// first wire it up).
+    FiniteDifference,
+    /// [`KalmanObserver`]: Kalman filter with disturbance state and delay
+    /// compensation.
+    Kalman,
+}
+
+/// Noise levels of the Kalman filter (SI units, standard deviations).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KalmanTuning {
+    /// Carriage position measurement \[m\] (σ and quantisation combined).
+    pub r_y_S: f64,
+    /// Gauge deflection measurement \[m\].
+    pub r_v_1: f64,
+    /// Cage height measurement \[m\].
+    pub r_x_K: f64,
+    /// Process noise on the carriage acceleration \[m/s²\].
+    pub q_y_S_ddot: f64,
+    /// Process noise on the deflection acceleration \[m/s²\].
+    pub q_v_1_ddot: f64,
+    /// Random walk of the input disturbance \[m/s per √s\].
+    pub q_d: f64,
+    /// Process noise on the cage's vertical acceleration \[m/s²\].
+    pub q_x_K_ddot: f64,
+}
+
+impl Default for KalmanTuning {
+    /// For the rig's sensors (σ 5 µm + 10 µm quantisation, gauge σ 20 µm)
+    /// and a model mismatch of the size of the comparison case.
+    fn default() -> Self {
+        KalmanTuning {
+            r_y_S: (5e-6f64.powi(2) + 1e-10 / 12.0).sqrt(),
+            r_v_1: 20e-6,
+            r_x_K: (5e-6f64.powi(2) + 1e-10 / 12.0).sqrt(),
+            q_y_S_ddot: 2.0,
+            q_v_1_ddot: 20.0,
+            q_d: 0.05,
+            q_x_K_ddot: 2.0,
+        }
+    }
+}
+
+impl KalmanTuning {
+    fn validate(&self) -> Result<(), ControlError> {
+        for (field, v) in [
+            ("kalman.r_y_S", self.r_y_S),
+            ("kalman.r_v_1", self.r_v_1),
+            ("kalman.r_x_K", self.r_x_K),
+            ("kalman.q_y_S_ddot", self.q_y_S_ddot),
+            ("kalman.q_v_1_ddot", self.q_v_1_ddot),
+            ("kalman.q_d", self.q_d),
+            ("kalman.q_x_K_ddot", self.q_x_K_ddot),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ControlError::InvalidConfig {
+                    field,
+                    value: v,
+                    rule: "finite and > 0",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One measurement of the rig's sensors.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorFrame {
+    /// Carriage position \[m\].
+    pub y_S: f64,
+    /// Cage height \[m\].
+    pub x_K: f64,
+    /// Strain-gauge deflection (equivalent tip deflection of φ₁) \[m\].
+    pub v_1: f64,
+}
+
+type Z = SVector<f64, 5>;
+type P5 = SMatrix<f64, 5, 5>;
+
+/// The Kalman filter with delay compensation of the module docs.
+#[derive(Debug, Clone)]
+pub struct KalmanObserver {
+    p: Params,
+    ts: f64,
+    method: Discretization,
+    cage: rf_model::CageInertia,
+    tuning: KalmanTuning,
+    delay: usize,
+    z: Z,
+    cov: P5,
+    xv: Vector2<f64>,
+    cov_v: Matrix2<f64>,
+    /// Inputs (v_S, v_K) applied at k−1, k−2, …, newest first.
+    inputs: [(f64, f64); MAX_DELAY + 1],
+    started: bool,
+}
+
+impl KalmanObserver {
+    /// A filter for the design parameters `p`, sampling time `ts` and a
+    /// measurement delay of `delay` samples (<= [`MAX_DELAY`]).
+    pub fn new(
+        p: Params,
+        ts: f64,
+        method: Discretization,
+        cage: rf_model::CageInertia,
+        tuning: KalmanTuning,
+        delay: usize,
+    ) -> Result<Self, ControlError> {
+        tuning.validate()?;
+        if delay > MAX_DELAY {
+            return Err(ControlError::InvalidConfig {
+                field: "delay_steps",
+                value: delay as f64,
+                rule: "<= 16 samples for the observer's delay compensation",
+            });
+        }
+        Ok(KalmanObserver {
+            p,
+            ts,
+            method,
+            cage,
+            tuning,
+            delay,
+            z: Z::zeros(),
+            cov: P5::zeros(),
+            xv: Vector2::zeros(),
+            cov_v: Matrix2::zeros(),
+            inputs: [(0.0, 0.0); MAX_DELAY + 1],
+            started: false,
+        })
+    }
+
+    /// Replaces the design parameters (e.g. a payload change).
+    pub fn set_params(&mut self, p: Params) {
+        self.p = p;
+    }
+
+    /// The estimated input disturbance d̂ \[m/s\].
+    pub fn disturbance(&self) -> f64 {
+        self.z[4]
+    }
+
+    fn models(&self, x_K: f64) -> Result<(P5, Z, Matrix2<f64>, Vector2<f64>), ControlError> {
+        let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
+        let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
+        let mut f = P5::identity();
+        f.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
+        f.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
+        let mut g = Z::zeros();
+        g.fixed_rows_mut::<4>(0).copy_from(&b);
+        let (ax, bx) = rf_model::vertical_state_space(&self.p);
+        let (axd, bxd) = match self.method {
+            Discretization::Euler => rf_model::discretize::euler(&ax, &bx, self.ts)?,
+            Discretization::Zoh => rf_model::discretize::zoh(&ax, &bx, self.ts)?,
+        };
+        Ok((f, g, axd, bxd))
+    }
+
+    /// One cycle: `meas` was taken `delay` samples ago; returns the estimate
+    /// of the present state. Call [`record_input`](Self::record_input) with
+    /// the commands applied after the cycle.
+    pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
+        for (field, value) in [("y_S", meas.y_S), ("x_K", meas.x_K), ("v_1", meas.v_1)] {
+            if !value.is_finite() {
+                return Err(ControlError::NonFiniteMeasurement { field, value });
+            }
+        }
+        let t = &self.tuning;
+        let ts = self.ts;
+        if !self.started {
+            // Start at rest at the first measurement, with the measurement
+            // uncertainty on the positions and a generous one elsewhere.
+            self.z = Z::new(meas.y_S, meas.v_1, 0.0, 0.0, 0.0);
+            self.cov = P5::from_diagonal(&Z::new(
+                t.r_y_S.powi(2),
+                t.r_v_1.powi(2),
+                1e-4,
+                1e-4,
+                1e-4,
+            ));
+            self.xv = Vector2::new(meas.x_K, 0.0);
+            self.cov_v = Matrix2::from_diagonal(&Vector2::new(t.r_x_K.powi(2), 1e-4));
+            self.started = true;
+        } else {
+            // Predict from k−D−1 to k−D with the input applied at k−D−1.
+            let (u_S, u_K) = self.inputs[self.delay];
+            let (f, g, axd, bxd) = self.models(self.xv[0])?;
+            self.z = f * self.z + g * u_S;
+            let q = P5::from_diagonal(&Z::new(
+                0.0,
+                0.0,
+                (t.q_y_S_ddot * ts).powi(2),
+                (t.q_v_1_ddot * ts).powi(2),
+                t.q_d.powi(2) * ts,
+            ));
+            self.cov = f * self.cov * f.transpose() + q;
+            self.xv = axd * self.xv + bxd * u_K;
+            let qv = Matrix2::from_diagonal(&Vector2::new(0.0, (t.q_x_K_ddot * ts).powi(2)));
+            self.cov_v = axd * self.cov_v * axd.transpose() + qv;
+        }
+        // Update with y = [y_S, v_1] (rows 0 and 1 of z).
+        let h = SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let r = Matrix2::from_diagonal(&Vector2::new(t.r_y_S.powi(2), t.r_v_1.powi(2)));
+        let s = h * self.cov * h.transpose() + r;
+        let s_inv = s.try_inverse().ok_or(ControlError::InvalidConfig {
+            field: "kalman",
+            value: f64::NAN,
+            rule: "a positive-definite innovation covariance",
+        })?;
+        let k = self.cov * h.transpose() * s_inv;
+        let innov = Vector2::new(meas.y_S, meas.v_1) - h * self.z;
+        self.z += k * innov;
+        let i_kh = P5::identity() - k * h;
+        // Joseph form keeps the covariance symmetric positive definite.
+        self.cov = i_kh * self.cov * i_kh.transpose() + k * r * k.transpose();
+        let sv = self.cov_v[(0, 0)] + t.r_x_K.powi(2);
+        let kv = self.cov_v.column(0) / sv;
+        self.xv += kv * (meas.x_K - self.xv[0]);
+        let i_kv = Matrix2::identity() - kv * Vector2::new(1.0, 0.0).transpose();
+        self.cov_v = i_kv * self.cov_v * i_kv.transpose()
+            + kv * kv.transpose() * t.r_x_K.powi(2);
+
+        // Delay compensation: predict over the inputs applied at k−D … k−1.
+        let mut z = self.z;
+        let mut xv = self.xv;
+        for j in (0..self.delay).rev() {
+            let (u_S, u_K) = self.inputs[j];
+            let (f, g, axd, bxd) = self.models(xv[0])?;
+            z = f * z + g * u_S;
+            xv = axd * xv + bxd * u_K;
+        }
+        Ok(StateMeasurement {
+            y_S: z[0],
+            v_1: z[1],
+            y_S_dot: z[2],
+            v_1_dot: z[3],
+            x_K: xv[0],
+            x_K_dot: xv[1],
+        })
+    }
+
+    /// The present estimate of the input disturbance d̂ (use v_S − d̂).
+    pub fn input_offset(&self) -> f64 {
+        self.z[4]
+    }
+
+    /// Records the commands applied in this cycle (newest first buffer).
+    pub fn record_input(&mut self, v_S: f64, v_K: f64) {
+        self.inputs.copy_within(0..MAX_DELAY, 1);
+        self.inputs[0] = (v_S, v_K);
+    }
+}
+
+/// Backward finite differences of measured positions (no delay compensation).
+#[derive(Debug, Clone, Default)]
+pub struct FiniteDifference {
+    last: Option<SensorFrame>,
+    ts: f64,
+}
+
+impl FiniteDifference {
+    /// For the sampling time `ts`.
+    pub fn new(ts: f64) -> Self {
+        FiniteDifference { last: None, ts }
+    }
+
+    /// The state from this and the previous measurement.
+    pub fn update(&mut self, m: &SensorFrame) -> StateMeasurement {
+        let prev = self.last.unwrap_or(*m);
+        self.last = Some(*m);
+        StateMeasurement {
+            y_S: m.y_S,
+            v_1: m.v_1,
+            y_S_dot: (m.y_S - prev.y_S) / self.ts,
+            v_1_dot: (m.v_1 - prev.v_1) / self.ts,
+            x_K: m.x_K,
+            x_K_dot: (m.x_K - prev.x_K) / self.ts,
+        }
+    }
+}
