@@ -14,9 +14,10 @@ class SolverError(RuntimeError): ...
 # ---- model (rf-model) ----
 TS_DEFAULT: float
 
+@final
 class Params:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         m_S: float,
         m_K: float,
@@ -31,7 +32,7 @@ class Params:
         T_1y: float,
         T_1x: float,
         g: float,
-    ) -> None: ...
+    ) -> Params: ...
     @property
     def m_S(self) -> float: ...
     @property
@@ -89,6 +90,83 @@ def desired_state(
     p: Params, kappa: float, y_derivs: npt.ArrayLike
 ) -> tuple[_F64_1D, float, float]: ...
 # ---- mpc (mpc-core) ----
+import typing as _typing  # noqa: E402
+
+@_typing.final
+class MpcInfo:
+    """Diagnostics of one TerminalMpc.step (J = 1/2 |e|^2, with bounds 1/2 (|e|^2 + z^2))."""
+
+    @property
+    def cost_before(self) -> float: ...
+    @property
+    def cost_after(self) -> float: ...
+    @property
+    def eta(self) -> float: ...
+    @property
+    def trials(self) -> int: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def residual_norm(self) -> float: ...
+    @property
+    def terminal_error_norm(self) -> float: ...
+    @property
+    def penalty(self) -> float: ...
+    @property
+    def delta_u_norm(self) -> float: ...
+    @property
+    def penalty_active(self) -> bool: ...
+    @property
+    def line_search_failed(self) -> bool: ...
+
+@_typing.final
+class TerminalMpc:
+    """Terminal-state-error MPC (paper section 4); n in {2, 4, 6, 8}."""
+
+    def __new__(
+        cls,
+        n: int,
+        horizon: int,
+        mu: float = 1e-9,
+        eta: float = 1.0,
+        armijo: bool = False,
+        iterations: int = 1,
+        u_min: float | None = None,
+        u_max: float | None = None,
+        penalty_weight: float = 1.0,
+        armijo_max_trials: int = 10,
+        armijo_c1: float = 1e-4,
+        armijo_rho: float = 0.5,
+    ) -> TerminalMpc: ...
+    def step(
+        self,
+        x0: npt.ArrayLike,
+        A: npt.ArrayLike,
+        b: npt.ArrayLike,
+        u_init: npt.ArrayLike,
+        x_d: npt.ArrayLike,
+    ) -> tuple[_F64_1D, MpcInfo]: ...
+    def jacobian(self) -> _F64_2D: ...
+    @staticmethod
+    def shift(v: npt.ArrayLike, u_d: float) -> _F64_1D: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def horizon(self) -> int: ...
+    @property
+    def mu(self) -> float: ...
+    @property
+    def eta(self) -> float: ...
+    @property
+    def armijo(self) -> bool: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def u_min(self) -> float | None: ...
+    @property
+    def u_max(self) -> float | None: ...
+    @property
+    def penalty_weight(self) -> float: ...
 # ---- trajectory (rf-traj) ----
 from collections.abc import Iterator, Sequence  # noqa: E402
 from typing import final  # noqa: E402

@@ -47,7 +47,9 @@ class ControllerConfig:
     ``v_max`` = (|v_S| limit, |v_K| limit) [m/s]; ``observer`` "state" (the
     full state is measured), "none" (measured positions and gauge,
     finite-difference velocities, no delay compensation) or "kalman" (Kalman
-    filter with input-disturbance state and delay compensation);
+    filter with input-disturbance state and delay compensation) or
+    "kalman_modal" (the same on a three-mode beam model, handing the MPC only
+    the first mode: for plants whose higher modes the strain gauge sees);
     ``cage_inertia`` "paper" (m22 of eq. 5 as printed) or "energy" (the cage
     term from the kinetic energy, consistent with the truth plant).
     """
@@ -68,7 +70,7 @@ class ControllerConfig:
     K_R: float = 20.0
     v_max: tuple[float, float] = (3.0, 2.5)
     ts: float = 0.003
-    observer: Literal["state", "none", "kalman"] = "state"
+    observer: Literal["state", "none", "kalman", "kalman_modal"] = "state"
     cage_inertia: Literal["paper", "energy"] = "paper"
 
 

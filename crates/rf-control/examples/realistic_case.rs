@@ -4,6 +4,7 @@
 //!
 //! `cargo run --release -p rf-control --example realistic_case`
 
+use mpc_core::MpcConfig;
 use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, SimConfig};
 use rf_model::truth::TruthConfig;
 use rf_model::{CageInertia, Params};
@@ -18,20 +19,30 @@ fn main() {
         ..p
     };
     let traj = rf_traj::paper_scenario(p.l, 0.003).expect("paper scenario");
-    println!("| N | cage term | mismatch | noise | delay | observer | max|e_y| motion [mm] | arrived [mm] | max|e_x| [mm] | max|u_y| [m/s] |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| N | cage term | mismatch | noise | delay | observer | M, eta | max|e_y| motion [mm] | arrived [mm] | max|e_x| [mm] | max|u_y| [m/s] |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for modes in [1usize, 3] {
         for cage in [CageInertia::AsPrinted, CageInertia::FromEnergy] {
-            for (mism, noise, delay, observer) in [
-                (false, false, 0, ObserverKind::State),
-                (false, true, 1, ObserverKind::FiniteDifference),
-                (false, true, 1, ObserverKind::Kalman),
-                (true, true, 1, ObserverKind::FiniteDifference),
-                (true, true, 1, ObserverKind::Kalman),
+            for (mism, noise, delay, observer, horizon, eta) in [
+                (false, false, 0, ObserverKind::State, 35, 1.0),
+                (false, true, 1, ObserverKind::FiniteDifference, 35, 1.0),
+                (false, true, 1, ObserverKind::Kalman, 35, 1.0),
+                (true, true, 1, ObserverKind::FiniteDifference, 35, 1.0),
+                (true, true, 1, ObserverKind::Kalman, 35, 1.0),
+                (false, true, 1, ObserverKind::ModalKalman, 35, 1.0),
+                (true, true, 1, ObserverKind::ModalKalman, 35, 1.0),
+                (true, false, 0, ObserverKind::State, 35, 0.5),
+                (true, true, 1, ObserverKind::ModalKalman, 50, 0.2),
             ] {
                 let cfg = ControllerConfig {
                     observer,
                     cage_inertia: cage,
+                    horizon,
+                    mpc: MpcConfig {
+                        mu: 1e-9,
+                        eta,
+                        ..MpcConfig::default()
+                    },
                     ..ControllerConfig::default()
                 };
                 let sim = SimConfig {
@@ -57,7 +68,9 @@ fn main() {
                     }
                     Err(e) => format!("error: {e} | | |"),
                 };
-                println!("| {modes} | {cage:?} | {mism} | {noise} | {delay} | {observer:?} | {line} |");
+                println!(
+                    "| {modes} | {cage:?} | {mism} | {noise} | {delay} | {observer:?} | {horizon}, {eta} | {line} |"
+                );
             }
         }
     }

@@ -70,6 +70,8 @@ pub struct ControllerConfig {
     pub cage_inertia: rf_model::CageInertia,
     /// What the controller is fed with (full state, finite differences, Kalman).
     pub observer: crate::observer::ObserverKind,
+    /// Noise levels of the Kalman observers.
+    pub kalman: crate::observer::KalmanTuning,
     /// Proportional gain K_R of the vertical axis (16) \[1/s\].
     pub K_R: f64,
     /// Limit of the carriage's velocity command |v_S| \[m/s\].
@@ -94,6 +96,7 @@ impl Default for ControllerConfig {
             reference: ReferenceMethod::Paper,
             cage_inertia: rf_model::CageInertia::AsPrinted,
             observer: crate::observer::ObserverKind::State,
+            kalman: crate::observer::KalmanTuning::default(),
             K_R: 20.0,
             v_S_max: 3.0,
             v_K_max: 2.5,

@@ -5,7 +5,8 @@
 use crate::config::ControllerConfig;
 use crate::controller::{Command, Controller, StateMeasurement};
 use crate::error::ControlError;
-use crate::observer::{FiniteDifference, KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
+use crate::modal_observer::ModalKalmanObserver;
+use crate::observer::{FiniteDifference, KalmanObserver, ObserverKind, SensorFrame};
 use rf_model::Params;
 use rf_traj::Trajectory;
 
@@ -14,6 +15,7 @@ enum Estimator {
     State,
     FiniteDifference(FiniteDifference),
     Kalman(Box<KalmanObserver>),
+    Modal(Box<ModalKalmanObserver>),
 }
 
 /// What a cycle is fed with.
@@ -53,7 +55,13 @@ impl ControlLoop {
                 cfg.ts,
                 cfg.discretization,
                 cfg.cage_inertia,
-                KalmanTuning::default(),
+                cfg.kalman,
+                delay_steps,
+            )?)),
+            ObserverKind::ModalKalman => Estimator::Modal(Box::new(ModalKalmanObserver::new(
+                params,
+                cfg.ts,
+                cfg.kalman,
                 delay_steps,
             )?)),
         };
@@ -92,6 +100,10 @@ impl ControlLoop {
                 let s = kf.update(m)?;
                 (s, kf.input_offset())
             }
+            (Estimator::Modal(kf), Input::Sensors(m)) => {
+                let s = kf.update(m)?;
+                (s, kf.input_offset())
+            }
             (_, _) => {
                 return Err(ControlError::InvalidConfig {
                     field: "observer",
@@ -108,8 +120,10 @@ impl ControlLoop {
             cmd.v_S = raw.clamp(-cfg.v_S_max, cfg.v_S_max);
             cmd.saturated |= cmd.v_S != raw;
         }
-        if let Estimator::Kalman(kf) = &mut self.est {
-            kf.record_input(cmd.v_S, cmd.v_K);
+        match &mut self.est {
+            Estimator::Kalman(kf) => kf.record_input(cmd.v_S, cmd.v_K),
+            Estimator::Modal(kf) => kf.record_input(cmd.v_S, cmd.v_K),
+            _ => {}
         }
         Ok(cmd)
     }

@@ -22,6 +22,7 @@ pub mod control_loop;
 pub mod controller;
 pub mod error;
 pub mod metrics;
+pub mod modal_observer;
 pub mod observer;
 pub mod reference;
 pub mod sim;
@@ -29,9 +30,9 @@ pub mod sim;
 pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
 pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
-pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
 pub use error::ControlError;
 pub use metrics::Metrics;
+pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
 pub use sim::{
     simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
     SimResult,

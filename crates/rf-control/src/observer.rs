@@ -53,6 +53,9 @@ pub enum ObserverKind {
     /// [`KalmanObserver`]: Kalman filter with disturbance state and delay
     /// compensation.
     Kalman,
+    /// [`ModalKalmanObserver`](crate::modal_observer::ModalKalmanObserver):
+    /// the same on a three-mode beam model; hands the MPC the first mode only.
+    ModalKalman,
 }
 
 /// Noise levels of the Kalman filter (SI units, standard deviations).
@@ -139,8 +142,7 @@ pub struct KalmanObserver {
     delay: usize,
     z: Z,
     cov: P5,
-    xv: Vector2<f64>,
-    cov_v: Matrix2<f64>,
+    vertical: VerticalKalman,
     /// Inputs (v_S, v_K) applied at k−1, k−2, …, newest first.
     inputs: [(f64, f64); MAX_DELAY + 1],
     started: bool,
@@ -174,8 +176,7 @@ impl KalmanObserver {
             delay,
             z: Z::zeros(),
             cov: P5::zeros(),
-            xv: Vector2::zeros(),
-            cov_v: Matrix2::zeros(),
+            vertical: VerticalKalman::new(&p, ts, &tuning)?,
             inputs: [(0.0, 0.0); MAX_DELAY + 1],
             started: false,
         })
@@ -191,7 +192,7 @@ impl KalmanObserver {
         self.z[4]
     }
 
-    fn models(&self, x_K: f64) -> Result<(P5, Z, Matrix2<f64>, Vector2<f64>), ControlError> {
+    fn models(&self, x_K: f64) -> Result<(P5, Z), ControlError> {
         let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
         let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
         let mut f = P5::identity();
@@ -199,12 +200,7 @@ impl KalmanObserver {
         f.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
         let mut g = Z::zeros();
         g.fixed_rows_mut::<4>(0).copy_from(&b);
-        let (ax, bx) = rf_model::vertical_state_space(&self.p);
-        let (axd, bxd) = match self.method {
-            Discretization::Euler => rf_model::discretize::euler(&ax, &bx, self.ts)?,
-            Discretization::Zoh => rf_model::discretize::zoh(&ax, &bx, self.ts)?,
-        };
-        Ok((f, g, axd, bxd))
+        Ok((f, g))
     }
 
     /// One cycle: `meas` was taken `delay` samples ago; returns the estimate
@@ -222,20 +218,13 @@ impl KalmanObserver {
             // Start at rest at the first measurement, with the measurement
             // uncertainty on the positions and a generous one elsewhere.
             self.z = Z::new(meas.y_S, meas.v_1, 0.0, 0.0, 0.0);
-            self.cov = P5::from_diagonal(&Z::new(
-                t.r_y_S.powi(2),
-                t.r_v_1.powi(2),
-                1e-4,
-                1e-4,
-                1e-4,
-            ));
-            self.xv = Vector2::new(meas.x_K, 0.0);
-            self.cov_v = Matrix2::from_diagonal(&Vector2::new(t.r_x_K.powi(2), 1e-4));
+            self.cov =
+                P5::from_diagonal(&Z::new(t.r_y_S.powi(2), t.r_v_1.powi(2), 1e-4, 1e-4, 1e-4));
             self.started = true;
         } else {
             // Predict from k−D−1 to k−D with the input applied at k−D−1.
-            let (u_S, u_K) = self.inputs[self.delay];
-            let (f, g, axd, bxd) = self.models(self.xv[0])?;
+            let (u_S, _) = self.inputs[self.delay];
+            let (f, g) = self.models(self.vertical.x_K())?;
             self.z = f * self.z + g * u_S;
             let q = P5::from_diagonal(&Z::new(
                 0.0,
@@ -245,10 +234,8 @@ impl KalmanObserver {
                 t.q_d.powi(2) * ts,
             ));
             self.cov = f * self.cov * f.transpose() + q;
-            self.xv = axd * self.xv + bxd * u_K;
-            let qv = Matrix2::from_diagonal(&Vector2::new(0.0, (t.q_x_K_ddot * ts).powi(2)));
-            self.cov_v = axd * self.cov_v * axd.transpose() + qv;
         }
+        self.vertical.step(meas.x_K, self.inputs[self.delay].1);
         // Update with y = [y_S, v_1] (rows 0 and 1 of z).
         let h = SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
         let r = Matrix2::from_diagonal(&Vector2::new(t.r_y_S.powi(2), t.r_v_1.powi(2)));
@@ -264,21 +251,15 @@ impl KalmanObserver {
         let i_kh = P5::identity() - k * h;
         // Joseph form keeps the covariance symmetric positive definite.
         self.cov = i_kh * self.cov * i_kh.transpose() + k * r * k.transpose();
-        let sv = self.cov_v[(0, 0)] + t.r_x_K.powi(2);
-        let kv = self.cov_v.column(0) / sv;
-        self.xv += kv * (meas.x_K - self.xv[0]);
-        let i_kv = Matrix2::identity() - kv * Vector2::new(1.0, 0.0).transpose();
-        self.cov_v = i_kv * self.cov_v * i_kv.transpose()
-            + kv * kv.transpose() * t.r_x_K.powi(2);
 
         // Delay compensation: predict over the inputs applied at k−D … k−1.
         let mut z = self.z;
-        let mut xv = self.xv;
+        let mut xv = self.vertical.state();
         for j in (0..self.delay).rev() {
             let (u_S, u_K) = self.inputs[j];
-            let (f, g, axd, bxd) = self.models(xv[0])?;
+            let (f, g) = self.models(xv[0])?;
             z = f * z + g * u_S;
-            xv = axd * xv + bxd * u_K;
+            xv = self.vertical.predict(&xv, u_K);
         }
         Ok(StateMeasurement {
             y_S: z[0],
@@ -299,6 +280,70 @@ impl KalmanObserver {
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
         self.inputs.copy_within(0..MAX_DELAY, 1);
         self.inputs[0] = (v_S, v_K);
+    }
+}
+
+/// The vertical axis' Kalman filter: state \[x_K, ẋ_K\] with the lag (14)
+/// discretised exactly (ZOH), measured x_K.
+#[derive(Debug, Clone)]
+pub struct VerticalKalman {
+    a: Matrix2<f64>,
+    b: Vector2<f64>,
+    x: Vector2<f64>,
+    cov: Matrix2<f64>,
+    r: f64,
+    q: f64,
+    started: bool,
+}
+
+impl VerticalKalman {
+    /// For the lag T_1x of `p`, sampling time `ts` and the noise levels of `t`.
+    pub fn new(p: &Params, ts: f64, t: &KalmanTuning) -> Result<Self, ControlError> {
+        let (ax, bx) = rf_model::vertical_state_space(p);
+        let (a, b) = rf_model::discretize::zoh(&ax, &bx, ts)?;
+        Ok(VerticalKalman {
+            a,
+            b,
+            x: Vector2::zeros(),
+            cov: Matrix2::zeros(),
+            r: t.r_x_K.powi(2),
+            q: (t.q_x_K_ddot * ts).powi(2),
+            started: false,
+        })
+    }
+
+    /// The present estimate's height x_K \[m\].
+    pub fn x_K(&self) -> f64 {
+        self.x[0]
+    }
+
+    /// The present estimate \[x_K, ẋ_K\].
+    pub fn state(&self) -> Vector2<f64> {
+        self.x
+    }
+
+    /// One step of the model from `x` with the command `u` held.
+    pub fn predict(&self, x: &Vector2<f64>, u: f64) -> Vector2<f64> {
+        self.a * x + self.b * u
+    }
+
+    /// Predicts with the previously applied command `u_prev` (not on the
+    /// first call, which initialises at rest) and updates with `x_K`.
+    pub fn step(&mut self, x_K: f64, u_prev: f64) {
+        if self.started {
+            self.x = self.a * self.x + self.b * u_prev;
+            self.cov = self.a * self.cov * self.a.transpose()
+                + Matrix2::from_diagonal(&Vector2::new(0.0, self.q));
+        } else {
+            self.x = Vector2::new(x_K, 0.0);
+            self.cov = Matrix2::from_diagonal(&Vector2::new(self.r, 1e-4));
+            self.started = true;
+        }
+        let s = self.cov[(0, 0)] + self.r;
+        let k = self.cov.column(0) / s;
+        self.x += k * (x_K - self.x[0]);
+        let i_k = Matrix2::identity() - k * Vector2::new(1.0, 0.0).transpose();
+        self.cov = i_k * self.cov * i_k.transpose() + k * k.transpose() * self.r;
     }
 }
 

@@ -115,7 +115,8 @@ impl Reference {
             self.u_d[k] = d.u_d;
             self.x_d[k] = d.x_d;
             if !self.a_d.is_empty() {
-                let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+                let (a, b) =
+                    discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
                 self.a_d[k] = a;
                 self.b_d[k] = b;
             }

@@ -10,8 +10,8 @@ use crate::config::ControllerConfig;
 use crate::control_loop::{ControlLoop, Input};
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::observer::{ObserverKind, SensorFrame};
 use crate::metrics::{self, Metrics};
+use crate::observer::{ObserverKind, SensorFrame};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
@@ -231,7 +231,9 @@ pub fn simulate(
             if let Some(d) = sim.disturbance {
                 plant.set_tip_deflection(d.v_1, DeflectionShape::StaticTipLoad)?;
             }
-            run(traj, params, ctrl_cfg, sim, &mut plant, |p| p.gauge_deflection())
+            run(traj, params, ctrl_cfg, sim, &mut plant, |p| {
+                p.gauge_deflection()
+            })
         }
     }
 }
@@ -323,8 +325,18 @@ fn run<P: Plant>(
         ..SimResult::default()
     };
     for v in [
-        &mut r.y_K, &mut r.y_Kd, &mut r.x_K, &mut r.x_Kd, &mut r.y_S, &mut r.v_1, &mut r.v_1d,
-        &mut r.y_K_dot, &mut r.x_K_dot, &mut r.u_y, &mut r.u_x, &mut r.u_d,
+        &mut r.y_K,
+        &mut r.y_Kd,
+        &mut r.x_K,
+        &mut r.x_Kd,
+        &mut r.y_S,
+        &mut r.v_1,
+        &mut r.v_1d,
+        &mut r.y_K_dot,
+        &mut r.x_K_dot,
+        &mut r.u_y,
+        &mut r.u_x,
+        &mut r.u_d,
     ] {
         v.reserve_exact(n);
     }

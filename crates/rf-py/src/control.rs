@@ -61,7 +61,10 @@ impl<'py> Fields<'_, 'py> {
             None => Ok(None),
             Some(v) if v.is_none() => Ok(None),
             Some(v) => v.extract::<T>().map(Some).map_err(|_| {
-                value_error(format!("{} setting {key} has an invalid value {v}", self.what))
+                value_error(format!(
+                    "{} setting {key} has an invalid value {v}",
+                    self.what
+                ))
             }),
         }
     }
@@ -86,22 +89,47 @@ impl<'py> Fields<'_, 'py> {
 }
 
 const CONTROLLER_KEYS: [&str; 18] = [
-    "ts", "horizon", "mu", "eta", "armijo", "iterations", "u_min", "u_max", "penalty_weight",
-    "mpc", "scheduling", "discretization", "warm_start", "reference", "K_R", "v_max",
-    "observer", "cage_inertia",
+    "ts",
+    "horizon",
+    "mu",
+    "eta",
+    "armijo",
+    "iterations",
+    "u_min",
+    "u_max",
+    "penalty_weight",
+    "mpc",
+    "scheduling",
+    "discretization",
+    "warm_start",
+    "reference",
+    "K_R",
+    "v_max",
+    "observer",
+    "cage_inertia",
 ];
 
 pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
-    let f = Fields { what: "controller", d };
+    let f = Fields {
+        what: "controller",
+        d,
+    };
     f.check_keys(&CONTROLLER_KEYS)?;
     let def = ControllerConfig::default();
     let horizon: usize = f.get::<i64>("horizon")?.map_or(Ok(def.horizon), |h| {
-        usize::try_from(h).map_err(|_| value_error(format!("controller setting horizon = {h} must be >= 1")))
+        usize::try_from(h)
+            .map_err(|_| value_error(format!("controller setting horizon = {h} must be >= 1")))
     })?;
-    let iterations = f.get::<i64>("iterations")?.map_or(Ok(def.mpc.iterations), |i| {
-        u32::try_from(i).map_err(|_| value_error(format!("controller setting iterations = {i} must be >= 1")))
-    })?;
-    let (v_s_max, v_k_max) = f.get::<(f64, f64)>("v_max")?.unwrap_or((def.v_S_max, def.v_K_max));
+    let iterations = f
+        .get::<i64>("iterations")?
+        .map_or(Ok(def.mpc.iterations), |i| {
+            u32::try_from(i).map_err(|_| {
+                value_error(format!("controller setting iterations = {i} must be >= 1"))
+            })
+        })?;
+    let (v_s_max, v_k_max) = f
+        .get::<(f64, f64)>("v_max")?
+        .unwrap_or((def.v_S_max, def.v_K_max));
     let cfg = ControllerConfig {
         ts: f.get("ts")?.unwrap_or(def.ts),
         horizon,
@@ -121,27 +149,42 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
         mpc_enabled: f.get("mpc")?.unwrap_or(true),
         scheduling: f.choice(
             "scheduling",
-            &[("frozen", Scheduling::Frozen), ("planned", Scheduling::Planned)],
+            &[
+                ("frozen", Scheduling::Frozen),
+                ("planned", Scheduling::Planned),
+            ],
             def.scheduling,
         )?,
         discretization: f.choice(
             "discretization",
-            &[("euler", Discretization::Euler), ("zoh", Discretization::Zoh)],
+            &[
+                ("euler", Discretization::Euler),
+                ("zoh", Discretization::Zoh),
+            ],
             def.discretization,
         )?,
         warm_start: f.choice(
             "warm_start",
-            &[("reference", WarmStart::Reference), ("shift", WarmStart::Shift)],
+            &[
+                ("reference", WarmStart::Reference),
+                ("shift", WarmStart::Shift),
+            ],
             def.warm_start,
         )?,
         reference: f.choice(
             "reference",
-            &[("paper", ReferenceMethod::Paper), ("inverse", ReferenceMethod::Inverse)],
+            &[
+                ("paper", ReferenceMethod::Paper),
+                ("inverse", ReferenceMethod::Inverse),
+            ],
             def.reference,
         )?,
         cage_inertia: f.choice(
             "cage_inertia",
-            &[("paper", CageInertia::AsPrinted), ("energy", CageInertia::FromEnergy)],
+            &[
+                ("paper", CageInertia::AsPrinted),
+                ("energy", CageInertia::FromEnergy),
+            ],
             def.cage_inertia,
         )?,
         observer: f.choice(
@@ -150,6 +193,7 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
                 ("state", ObserverKind::State),
                 ("none", ObserverKind::FiniteDifference),
                 ("kalman", ObserverKind::Kalman),
+                ("kalman_modal", ObserverKind::ModalKalman),
             ],
             def.observer,
         )?,
@@ -162,11 +206,24 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
 }
 
 const PLANT_KEYS: [&str; 11] = [
-    "kind", "modes", "substeps", "noise", "delay_steps", "disturbance_v_1", "disturbance_t_on",
-    "sigma", "payload_waypoint", "payload_m_K", "payload_scheduled",
+    "kind",
+    "modes",
+    "substeps",
+    "noise",
+    "delay_steps",
+    "disturbance_v_1",
+    "disturbance_t_on",
+    "sigma",
+    "payload_waypoint",
+    "payload_m_K",
+    "payload_scheduled",
 ];
 
-fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, seed: u64) -> PyResult<SimConfig> {
+fn sim_config(
+    d: &Bound<'_, PyDict>,
+    plant_params: Option<rf_model::Params>,
+    seed: u64,
+) -> PyResult<SimConfig> {
     let f = Fields { what: "plant", d };
     f.check_keys(&PLANT_KEYS)?;
     let def = SimConfig::default();
@@ -178,12 +235,19 @@ fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, see
     if let Some(sigma) = f.get::<[f64; 6]>("sigma")? {
         sensors.sigma = sigma;
     }
-    let disturbance = match (f.get::<f64>("disturbance_v_1")?, f.get::<f64>("disturbance_t_on")?) {
+    let disturbance = match (
+        f.get::<f64>("disturbance_v_1")?,
+        f.get::<f64>("disturbance_t_on")?,
+    ) {
         (Some(v_1), t_on) => Some(Disturbance {
             v_1,
             t_on: t_on.unwrap_or(0.0),
         }),
-        (None, Some(_)) => return Err(value_error("plant setting disturbance_t_on needs disturbance_v_1")),
+        (None, Some(_)) => {
+            return Err(value_error(
+                "plant setting disturbance_t_on needs disturbance_v_1",
+            ))
+        }
         (None, None) => None,
     };
     let substeps = f.get::<i64>("substeps")?.unwrap_or(def.substeps as i64);
@@ -193,8 +257,9 @@ fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, see
         Some("truth") => {
             let modes = f.get::<i64>("modes")?.unwrap_or(3);
             PlantKind::Truth(TruthConfig {
-                modes: usize::try_from(modes)
-                    .map_err(|_| value_error(format!("plant setting modes = {modes} must be 1..=6")))?,
+                modes: usize::try_from(modes).map_err(|_| {
+                    value_error(format!("plant setting modes = {modes} must be 1..=6"))
+                })?,
                 substeps: usize::try_from(substeps.max(10)).unwrap_or(10),
                 ..TruthConfig::default()
             })
@@ -208,8 +273,9 @@ fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, see
     let payload = match f.get::<i64>("payload_waypoint")? {
         None => None,
         Some(w) => Some(PayloadChange {
-            waypoint: usize::try_from(w)
-                .map_err(|_| value_error(format!("plant setting payload_waypoint = {w} must be >= 1")))?,
+            waypoint: usize::try_from(w).map_err(|_| {
+                value_error(format!("plant setting payload_waypoint = {w} must be >= 1"))
+            })?,
             m_K: f
                 .get::<f64>("payload_m_K")?
                 .ok_or_else(|| value_error("plant setting payload_waypoint needs payload_m_K"))?,
@@ -222,11 +288,13 @@ fn sim_config(d: &Bound<'_, PyDict>, plant_params: Option<rf_model::Params>, see
         rig_noise,
         payload,
         plant_params,
-        substeps: usize::try_from(substeps)
-            .map_err(|_| value_error(format!("plant setting substeps = {substeps} must be >= 1")))?,
+        substeps: usize::try_from(substeps).map_err(|_| {
+            value_error(format!("plant setting substeps = {substeps} must be >= 1"))
+        })?,
         sensors,
-        delay_steps: usize::try_from(delay)
-            .map_err(|_| value_error(format!("plant setting delay_steps = {delay} must be >= 0")))?,
+        delay_steps: usize::try_from(delay).map_err(|_| {
+            value_error(format!("plant setting delay_steps = {delay} must be >= 0"))
+        })?,
         disturbance,
         seed,
     })

@@ -1,0 +1,279 @@
+//! A Kalman filter on a multi-mode beam model (beyond the paper), for plants
+//! whose higher bending modes the foot strain gauge sees.
+//!
+//! The gauge measures the root curvature v″(0), in which the second and
+//! third bending modes weigh several times more than in the tip deflection.
+//! Fed to the one-mode design model (or to the one-mode observer), that
+//! content is taken for first-mode motion, and the MPC's corrections excite
+//! the higher modes further (spill-over). This observer estimates
+//! [y_S, q_1..q_3, ẏ_S, q̇_1..q̇_3, d] with the truth plant's three-function
+//! Ritz model (`rf_model::truth`) at the measured κ, measures y_S and the
+//! gauge v″(0)/φ₁″(0), and hands the MPC only the first mode: the
+//! coordinate of the lowest clamped-carriage mode, scaled to the tip
+//! deflection v_1 of the one-mode model. The higher modes are left to the
+//! material damping (as in the paper's Fig. 8 discussion).
+//!
+//! # Memory
+//! The discretised models (exact ZOH) and the first-mode projections are
+//! precomputed at construction on a grid of [`KAPPA_GRID`] values of κ and
+//! interpolated linearly; a cycle allocates nothing.
+
+use crate::controller::StateMeasurement;
+use crate::error::ControlError;
+use crate::observer::{KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY};
+use nalgebra::{SMatrix, SVector};
+use rf_model::discretize::exp_and_integral;
+use rf_model::truth::{TruthConfig, TruthPlant};
+use rf_model::Params;
+
+/// Ritz functions of the observer's beam model.
+pub const OBS_MODES: usize = 3;
+/// Grid points of κ in \[0, 1\] for the precomputed models.
+pub const KAPPA_GRID: usize = 51;
+
+const NP: usize = 2 + 2 * OBS_MODES; // physical states
+const NZ: usize = NP + 1; // + input disturbance
+
+type Z = SVector<f64, NZ>;
+type PZ = SMatrix<f64, NZ, NZ>;
+
+#[derive(Debug, Clone, Copy)]
+struct GridModel {
+    f: PZ,
+    g: Z,
+    /// v_1 = r · q (first-mode tip deflection of the one-mode model).
+    r: SVector<f64, OBS_MODES>,
+}
+
+/// The multi-mode Kalman filter with delay compensation.
+#[derive(Debug, Clone)]
+pub struct ModalKalmanObserver {
+    grid: Vec<GridModel>,
+    l: f64,
+    h_gauge: SVector<f64, OBS_MODES>,
+    tuning: KalmanTuning,
+    ts: f64,
+    delay: usize,
+    z: Z,
+    cov: PZ,
+    vertical: VerticalKalman,
+    inputs: [(f64, f64); MAX_DELAY + 1],
+    started: bool,
+}
+
+fn model_at(
+    plant: &TruthPlant,
+    p: &Params,
+    kappa: f64,
+    ts: f64,
+) -> Result<GridModel, ControlError> {
+    let m = plant.matrices(kappa)?;
+    let n = OBS_MODES;
+    let mqq_inv = m
+        .m_qq
+        .clone()
+        .try_inverse()
+        .ok_or(rf_model::ModelError::Singular("beam mass matrix"))?;
+    // Continuous model of the physical states with the carriage lag (9).
+    let mut a = SMatrix::<f64, NP, NP>::zeros();
+    let mut b = SVector::<f64, NP>::zeros();
+    a[(0, n + 1)] = 1.0;
+    for i in 0..n {
+        a[(1 + i, n + 2 + i)] = 1.0;
+    }
+    // ÿ_S = (u − ẏ_S)/T
+    a[(n + 1, n + 1)] = -1.0 / p.T_1y;
+    b[n + 1] = 1.0 / p.T_1y;
+    // q̈ = −M⁻¹(M_qy ÿ_S + D q̇ + K q)
+    let mi_my = &mqq_inv * &m.m_qy;
+    let mi_k = &mqq_inv * &m.k;
+    let mi_d = &mqq_inv * &m.d;
+    for i in 0..n {
+        for j in 0..n {
+            a[(n + 2 + i, 1 + j)] = -mi_k[(i, j)];
+            a[(n + 2 + i, n + 2 + j)] = -mi_d[(i, j)];
+        }
+        a[(n + 2 + i, n + 1)] = mi_my[i] / p.T_1y;
+        b[n + 2 + i] = -mi_my[i] / p.T_1y;
+    }
+    let (e, gi) = exp_and_integral(&a, ts);
+    let gd = gi * b;
+    let mut f = PZ::identity();
+    f.fixed_view_mut::<NP, NP>(0, 0).copy_from(&e);
+    f.fixed_view_mut::<NP, 1>(0, NP).copy_from(&gd);
+    let mut g = Z::zeros();
+    g.fixed_rows_mut::<NP>(0).copy_from(&gd);
+    // Lowest clamped-carriage mode ψ of (K, M_qq) by a Cholesky reduction.
+    let chol = m
+        .m_qq
+        .clone()
+        .cholesky()
+        .ok_or(rf_model::ModelError::Singular(
+            "beam mass matrix (Cholesky)",
+        ))?;
+    let l_inv = chol
+        .l()
+        .try_inverse()
+        .ok_or(rf_model::ModelError::Singular("Cholesky factor"))?;
+    let c = &l_inv * &m.k * l_inv.transpose();
+    let eig = nalgebra::SymmetricEigen::new(c);
+    let imin = (0..n)
+        .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
+        .unwrap_or(0);
+    let psi: nalgebra::DVector<f64> = l_inv.transpose() * eig.eigenvectors.column(imin);
+    let phi_l = plant.basis().eval(0, p.l);
+    let tip: f64 = (0..n).map(|i| psi[i] * phi_l[i]).sum();
+    let m_psi = &m.m_qq * &psi;
+    let norm = psi.dot(&m_psi);
+    let r = SVector::<f64, OBS_MODES>::from_fn(|i, _| tip * m_psi[i] / norm);
+    Ok(GridModel { f, g, r })
+}
+
+impl ModalKalmanObserver {
+    /// A filter for the design parameters `p` (its beam model is built with
+    /// [`OBS_MODES`] Ritz functions), sampling time `ts`, measurement delay
+    /// `delay` samples.
+    pub fn new(
+        p: Params,
+        ts: f64,
+        tuning: KalmanTuning,
+        delay: usize,
+    ) -> Result<Self, ControlError> {
+        if delay > MAX_DELAY {
+            return Err(ControlError::InvalidConfig {
+                field: "delay_steps",
+                value: delay as f64,
+                rule: "<= 16 samples for the observer's delay compensation",
+            });
+        }
+        let vertical = VerticalKalman::new(&p, ts, &tuning)?;
+        let plant = TruthPlant::new(
+            p,
+            TruthConfig {
+                modes: OBS_MODES,
+                ..TruthConfig::default()
+            },
+            0.0,
+            0.0,
+        )?;
+        let grid = (0..KAPPA_GRID)
+            .map(|j| model_at(&plant, &p, j as f64 / (KAPPA_GRID - 1) as f64, ts))
+            .collect::<Result<Vec<_>, _>>()?;
+        let c2 = plant.basis().eval(2, 0.0);
+        let h_gauge = SVector::<f64, OBS_MODES>::from_fn(|i, _| c2[i] / c2[0]);
+        Ok(ModalKalmanObserver {
+            grid,
+            l: p.l,
+            h_gauge,
+            tuning,
+            ts,
+            delay,
+            z: Z::zeros(),
+            cov: PZ::zeros(),
+            vertical,
+            inputs: [(0.0, 0.0); MAX_DELAY + 1],
+            started: false,
+        })
+    }
+
+    fn model(&self, x_K: f64) -> GridModel {
+        let s = (x_K / self.l).clamp(0.0, 1.0) * (KAPPA_GRID - 1) as f64;
+        let j = (s.floor() as usize).min(KAPPA_GRID - 2);
+        let w = s - j as f64;
+        let (a, b) = (&self.grid[j], &self.grid[j + 1]);
+        GridModel {
+            f: a.f * (1.0 - w) + b.f * w,
+            g: a.g * (1.0 - w) + b.g * w,
+            r: a.r * (1.0 - w) + b.r * w,
+        }
+    }
+
+    /// The estimated input disturbance d̂ \[m/s\] (apply v_S − d̂).
+    pub fn input_offset(&self) -> f64 {
+        self.z[NP]
+    }
+
+    /// Records the commands applied in this cycle.
+    pub fn record_input(&mut self, v_S: f64, v_K: f64) {
+        self.inputs.copy_within(0..MAX_DELAY, 1);
+        self.inputs[0] = (v_S, v_K);
+    }
+
+    /// One cycle: `meas` was taken `delay` samples ago; returns the present
+    /// state with the first mode only.
+    pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
+        for (field, value) in [("y_S", meas.y_S), ("x_K", meas.x_K), ("v_1", meas.v_1)] {
+            if !value.is_finite() {
+                return Err(ControlError::NonFiniteMeasurement { field, value });
+            }
+        }
+        let t = self.tuning;
+        let n = OBS_MODES;
+        if !self.started {
+            self.z = Z::zeros();
+            self.z[0] = meas.y_S;
+            self.z[1] = meas.v_1;
+            let mut d = Z::repeat(1e-4);
+            d[0] = t.r_y_S.powi(2);
+            d[1] = t.r_v_1.powi(2);
+            for i in 1..n {
+                d[1 + i] = t.r_v_1.powi(2);
+            }
+            self.cov = PZ::from_diagonal(&d);
+            self.started = true;
+        } else {
+            let (u_S, _) = self.inputs[self.delay];
+            let m = self.model(self.vertical.x_K());
+            self.z = m.f * self.z + m.g * u_S;
+            let mut q = Z::zeros();
+            q[n + 1] = (t.q_y_S_ddot * self.ts).powi(2);
+            for i in 0..n {
+                q[n + 2 + i] = (t.q_v_1_ddot * self.ts).powi(2);
+            }
+            q[NP] = t.q_d.powi(2) * self.ts;
+            self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);
+        }
+        self.vertical.step(meas.x_K, self.inputs[self.delay].1);
+        let mut h = SMatrix::<f64, 2, NZ>::zeros();
+        h[(0, 0)] = 1.0;
+        for i in 0..n {
+            h[(1, 1 + i)] = self.h_gauge[i];
+        }
+        let r = SMatrix::<f64, 2, 2>::from_diagonal(&nalgebra::Vector2::new(
+            t.r_y_S.powi(2),
+            t.r_v_1.powi(2),
+        ));
+        let s = h * self.cov * h.transpose() + r;
+        let s_inv = s.try_inverse().ok_or(ControlError::InvalidConfig {
+            field: "kalman",
+            value: f64::NAN,
+            rule: "a positive-definite innovation covariance",
+        })?;
+        let k = self.cov * h.transpose() * s_inv;
+        let innov = nalgebra::Vector2::new(meas.y_S, meas.v_1) - h * self.z;
+        self.z += k * innov;
+        let i_kh = PZ::identity() - k * h;
+        self.cov = i_kh * self.cov * i_kh.transpose() + k * r * k.transpose();
+
+        // Delay compensation over the inputs applied at k−D … k−1.
+        let mut z = self.z;
+        let mut xv = self.vertical.state();
+        for j in (0..self.delay).rev() {
+            let (u_S, u_K) = self.inputs[j];
+            let m = self.model(xv[0]);
+            z = m.f * z + m.g * u_S;
+            xv = self.vertical.predict(&xv, u_K);
+        }
+        let m = self.model(xv[0]);
+        let q = z.fixed_rows::<OBS_MODES>(1);
+        let q_dot = z.fixed_rows::<OBS_MODES>(n + 2);
+        Ok(StateMeasurement {
+            y_S: z[0],
+            v_1: m.r.dot(&q),
+            y_S_dot: z[n + 1],
+            v_1_dot: m.r.dot(&q_dot),
+            x_K: xv[0],
+            x_K_dot: xv[1],
+        })
+    }
+}
