@@ -59,3 +59,14 @@ from rackfeeder.simulation import (  # noqa: E402
 )
 
 __all__ += ["ControllerConfig", "PlantConfig", "SimResult", "simulate"]
+
+# ---- identification ----
+from rackfeeder import experiments, identify  # noqa: E402
+from rackfeeder.identify import read_log  # noqa: E402
+
+__all__ += ["experiments", "identify", "read_log"]
+
+# ---- mpc (mpc-core) ----
+from rackfeeder._rackfeeder import MpcInfo, TerminalMpc  # noqa: E402
+
+__all__ += ["MpcInfo", "TerminalMpc"]

@@ -163,6 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run a closed-loop simulation from a TOML run file")
     s.add_argument("--config", required=True, help="run configuration (see docs/simulate.md)")
     s.set_defaults(func=_cmd_simulate)
+    rf.identify.add_cli_parser(sub)  # rackfeeder identify LOG --out params.toml
+    from rackfeeder.compare import add_parser as add_compare_parser
+
+    add_compare_parser(sub)  # rackfeeder compare [--out DIR] [--quick]
     return parser
 
 

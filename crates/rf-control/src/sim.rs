@@ -190,13 +190,12 @@ impl Sensors {
 
     fn measure(&mut self, truth: [f64; 6]) -> [f64; 6] {
         let mut out = truth;
-        for i in 0..6 {
-            if let Some(n) = &self.normals[i] {
-                out[i] += n.sample(&mut self.rng);
+        for ((o, normal), &q) in out.iter_mut().zip(&self.normals).zip(&self.cfg.quantum) {
+            if let Some(n) = normal {
+                *o += n.sample(&mut self.rng);
             }
-            let q = self.cfg.quantum[i];
             if q > 0.0 {
-                out[i] = (out[i] / q).round() * q;
+                *o = (*o / q).round() * q;
             }
         }
         out

@@ -23,7 +23,9 @@ pub enum ModelError {
     Buckling { kappa: f64, k22: f64 },
     /// Values that are each valid but whose combination overflows the model
     /// (e.g. a beam length so small that 1/l³ is infinite).
-    #[error("the parameter set gives a non-finite {quantity} = {value}: the magnitudes are extreme")]
+    #[error(
+        "the parameter set gives a non-finite {quantity} = {value}: the magnitudes are extreme"
+    )]
     NonFiniteModel { quantity: &'static str, value: f64 },
     /// κ outside [0, 1] or not finite.
     #[error(

@@ -167,7 +167,11 @@ pub fn first_mode(p: &Params, kappa: f64) -> Result<(f64, f64), ModelError> {
 }
 
 /// [`first_mode`] with the chosen cage term of m22.
-pub fn first_mode_with(p: &Params, kappa: f64, cage: CageInertia) -> Result<(f64, f64), ModelError> {
+pub fn first_mode_with(
+    p: &Params,
+    kappa: f64,
+    cage: CageInertia,
+) -> Result<(f64, f64), ModelError> {
     check_kappa(kappa)?;
     let (m, d, k) = (m22_with(p, kappa, cage), d22(p), k22(p, kappa));
     let omega = (k / m).sqrt();

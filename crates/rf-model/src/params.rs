@@ -212,7 +212,10 @@ impl Params {
                 ("m22", crate::matrices::m22(self, kappa)),
                 ("M12", crate::matrices::m12(self, kappa)),
                 ("D22", crate::matrices::d22(self)),
-                ("M11", self.m_S + self.rho * self.A * self.l + self.m_K + self.m_E),
+                (
+                    "M11",
+                    self.m_S + self.rho * self.A * self.l + self.m_K + self.m_E,
+                ),
             ];
             for (quantity, value) in checks {
                 if !value.is_finite() {

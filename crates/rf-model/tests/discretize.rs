@@ -42,7 +42,11 @@ fn zoh_semigroup_and_euler_agree_to_first_order() {
     let (ae, be) = euler(&s.a, &s.b, 1e-6).unwrap();
     // The difference is the second-order term, bounded by ||A h||^2 (and ||A h|| ||b h||).
     let ah = s.a.abs().row_sum().max() * 1e-6;
-    assert!((ad - ae).abs().max() <= ah * ah, "{}", (ad - ae).abs().max());
+    assert!(
+        (ad - ae).abs().max() <= ah * ah,
+        "{}",
+        (ad - ae).abs().max()
+    );
     assert!((bd - be).abs().max() <= ah * be.abs().max());
     assert!((ad - ae).abs().max() > 0.0);
 }

@@ -197,6 +197,7 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
             ],
             def.observer,
         )?,
+        kalman: def.kalman,
         K_R: f.get("K_R")?.unwrap_or(def.K_R),
         v_S_max: v_s_max,
         v_K_max: v_k_max,

@@ -8,7 +8,9 @@
 use crate::errors::value_error;
 use nalgebra::{SMatrix, SVector};
 use numpy::ndarray::{Array2, Dimension};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 /// Any array-like convertible to a float64 array.
@@ -19,7 +21,13 @@ pub fn shape_str(a: &AnyArray<'_>) -> String {
     let s = a.shape();
     match s.len() {
         1 => format!("({},)", s[0]),
-        _ => format!("({})", s.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     }
 }
 

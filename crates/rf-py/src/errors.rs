@@ -41,10 +41,9 @@ pub fn model_err(e: rf_model::ModelError) -> PyErr {
     use rf_model::ModelError as E;
     let msg = e.to_string();
     match e {
-        E::InvalidParameter { .. }
-        | E::Buckling { .. }
-        | E::NonFiniteModel { .. }
-        | E::Toml(_) => ParameterError::new_err(msg),
+        E::InvalidParameter { .. } | E::Buckling { .. } | E::NonFiniteModel { .. } | E::Toml(_) => {
+            ParameterError::new_err(msg)
+        }
         E::Singular(_) => SolverError::new_err(msg),
         E::InvalidKappa(_) | E::InvalidArgument { .. } => PyValueError::new_err(msg),
     }

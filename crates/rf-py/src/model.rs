@@ -1,6 +1,8 @@
 //! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
 
-use crate::convert::{finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray};
+use crate::convert::{
+    finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
+};
 use crate::errors::{model_err, value_error, ParameterError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -9,7 +11,13 @@ use rf_model::{discretize as disc, matrices, Params, PARAM_NAMES};
 
 /// Physical parameters of the rack feeder (SI units, the paper's symbols).
 /// Immutable: use `replace(**changes)` for a validated copy.
-#[pyclass(name = "Params", module = "rackfeeder._rackfeeder", frozen, eq, from_py_object)]
+#[pyclass(
+    name = "Params",
+    module = "rackfeeder._rackfeeder",
+    frozen,
+    eq,
+    from_py_object
+)]
 #[derive(Clone, PartialEq)]
 pub struct PyParams {
     pub inner: Params,
@@ -101,9 +109,11 @@ impl PyParams {
         T_1x: f64,
         g: f64,
     ) -> PyResult<Self> {
-        Params::new(m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g)
-            .map(|inner| PyParams { inner })
-            .map_err(model_err)
+        Params::new(
+            m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g,
+        )
+        .map(|inner| PyParams { inner })
+        .map_err(model_err)
     }
 
     /// The representative laboratory rig (not measured: see the docs).
@@ -130,7 +140,9 @@ impl PyParams {
                     )));
                 };
                 v[i] = value.extract().map_err(|_| {
-                    ParameterError::new_err(format!("parameter {name} must be a number, got {value}"))
+                    ParameterError::new_err(format!(
+                        "parameter {name} must be a number, got {value}"
+                    ))
                 })?;
             }
         }
@@ -142,7 +154,10 @@ impl PyParams {
     #[staticmethod]
     fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path).map_err(|e| {
-            ParameterError::new_err(format!("cannot read parameter file {}: {e}", path.display()))
+            ParameterError::new_err(format!(
+                "cannot read parameter file {}: {e}",
+                path.display()
+            ))
         })?;
         Params::from_toml_str(&text)
             .map(|inner| PyParams { inner })
@@ -209,7 +224,11 @@ fn mass_damping_stiffness<'py>(
     kappa: f64,
 ) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
     let (m, d, k) = rf_model::mass_damping_stiffness(&p.inner, kappa).map_err(model_err)?;
-    Ok((matrix_to_py(py, &m), matrix_to_py(py, &d), matrix_to_py(py, &k)))
+    Ok((
+        matrix_to_py(py, &m),
+        matrix_to_py(py, &d),
+        matrix_to_py(py, &k),
+    ))
 }
 
 #[pyfunction]

@@ -1,0 +1,158 @@
+//! Test helpers shared by the integration tests: deterministic pseudo-random
+//! numbers, a κ-scheduled two-mass test plant, a pendulum, and independent
+//! references (forward simulation, central finite differences, faer's SVD
+//! pseudo-inverse) that do not use the code under test.
+#![allow(dead_code)]
+
+use mpc_core::PredictionModel;
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
+
+/// A 64-bit LCG (Knuth's MMIX constants): reproducible, no dependency.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        // 53 random bits to [-1, 1).
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// Euler discretisation (42) of a velocity-driven carriage with one elastic
+/// mode whose frequency and coupling depend on a scheduling parameter κ ∈ [0, 1]
+/// (a generic stand-in; mpc-core knows no rack feeder).
+/// State [y, v, ẏ, v̇], input: velocity command.
+pub fn two_mass(kappa: f64, ts: f64) -> (Matrix4<f64>, Vector4<f64>) {
+    let t1 = 0.05;
+    let w = 2.0 * std::f64::consts::PI * (3.0 - kappa);
+    let zeta = 0.02;
+    let alpha = 0.5 + 0.5 * kappa;
+    #[rustfmt::skip]
+    let ac = Matrix4::new(
+        0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+        0.0, 0.0, -1.0 / t1, 0.0,
+        0.0, -w * w, alpha / t1, -2.0 * zeta * w,
+    );
+    let bc = Vector4::new(0.0, 0.0, 1.0 / t1, -alpha / t1);
+    (Matrix4::identity() + ac * ts, bc * ts)
+}
+
+/// A damped pendulum driven by a torque, explicit Euler with step h:
+/// θ⁺ = θ + h ω, ω⁺ = ω + h (−(g/l) sin θ − d ω + u).
+#[derive(Clone, Debug)]
+pub struct Pendulum {
+    pub stages: usize,
+    pub h: f64,
+    pub g_over_l: f64,
+    pub damping: f64,
+}
+
+impl Pendulum {
+    pub fn new(stages: usize) -> Self {
+        Self {
+            stages,
+            h: 0.05,
+            g_over_l: 9.81,
+            damping: 0.1,
+        }
+    }
+}
+
+impl PredictionModel<2> for Pendulum {
+    fn stages(&self) -> usize {
+        self.stages
+    }
+    fn predict(&self, _i: usize, x: &Vector2<f64>, u: f64) -> Vector2<f64> {
+        Vector2::new(
+            x[0] + self.h * x[1],
+            x[1] + self.h * (-self.g_over_l * x[0].sin() - self.damping * x[1] + u),
+        )
+    }
+    fn jacobians(&self, _i: usize, x: &Vector2<f64>, _u: f64) -> (Matrix2<f64>, Vector2<f64>) {
+        (
+            Matrix2::new(
+                1.0,
+                self.h,
+                -self.h * self.g_over_l * x[0].cos(),
+                1.0 - self.h * self.damping,
+            ),
+            Vector2::new(0.0, self.h),
+        )
+    }
+}
+
+/// φ_M by an independent loop over explicit per-stage matrices.
+pub fn simulate_ltv<const N: usize>(
+    a: &[SMatrix<f64, N, N>],
+    b: &[SVector<f64, N>],
+    x0: &SVector<f64, N>,
+    u: &[f64],
+) -> SVector<f64, N> {
+    let mut x = *x0;
+    for i in 0..u.len() {
+        x = a[i] * x + b[i] * u[i];
+    }
+    x
+}
+
+/// φ_M by an independent loop over `predict` (for nonlinear models).
+pub fn simulate<const N: usize, P: PredictionModel<N>>(
+    model: &P,
+    x0: &SVector<f64, N>,
+    u: &[f64],
+) -> SVector<f64, N> {
+    let mut x = *x0;
+    for (i, &ui) in u.iter().enumerate() {
+        x = model.predict(i, &x, ui);
+    }
+    x
+}
+
+/// ∂φ_M/∂u by central differences, column per stage.
+pub fn jacobian_fd<const N: usize>(
+    phi: impl Fn(&[f64]) -> SVector<f64, N>,
+    u: &[f64],
+    h: f64,
+) -> Vec<SVector<f64, N>> {
+    let mut up = u.to_vec();
+    (0..u.len())
+        .map(|i| {
+            up[i] = u[i] + h;
+            let fp = phi(&up);
+            up[i] = u[i] - h;
+            let fm = phi(&up);
+            up[i] = u[i];
+            (fp - fm) / (2.0 * h)
+        })
+        .collect()
+}
+
+/// −J⁺ e with J⁺ from faer's thin SVD (an independent reference for (30)).
+pub fn min_norm_step<const N: usize>(jac: &[SVector<f64, N>], e: &SVector<f64, N>) -> Vec<f64> {
+    let m = jac.len();
+    let j = faer::Mat::<f64>::from_fn(N, m, |r, c| jac[c][r]);
+    let pinv = j.thin_svd().expect("svd").pseudoinverse();
+    (0..m)
+        .map(|i| -(0..N).map(|r| pinv[(i, r)] * e[r]).sum::<f64>())
+        .collect()
+}
+
+pub fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+}
+
+/// max_i |a_i − b_i| / max_i |b_i|.
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    max_abs(&d) / max_abs(b)
+}
+
+/// Columns to a flat column-major vector.
+pub fn flat<const N: usize>(cols: &[SVector<f64, N>]) -> Vec<f64> {
+    cols.iter().flat_map(|c| c.iter().copied()).collect()
+}

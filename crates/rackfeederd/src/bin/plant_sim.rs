@@ -1,0 +1,107 @@
+//! `rackfeeder-plant-sim --udp --config daemon.toml [--fault drop@100x3 ...]`
+//!
+//! The plant-simulator peer: the design plant behind the UDP protocol, at
+//! the daemon's `udp.peer` address, answering the daemon at `udp.bind`.
+
+use clap::Parser;
+use rackfeederd::peer::{Fault, PeerConfig};
+use rackfeederd::sim::SimPlant;
+use rackfeederd::DaemonConfig;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser, Debug)]
+#[command(name = "rackfeeder-plant-sim", version)]
+struct Cli {
+    /// Serve the UDP protocol (the only transport).
+    #[arg(long)]
+    udp: bool,
+    /// The daemon's configuration (params, trajectory start, sim sensors, udp addresses).
+    #[arg(long, short)]
+    config: PathBuf,
+    /// Faults to inject: KIND@AT[xCOUNT] (drop, nan, crc, version, replay, burstN, impossible).
+    #[arg(long)]
+    fault: Vec<String>,
+    /// Exit after this many ms without a command.
+    #[arg(long, default_value_t = 1000)]
+    idle_timeout_ms: u64,
+    /// Exit after this many seconds in any case.
+    #[arg(long, default_value_t = 600.0)]
+    max_duration: f64,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if !cli.udp {
+        eprintln!("rackfeeder-plant-sim: only --udp is supported");
+        return ExitCode::from(2);
+    }
+    let cfg = match DaemonConfig::load(&cli.config) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("rackfeeder-plant-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let p = match cfg.prepare() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("rackfeeder-plant-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut faults = Vec::new();
+    for f in &cli.fault {
+        match Fault::parse(f) {
+            Ok(f) => faults.push(f),
+            Err(e) => {
+                eprintln!("rackfeeder-plant-sim: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let y0 = p.traj.y_at_index(0)[0];
+    let x0 = p.traj.x_at_index(0)[0];
+    let plant = match SimPlant::new(
+        p.params,
+        y0,
+        x0,
+        p.sim.substeps,
+        p.sim.sensors,
+        p.sim.delay_steps,
+        p.sim.seed,
+        p.ctrl.ts,
+    ) {
+        Ok(pl) => pl,
+        Err(e) => {
+            eprintln!("rackfeeder-plant-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let pc = PeerConfig {
+        bind: p.peer,
+        daemon: p.bind,
+        plant,
+        ts: p.ctrl.ts,
+        v_S_max: p.ctrl.v_S_max,
+        v_K_max: p.ctrl.v_K_max,
+        faults,
+        idle_timeout: Duration::from_millis(cli.idle_timeout_ms),
+        max_duration: Duration::from_secs_f64(cli.max_duration),
+    };
+    match rackfeederd::peer::run(pc) {
+        Ok(r) => {
+            eprintln!("rackfeeder-plant-sim: {r:?}");
+            if r.non_finite_commands > 0 || r.out_of_limit_commands > 0 {
+                ExitCode::from(4)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+        Err(e) => {
+            eprintln!("rackfeeder-plant-sim: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! The local control socket: a Unix-domain stream socket (mode 0600)
+//! speaking JSON lines. One request per line, one JSON reply per line:
+//!
+//! - `{"cmd":"status"}` → state, cycles, latency statistics, fault counters
+//! - `{"cmd":"start"}`, `{"cmd":"stop"}`, `{"cmd":"reset"}`
+//! - `{"cmd":"params","file":"p.toml"}` or `{"cmd":"params","set":{"m_K":12.0}}`
+//!   → a controller with the new parameters is built here (off the real-time
+//!   thread) and swapped in by the cycle between moves.
+//!
+//! Everything here runs on a non-real-time thread; it talks to the cycle
+//! only through lock-free rings and atomics.
+
+use crate::daemon::{Request, Shared};
+use crate::engine::{RunState, StopReason};
+use rf_control::{Controller, ControllerConfig};
+use rf_traj::Trajectory;
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What the control thread needs.
+pub struct ControlContext {
+    pub shared: Arc<Shared>,
+    pub requests: rtrb::Producer<Request>,
+    pub retired: rtrb::Consumer<Box<Controller>>,
+    pub ctrl_cfg: ControllerConfig,
+    pub traj: Trajectory,
+    pub base_dir: PathBuf,
+}
+
+/// The running control thread.
+pub struct ControlHandle {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    path: PathBuf,
+}
+
+impl ControlHandle {
+    /// Stops the thread and removes the socket file.
+    pub fn stop(mut self) {
+        self.stop.store(true, Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Binds the socket (replacing a stale one), sets mode 0600 and serves it.
+pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHandle> {
+    if path.exists() {
+        // A live daemon would answer; a stale file is removed.
+        if UnixStream::connect(path).is_ok() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::AddrInUse,
+                "another daemon is listening on this socket",
+            ));
+        }
+        std::fs::remove_file(path)?;
+    }
+    let listener = UnixListener::bind(path)?;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
+    listener.set_nonblocking(true)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop2 = stop.clone();
+    let thread = std::thread::Builder::new()
+        .name("rf-control".into())
+        .spawn(move || {
+            let mut clients: Vec<(BufReader<UnixStream>, UnixStream)> = Vec::new();
+            while !stop2.load(Relaxed) {
+                // Drop controllers the cycle has replaced.
+                while ctx.retired.pop().is_ok() {}
+                while let Ok((s, _)) = listener.accept() {
+                    let _ = s.set_nonblocking(true);
+                    if let Ok(w) = s.try_clone() {
+                        clients.push((BufReader::new(s), w));
+                    }
+                }
+                clients.retain_mut(|(r, w)| serve(r, w, &mut ctx));
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        })?;
+    Ok(ControlHandle {
+        stop,
+        thread: Some(thread),
+        path: path.to_path_buf(),
+    })
+}
+
+/// Serves the complete lines available; false when the client is gone.
+fn serve(r: &mut BufReader<UnixStream>, w: &mut UnixStream, ctx: &mut ControlContext) -> bool {
+    loop {
+        let mut line = String::new();
+        match r.read_line(&mut line) {
+            Ok(0) => return false,
+            Ok(_) => {
+                if !line.ends_with('\n') {
+                    // Partial line: keep it simple, treat as a full request.
+                }
+                let reply = handle(line.trim(), ctx);
+                if writeln!(w, "{reply}").is_err() {
+                    return false;
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return true,
+            Err(_) => return false,
+        }
+    }
+}
+
+/// The status object.
+pub fn status(s: &Shared) -> Value {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    json!({
+        "ok": true,
+        "state": RunState::from_u8(s.state.load(Relaxed)).name(),
+        "stop_reason": StopReason::from_u8(s.reason.load(Relaxed)).name(),
+        "cycles": s.cycles.load(Relaxed),
+        "sample": s.k.load(Relaxed),
+        "lateness_us": {
+            "p50": us(s.lateness.quantile(0.5)),
+            "p99": us(s.lateness.quantile(0.99)),
+            "p999": us(s.lateness.quantile(0.999)),
+            "max": us(s.lateness.max()),
+        },
+        "compute_us": {
+            "p50": us(s.compute.quantile(0.5)),
+            "p99": us(s.compute.quantile(0.99)),
+            "max": us(s.compute.max()),
+        },
+        "faults": {
+            "deadline_misses": s.deadline_misses.load(Relaxed),
+            "bad_cycles": s.bad_cycles.load(Relaxed),
+            "non_finite": s.non_finite.load(Relaxed),
+            "implausible": s.implausible.load(Relaxed),
+            "control_errors": s.control_errors.load(Relaxed),
+            "limited": s.limited.load(Relaxed),
+            "udp_missing": s.udp_missing.load(Relaxed),
+            "udp_late": s.udp_late.load(Relaxed),
+            "udp_bad_crc": s.udp_bad_crc.load(Relaxed),
+            "udp_bad_format": s.udp_bad_format.load(Relaxed),
+            "udp_out_of_sequence": s.udp_out_of_sequence.load(Relaxed),
+            "udp_burst_superseded": s.udp_superseded.load(Relaxed),
+            "udp_foreign": s.udp_foreign.load(Relaxed),
+        },
+        "telemetry_dropped": s.telemetry_dropped.load(Relaxed),
+        "param_swaps": s.param_swaps.load(Relaxed),
+        "params_pending": s.params_pending.load(Relaxed) != 0,
+    })
+}
+
+fn push(ctx: &mut ControlContext, r: Request) -> Value {
+    match ctx.requests.push(r) {
+        Ok(()) => json!({"ok": true}),
+        Err(_) => json!({"ok": false, "error": "request queue full"}),
+    }
+}
+
+fn handle(line: &str, ctx: &mut ControlContext) -> Value {
+    let v: Value = match serde_json::from_str(line) {
+        Ok(v) => v,
+        Err(e) => return json!({"ok": false, "error": format!("bad JSON: {e}")}),
+    };
+    let cmd = v.get("cmd").and_then(Value::as_str).unwrap_or("");
+    match cmd {
+        "status" => status(&ctx.shared),
+        "start" => push(ctx, Request::Start),
+        "stop" => push(ctx, Request::Stop),
+        "reset" => push(ctx, Request::Reset),
+        "params" => {
+            let mut table = toml::Table::new();
+            if let Some(f) = v.get("file").and_then(Value::as_str) {
+                table.insert("file".into(), toml::Value::String(f.into()));
+            }
+            if let Some(set) = v.get("set").and_then(Value::as_object) {
+                for (k, x) in set {
+                    let Some(x) = x.as_f64() else {
+                        return json!({"ok": false, "error": format!("params.{k}: not a number")});
+                    };
+                    table.insert(k.clone(), toml::Value::Float(x));
+                }
+            }
+            let p = match crate::config::params_from_table(&table, &ctx.base_dir) {
+                Ok(p) => p,
+                Err(e) => return json!({"ok": false, "error": e.to_string()}),
+            };
+            match Controller::new(p, ctx.ctrl_cfg, &ctx.traj) {
+                Ok(c) => {
+                    let mut r = push(ctx, Request::Swap(Box::new(c)));
+                    r["note"] = json!("swapped in between moves");
+                    r
+                }
+                Err(e) => json!({"ok": false, "error": e.to_string()}),
+            }
+        }
+        other => {
+            json!({"ok": false, "error": format!("unknown cmd {other:?} (status|start|stop|reset|params)")})
+        }
+    }
+}

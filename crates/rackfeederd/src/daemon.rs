@@ -1,0 +1,563 @@
+//! The daemon: the per-cycle function [`Daemon::cycle`] (read → control →
+//! write → telemetry, allocation-free) and the periodic loop [`run`].
+
+use crate::config::{BackendKind, DaemonConfig, Prepared};
+use crate::engine::{Engine, EngineCounters, Output, Reading, RunState, Safety, StopReason};
+use crate::rt;
+use crate::sim::SimPlant;
+use crate::stats::Histogram;
+use crate::telemetry::{self, Record};
+use crate::udp::{UdpBackend, UdpCounters};
+use rf_control::Controller;
+use std::sync::atomic::{AtomicU64, AtomicU8, Ordering::Relaxed};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// The I/O backend.
+pub enum Backend {
+    Sim(Box<SimPlant>),
+    Udp(Box<UdpBackend>),
+}
+
+impl Backend {
+    fn read(&mut self) -> Reading {
+        match self {
+            Backend::Sim(s) => s.read(),
+            Backend::Udp(u) => u.read(),
+        }
+    }
+    fn write(&mut self, o: &Output, now: u64) {
+        match self {
+            Backend::Sim(s) => s.write(o.v_S, o.v_K),
+            Backend::Udp(u) => u.write(o.v_S, o.v_K, o.state as u8, o.flags, now),
+        }
+    }
+    /// The UDP counters (zero for sim).
+    pub fn udp_counters(&self) -> UdpCounters {
+        match self {
+            Backend::Sim(_) => UdpCounters::default(),
+            Backend::Udp(u) => *u.counters(),
+        }
+    }
+    /// The UDP local address, if any.
+    pub fn udp_local_addr(&self) -> Option<std::net::SocketAddr> {
+        match self {
+            Backend::Sim(_) => None,
+            Backend::Udp(u) => u.local_addr().ok(),
+        }
+    }
+}
+
+/// Requests to the real-time thread (from the control socket).
+pub enum Request {
+    Start,
+    Stop,
+    Reset,
+    /// A controller prepared off the real-time thread with new parameters.
+    Swap(Box<Controller>),
+}
+
+/// Status shared lock-free with other threads (atomics only).
+pub struct Shared {
+    pub state: AtomicU8,
+    pub reason: AtomicU8,
+    pub cycles: AtomicU64,
+    pub k: AtomicU64,
+    pub bad_cycles: AtomicU64,
+    pub non_finite: AtomicU64,
+    pub implausible: AtomicU64,
+    pub control_errors: AtomicU64,
+    pub deadline_misses: AtomicU64,
+    pub limited: AtomicU64,
+    pub telemetry_dropped: AtomicU64,
+    pub param_swaps: AtomicU64,
+    pub params_pending: AtomicU64,
+    pub udp_missing: AtomicU64,
+    pub udp_late: AtomicU64,
+    pub udp_bad_crc: AtomicU64,
+    pub udp_bad_format: AtomicU64,
+    pub udp_out_of_sequence: AtomicU64,
+    pub udp_superseded: AtomicU64,
+    pub udp_foreign: AtomicU64,
+    pub lateness: Histogram,
+    pub compute: Histogram,
+}
+
+impl Shared {
+    pub fn new() -> Self {
+        let z = || AtomicU64::new(0);
+        Shared {
+            state: AtomicU8::new(0),
+            reason: AtomicU8::new(0),
+            cycles: z(),
+            k: z(),
+            bad_cycles: z(),
+            non_finite: z(),
+            implausible: z(),
+            control_errors: z(),
+            deadline_misses: z(),
+            limited: z(),
+            telemetry_dropped: z(),
+            param_swaps: z(),
+            params_pending: z(),
+            udp_missing: z(),
+            udp_late: z(),
+            udp_bad_crc: z(),
+            udp_bad_format: z(),
+            udp_out_of_sequence: z(),
+            udp_superseded: z(),
+            udp_foreign: z(),
+            lateness: Histogram::new(),
+            compute: Histogram::new(),
+        }
+    }
+}
+
+impl Default for Shared {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Everything one cycle touches.
+pub struct Daemon {
+    pub engine: Engine,
+    pub backend: Backend,
+    telemetry: rtrb::Producer<Record>,
+    requests: Option<rtrb::Consumer<Request>>,
+    retired: Option<rtrb::Producer<Box<Controller>>>,
+    pending_swap: Option<Box<Controller>>,
+    pub shared: Arc<Shared>,
+    ts: f64,
+    cycle_no: u64,
+    dropped: u64,
+}
+
+impl Daemon {
+    /// Builds the engine and backend from a prepared config. Returns the
+    /// daemon and the telemetry consumer.
+    pub fn new(
+        cfg: &DaemonConfig,
+        p: &Prepared,
+        shared: Arc<Shared>,
+    ) -> Result<(Self, rtrb::Consumer<Record>), String> {
+        let ctrl = Controller::new(p.params, p.ctrl, &p.traj).map_err(|e| e.to_string())?;
+        let mut engine = Engine::new(ctrl, Safety::from(&cfg.safety));
+        if cfg.run.autostart {
+            engine.start();
+        }
+        let backend = match cfg.io.backend {
+            BackendKind::Sim => {
+                let y0 = p.traj.y_at_index(0);
+                let x0 = p.traj.x_at_index(0);
+                Backend::Sim(Box::new(SimPlant::new(
+                    p.sim.plant_params.unwrap_or(p.params),
+                    y0[0],
+                    x0[0],
+                    p.sim.substeps,
+                    p.sim.sensors,
+                    p.sim.delay_steps,
+                    p.sim.seed,
+                    p.ctrl.ts,
+                )?))
+            }
+            BackendKind::Udp => Backend::Udp(Box::new(
+                UdpBackend::new(p.bind, p.peer, p.params.l, cfg.udp.max_frame_age)
+                    .map_err(|e| format!("udp.bind = {}: {e}", p.bind))?,
+            )),
+        };
+        let (prod, cons) = rtrb::RingBuffer::new(cfg.telemetry.ring_capacity);
+        Ok((
+            Daemon {
+                engine,
+                backend,
+                telemetry: prod,
+                requests: None,
+                retired: None,
+                pending_swap: None,
+                shared,
+                ts: p.ctrl.ts,
+                cycle_no: 0,
+                dropped: 0,
+            },
+            cons,
+        ))
+    }
+
+    /// Connects the request ring (from the control socket) and the ring
+    /// that returns replaced controllers for dropping off the RT thread.
+    pub fn connect(
+        &mut self,
+        requests: rtrb::Consumer<Request>,
+        retired: rtrb::Producer<Box<Controller>>,
+    ) {
+        self.requests = Some(requests);
+        self.retired = Some(retired);
+    }
+
+    /// Cycles run so far.
+    pub fn cycles(&self) -> u64 {
+        self.cycle_no
+    }
+
+    /// Telemetry records dropped because the ring was full.
+    pub fn telemetry_dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    fn handle_requests(&mut self) {
+        let Some(req) = &mut self.requests else {
+            return;
+        };
+        let mut displaced = None;
+        while let Ok(r) = req.pop() {
+            match r {
+                Request::Start => {
+                    self.engine.start();
+                }
+                Request::Stop => self.engine.request_stop(StopReason::Command),
+                Request::Reset => {
+                    self.engine.reset();
+                }
+                Request::Swap(c) => {
+                    // A newer pending swap replaces the older one.
+                    if let Some(old) = self.pending_swap.replace(c) {
+                        displaced = Some(old);
+                        break;
+                    }
+                }
+            }
+        }
+        if let Some(old) = displaced {
+            self.retire(old);
+        }
+    }
+
+    fn retire(&mut self, c: Box<Controller>) {
+        if let Some(r) = &mut self.retired {
+            if let Err(rtrb::PushError::Full(c)) = r.push(c) {
+                // Cannot happen with the sizes used (one swap at a time);
+                // leak rather than free on the real-time thread.
+                std::mem::forget(c);
+            }
+        } else {
+            std::mem::forget(c);
+        }
+    }
+
+    /// One cycle: requests → read → control → write → telemetry → status.
+    /// `lateness_ns` is this wake-up's lateness, `missed` the deadlines
+    /// missed since the previous cycle. Allocation-free, lock-free,
+    /// non-blocking.
+    pub fn cycle(&mut self, wake_ns: u64, lateness_ns: i64, missed: u32) -> Output {
+        self.handle_requests();
+        let mut swapped = false;
+        if self.pending_swap.is_some() && self.engine.can_swap() {
+            if let Some(new) = self.pending_swap.take() {
+                let before = self.engine.counters().param_swaps;
+                let old = self.engine.swap_controller(new);
+                swapped = self.engine.counters().param_swaps > before;
+                self.retire(old);
+            }
+        }
+        let reading = self.backend.read();
+        let mut out = self.engine.step(&reading, missed);
+        if swapped {
+            out.flags |= crate::engine::flags::PARAMS_SWAPPED;
+        }
+        self.backend.write(&out, wake_ns);
+        let done = rt::now_ns();
+        let compute = done.saturating_sub(wake_ns);
+        let s = &*self.shared;
+        s.lateness.record(lateness_ns);
+        s.compute.record(compute as i64);
+        let rec = Record {
+            cycle: self.cycle_no,
+            t: self.cycle_no as f64 * self.ts,
+            k: out.k,
+            state: out.state as u8,
+            y_Kd: out.y_Kd,
+            x_Kd: out.x_Kd,
+            y_S: reading.actual[0],
+            v_1: reading.actual[1],
+            y_K: reading.actual[2],
+            x_K: reading.actual[3],
+            v_S: out.v_S,
+            v_K: out.v_K,
+            u_d: out.u_d,
+            lateness_ns,
+            compute_ns: compute,
+            missed,
+            flags: out.flags,
+            bad_run: 0,
+            mono_ns: wake_ns,
+        };
+        if self.telemetry.push(rec).is_err() {
+            self.dropped += 1;
+        }
+        self.cycle_no += 1;
+        self.publish();
+        out
+    }
+
+    fn publish(&self) {
+        let s = &*self.shared;
+        let c = self.engine.counters();
+        s.state.store(self.engine.state() as u8, Relaxed);
+        s.reason.store(self.engine.stop_reason() as u8, Relaxed);
+        s.cycles.store(self.cycle_no, Relaxed);
+        s.k.store(self.engine.sample() as u64, Relaxed);
+        s.bad_cycles.store(c.bad_cycles, Relaxed);
+        s.non_finite.store(c.non_finite, Relaxed);
+        s.implausible.store(c.implausible, Relaxed);
+        s.control_errors.store(c.control_errors, Relaxed);
+        s.deadline_misses.store(c.deadline_misses, Relaxed);
+        s.limited.store(c.limited, Relaxed);
+        s.param_swaps.store(c.param_swaps, Relaxed);
+        s.params_pending
+            .store(u64::from(self.pending_swap.is_some()), Relaxed);
+        s.telemetry_dropped.store(self.dropped, Relaxed);
+        if let Backend::Udp(u) = &self.backend {
+            let uc = u.counters();
+            s.udp_missing.store(uc.missing, Relaxed);
+            s.udp_late.store(uc.late, Relaxed);
+            s.udp_bad_crc.store(uc.bad_crc, Relaxed);
+            s.udp_bad_format.store(uc.bad_format, Relaxed);
+            s.udp_out_of_sequence.store(uc.out_of_sequence, Relaxed);
+            s.udp_superseded.store(uc.superseded, Relaxed);
+            s.udp_foreign.store(uc.foreign, Relaxed);
+        }
+    }
+}
+
+/// How the loop is run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Run free (no sleeping, as fast as possible) instead of every period:
+    /// only meaningful with the sim backend (lockstep), for tests.
+    pub fast: bool,
+    /// Skip SCHED_FIFO / mlockall / affinity.
+    pub no_rt: bool,
+    /// Stop (controlled) after this many cycles.
+    pub max_cycles: Option<u64>,
+    /// Stop (controlled) after this long.
+    pub max_duration: Option<Duration>,
+    /// Watch the SIGINT/SIGTERM flag (the binary installs the handlers).
+    pub watch_signals: bool,
+    /// Do not print the summary / warnings.
+    pub quiet: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub cycles: u64,
+    pub final_state: RunState,
+    pub stop_reason: StopReason,
+    pub counters: EngineCounters,
+    pub udp: UdpCounters,
+    pub lateness_p50: u64,
+    pub lateness_p99: u64,
+    pub lateness_p999: u64,
+    pub lateness_max: u64,
+    pub compute_p50: u64,
+    pub compute_p99: u64,
+    pub compute_max: u64,
+    pub telemetry_written: u64,
+    pub telemetry_dropped: u64,
+    pub max_abs_v_S: f64,
+    pub max_abs_v_K: f64,
+    pub all_commands_finite: bool,
+    pub rt_warnings: Vec<String>,
+}
+
+impl Summary {
+    /// The human-readable summary printed at exit.
+    pub fn text(&self) -> String {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        let c = &self.counters;
+        let u = &self.udp;
+        format!(
+            "rackfeederd summary: {} cycles, final state {}, stop reason: {}\n\
+             wake-up lateness [us]: p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\n\
+             compute time     [us]: p50 {:.1}  p99 {:.1}  max {:.1}\n\
+             deadline misses: {}\n\
+             faults: bad cycles {} (max consecutive {}), non-finite {}, implausible {}, controller errors {}, limited commands {}\n\
+             udp: missing {}, late {}, bad crc {}, bad format/version {}, out of sequence {}, burst-superseded {}, foreign {}\n\
+             telemetry: {} records written, {} dropped; parameter swaps {}\n\
+             commands: max |v_S| {:.4} m/s, max |v_K| {:.4} m/s, all finite: {}",
+            self.cycles,
+            self.final_state.name(),
+            self.stop_reason.name(),
+            us(self.lateness_p50),
+            us(self.lateness_p99),
+            us(self.lateness_p999),
+            us(self.lateness_max),
+            us(self.compute_p50),
+            us(self.compute_p99),
+            us(self.compute_max),
+            c.deadline_misses,
+            c.bad_cycles,
+            c.max_consecutive_bad,
+            c.non_finite,
+            c.implausible,
+            c.control_errors,
+            c.limited,
+            u.missing,
+            u.late,
+            u.bad_crc,
+            u.bad_format,
+            u.out_of_sequence,
+            u.superseded,
+            u.foreign,
+            self.telemetry_written,
+            self.telemetry_dropped,
+            c.param_swaps,
+            self.max_abs_v_S,
+            self.max_abs_v_K,
+            self.all_commands_finite,
+        )
+    }
+}
+
+/// Validates `cfg`, runs the loop until done/faulted/stopped, flushes the
+/// telemetry and returns the summary.
+pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
+    let prepared = cfg.prepare().map_err(|e| e.to_string())?;
+    let shared = Arc::new(Shared::new());
+    let (mut d, consumer) = Daemon::new(cfg, &prepared, shared.clone())?;
+    let drain = telemetry::spawn_drain(consumer, cfg.telemetry_path())
+        .map_err(|e| format!("telemetry.path = {:?}: {e}", cfg.telemetry_path()))?;
+
+    // The control socket (optional), on its own non-real-time thread.
+    let mut control = None;
+    if let Some(path) = cfg.socket_path() {
+        let (req_p, req_c) = rtrb::RingBuffer::new(16);
+        let (ret_p, ret_c) = rtrb::RingBuffer::new(16);
+        d.connect(req_c, ret_p);
+        let ctx = crate::control::ControlContext {
+            shared: shared.clone(),
+            requests: req_p,
+            retired: ret_c,
+            ctrl_cfg: prepared.ctrl,
+            traj: prepared.traj.clone(),
+            base_dir: cfg.base_dir.clone(),
+        };
+        control = Some(
+            crate::control::spawn(&path, ctx)
+                .map_err(|e| format!("control.socket = {}: {e}", path.display()))?,
+        );
+    }
+
+    let mut warnings = Vec::new();
+    if !opts.no_rt && !opts.fast {
+        warnings = rt::apply(&rt::RtSettings {
+            priority: cfg.rt.priority,
+            cpu: cfg.rt.cpu,
+            mlock: cfg.rt.mlock,
+        });
+        if !opts.quiet {
+            for w in &warnings {
+                eprintln!("rackfeederd: warning: {w}");
+            }
+        }
+    }
+
+    let period = cfg.rt.period_us * 1000;
+    let spin = cfg.rt.spin_us * 1000;
+    let start = rt::now_ns();
+    let end_at = opts.max_duration.map(|d| start + d.as_nanos() as u64);
+    let mut deadline = start + period;
+    let mut missed = 0u32;
+    let mut max_s = 0.0f64;
+    let mut max_k = 0.0f64;
+    let mut finite = true;
+    let mut limit_hit = false;
+    loop {
+        let (wake, lateness) = if opts.fast {
+            (rt::now_ns(), 0i64)
+        } else {
+            let w = rt::wait_until(deadline, spin);
+            (w, w as i64 - deadline as i64)
+        };
+        let out = d.cycle(wake, lateness, missed);
+        finite &= out.v_S.is_finite() && out.v_K.is_finite();
+        max_s = max_s.max(out.v_S.abs());
+        max_k = max_k.max(out.v_K.abs());
+
+        if opts.watch_signals && rt::shutdown_requested() {
+            d.engine.request_stop(StopReason::Signal);
+        }
+        if !limit_hit {
+            let by_cycles = opts.max_cycles.is_some_and(|m| d.cycles() >= m);
+            let by_time = end_at.is_some_and(|e| rt::now_ns() >= e);
+            if by_cycles || by_time {
+                limit_hit = true;
+                d.engine.request_stop(StopReason::Limit);
+            }
+        }
+        let st = d.engine.state();
+        let signalled = opts.watch_signals && rt::shutdown_requested();
+        let finished = match st {
+            RunState::Done => cfg.run.exit_when_done || limit_hit || signalled,
+            RunState::Faulted => cfg.run.exit_on_fault || limit_hit || signalled,
+            RunState::Idle => limit_hit || signalled,
+            _ => false,
+        };
+        if finished {
+            break;
+        }
+        if !opts.fast {
+            deadline += period;
+            let now = rt::now_ns();
+            missed = 0;
+            if now > deadline {
+                // This cycle overran the next deadline: skip the lost periods.
+                let behind = (now - deadline) / period + 1;
+                missed = behind as u32;
+                deadline += behind * period;
+            }
+        }
+    }
+    let counters = *d.engine.counters();
+    let final_state = d.engine.state();
+    let stop_reason = d.engine.stop_reason();
+    let udp = d.backend.udp_counters();
+    let cycles = d.cycles();
+    let dropped = d.telemetry_dropped();
+    drop(d); // drops the telemetry producer: the drain thread finishes.
+    let rep = drain
+        .join()
+        .map_err(|_| "telemetry thread panicked".to_string())?;
+    if let Some(c) = control {
+        c.stop();
+    }
+    if rep.io_error {
+        return Err("telemetry: write error".into());
+    }
+    let s = &shared;
+    let summary = Summary {
+        cycles,
+        final_state,
+        stop_reason,
+        counters,
+        udp,
+        lateness_p50: s.lateness.quantile(0.5),
+        lateness_p99: s.lateness.quantile(0.99),
+        lateness_p999: s.lateness.quantile(0.999),
+        lateness_max: s.lateness.max(),
+        compute_p50: s.compute.quantile(0.5),
+        compute_p99: s.compute.quantile(0.99),
+        compute_max: s.compute.max(),
+        telemetry_written: rep.written,
+        telemetry_dropped: dropped,
+        max_abs_v_S: max_s,
+        max_abs_v_K: max_k,
+        all_commands_finite: finite,
+        rt_warnings: warnings,
+    };
+    if !opts.quiet {
+        eprintln!("{}", summary.text());
+    }
+    Ok(summary)
+}

@@ -1,0 +1,504 @@
+//! The control engine: the state machine, the plausibility checks, the
+//! safety budgets and the controlled stop around `rf_control::Controller`.
+//!
+//! [`Engine::step`] is one control cycle's decision; it allocates nothing,
+//! takes no lock and never blocks.
+
+use crate::config::SafetySection;
+use rf_control::{Controller, StateMeasurement};
+
+/// Fault / event bits of one cycle (the telemetry's `flags` column).
+pub mod flags {
+    /// No valid sensor frame this cycle.
+    pub const MISSING: u32 = 1 << 0;
+    /// A frame was late (its acknowledgement lags the commands).
+    pub const LATE: u32 = 1 << 1;
+    /// A frame had a bad CRC.
+    pub const CRC: u32 = 1 << 2;
+    /// A frame had a bad magic, version, kind or length.
+    pub const FORMAT: u32 = 1 << 3;
+    /// A frame was out of sequence (replayed or old sequence number).
+    pub const SEQUENCE: u32 = 1 << 4;
+    /// The measurement had a non-finite value.
+    pub const NON_FINITE: u32 = 1 << 5;
+    /// The measurement was physically impossible (outside the safety ranges).
+    pub const IMPLAUSIBLE: u32 = 1 << 6;
+    /// The controller returned an error.
+    pub const CONTROL: u32 = 1 << 7;
+    /// One or more deadlines were missed before this cycle.
+    pub const DEADLINE: u32 = 1 << 8;
+    /// The controller limited a command (its `saturated`).
+    pub const SATURATED: u32 = 1 << 9;
+    /// The plant/backend reported an error.
+    pub const BACKEND: u32 = 1 << 10;
+    /// The final safety clamp changed a command.
+    pub const LIMITED: u32 = 1 << 11;
+    /// More than one valid frame arrived (a burst; the newest was used).
+    pub const BURST: u32 = 1 << 12;
+    /// A frame came from an unexpected sender.
+    pub const FOREIGN: u32 = 1 << 13;
+    /// A new controller (parameter set) was swapped in this cycle.
+    pub const PARAMS_SWAPPED: u32 = 1 << 14;
+
+    /// Bits that make a cycle "bad" (no usable measurement).
+    pub const BAD: u32 = MISSING | NON_FINITE | IMPLAUSIBLE | CONTROL;
+}
+
+/// The daemon's states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum RunState {
+    /// Holding, zero velocity.
+    Idle = 0,
+    /// Tracking the trajectory.
+    Running = 1,
+    /// Ramping the commands down.
+    Stopping = 2,
+    /// Stopped after a fault; needs a reset.
+    Faulted = 3,
+    /// Trajectory finished (or stopped on request); zero velocity.
+    Done = 4,
+}
+
+impl RunState {
+    pub fn name(self) -> &'static str {
+        match self {
+            RunState::Idle => "idle",
+            RunState::Running => "running",
+            RunState::Stopping => "stopping",
+            RunState::Faulted => "faulted",
+            RunState::Done => "done",
+        }
+    }
+    pub fn from_u8(v: u8) -> RunState {
+        match v {
+            1 => RunState::Running,
+            2 => RunState::Stopping,
+            3 => RunState::Faulted,
+            4 => RunState::Done,
+            _ => RunState::Idle,
+        }
+    }
+}
+
+/// Why the daemon stopped (or is stopping).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum StopReason {
+    None = 0,
+    /// SIGINT / SIGTERM.
+    Signal = 1,
+    /// `stop` on the control socket.
+    Command = 2,
+    /// More consecutive bad cycles than `safety.max_bad_cycles`.
+    BadCycles = 3,
+    /// More deadline misses than `safety.max_deadline_misses`.
+    DeadlineMisses = 4,
+    /// `--cycles` / `--duration` reached.
+    Limit = 5,
+    /// The plant/backend failed.
+    Backend = 6,
+    /// The trajectory ended.
+    TrajectoryEnd = 7,
+}
+
+impl StopReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::None => "none",
+            StopReason::Signal => "signal",
+            StopReason::Command => "stop command",
+            StopReason::BadCycles => "consecutive bad cycles over budget",
+            StopReason::DeadlineMisses => "deadline misses over budget",
+            StopReason::Limit => "cycle/duration limit",
+            StopReason::Backend => "backend/plant error",
+            StopReason::TrajectoryEnd => "trajectory end",
+        }
+    }
+    pub fn from_u8(v: u8) -> StopReason {
+        match v {
+            1 => StopReason::Signal,
+            2 => StopReason::Command,
+            3 => StopReason::BadCycles,
+            4 => StopReason::DeadlineMisses,
+            5 => StopReason::Limit,
+            6 => StopReason::Backend,
+            7 => StopReason::TrajectoryEnd,
+            _ => StopReason::None,
+        }
+    }
+    /// Whether this stop ends in `Faulted` (else `Done`/`Idle`).
+    pub fn is_fault(self) -> bool {
+        matches!(
+            self,
+            StopReason::BadCycles | StopReason::DeadlineMisses | StopReason::Backend
+        )
+    }
+}
+
+/// What a backend read this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    /// The newest accepted measurement (None = none this cycle).
+    pub meas: Option<StateMeasurement>,
+    /// Actual positions for the telemetry \[y_S, v_1, y_K, x_K\] (the truth
+    /// for the sim backend, the measurement otherwise; NaN if unknown).
+    pub actual: [f64; 4],
+    /// Fault bits the backend found (frames rejected, plant error ...).
+    pub flags: u32,
+}
+
+/// The result of one cycle.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output {
+    pub v_S: f64,
+    pub v_K: f64,
+    pub u_d: f64,
+    /// Trajectory sample index used (-1 = none).
+    pub k: i64,
+    pub y_Kd: f64,
+    pub x_Kd: f64,
+    pub state: RunState,
+    pub flags: u32,
+}
+
+/// Counters of the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EngineCounters {
+    pub bad_cycles: u64,
+    pub non_finite: u64,
+    pub implausible: u64,
+    pub control_errors: u64,
+    pub deadline_misses: u64,
+    pub limited: u64,
+    pub saturated: u64,
+    pub max_consecutive_bad: u32,
+    pub param_swaps: u64,
+}
+
+/// Plausibility ranges and budgets (a copy of `[safety]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Safety {
+    pub max_bad_cycles: u32,
+    pub max_deadline_misses: u64,
+    pub decel_y: f64,
+    pub decel_x: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+    pub max_speed: f64,
+    pub max_deflection: f64,
+    pub max_deflection_rate: f64,
+}
+
+impl From<&SafetySection> for Safety {
+    fn from(s: &SafetySection) -> Self {
+        Safety {
+            max_bad_cycles: s.max_bad_cycles,
+            max_deadline_misses: s.max_deadline_misses,
+            decel_y: s.decel_y,
+            decel_x: s.decel_x,
+            y_min: s.y_min,
+            y_max: s.y_max,
+            max_speed: s.max_speed,
+            max_deflection: s.max_deflection,
+            max_deflection_rate: s.max_deflection_rate,
+        }
+    }
+}
+
+/// The control engine.
+pub struct Engine {
+    ctrl: Box<Controller>,
+    safety: Safety,
+    ts: f64,
+    l: f64,
+    v_S_max: f64,
+    v_K_max: f64,
+    n: usize,
+    state: RunState,
+    k: usize,
+    last: (f64, f64),
+    consecutive_bad: u32,
+    reason: StopReason,
+    counters: EngineCounters,
+}
+
+/// One step of the controlled-stop ramp.
+fn ramp(v: f64, dv: f64) -> f64 {
+    if v > dv {
+        v - dv
+    } else if v < -dv {
+        v + dv
+    } else {
+        0.0
+    }
+}
+
+fn limit(v: f64, max: f64) -> f64 {
+    if v.is_finite() {
+        v.clamp(-max, max)
+    } else {
+        0.0
+    }
+}
+
+impl Engine {
+    /// An engine around `ctrl` (starts in idle).
+    pub fn new(ctrl: Controller, safety: Safety) -> Self {
+        let cfg = *ctrl.config();
+        let l = ctrl.params().l;
+        let n = ctrl.samples();
+        Engine {
+            ctrl: Box::new(ctrl),
+            safety,
+            ts: cfg.ts,
+            l,
+            v_S_max: cfg.v_S_max,
+            v_K_max: cfg.v_K_max,
+            n,
+            state: RunState::Idle,
+            k: 0,
+            last: (0.0, 0.0),
+            consecutive_bad: 0,
+            reason: StopReason::None,
+            counters: EngineCounters::default(),
+        }
+    }
+
+    pub fn state(&self) -> RunState {
+        self.state
+    }
+    pub fn stop_reason(&self) -> StopReason {
+        self.reason
+    }
+    pub fn counters(&self) -> &EngineCounters {
+        &self.counters
+    }
+    pub fn controller(&self) -> &Controller {
+        &self.ctrl
+    }
+    /// The next trajectory sample.
+    pub fn sample(&self) -> usize {
+        self.k
+    }
+    /// The last command sent.
+    pub fn last_command(&self) -> (f64, f64) {
+        self.last
+    }
+
+    /// idle/done → running from the trajectory's start. Returns whether it started.
+    pub fn start(&mut self) -> bool {
+        if matches!(self.state, RunState::Idle | RunState::Done) {
+            self.state = RunState::Running;
+            self.k = 0;
+            self.consecutive_bad = 0;
+            self.reason = StopReason::None;
+            self.ctrl.reset();
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Starts a controlled stop (no effect when already stopping/stopped,
+    /// except that a fault overrides a non-fault stop reason).
+    pub fn request_stop(&mut self, reason: StopReason) {
+        match self.state {
+            RunState::Running => {
+                self.state = RunState::Stopping;
+                self.reason = reason;
+            }
+            RunState::Stopping => {
+                if reason.is_fault() && !self.reason.is_fault() {
+                    self.reason = reason;
+                }
+            }
+            RunState::Idle | RunState::Done => {
+                if reason.is_fault() {
+                    self.state = RunState::Faulted;
+                    self.reason = reason;
+                } else if reason == StopReason::Signal || reason == StopReason::Limit {
+                    self.state = RunState::Done;
+                    self.reason = reason;
+                }
+            }
+            RunState::Faulted => {}
+        }
+    }
+
+    /// faulted/done → idle, counters of the current fault cleared.
+    pub fn reset(&mut self) -> bool {
+        if matches!(
+            self.state,
+            RunState::Faulted | RunState::Done | RunState::Idle
+        ) {
+            self.state = RunState::Idle;
+            self.reason = StopReason::None;
+            self.consecutive_bad = 0;
+            self.counters.deadline_misses = 0;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Whether a new controller may be swapped in now (between moves: not
+    /// running, or running in a dwell where the plan is at rest).
+    pub fn can_swap(&self) -> bool {
+        match self.state {
+            RunState::Idle | RunState::Done | RunState::Faulted => true,
+            RunState::Stopping => false,
+            RunState::Running => {
+                let r = self.ctrl.reference();
+                let k = self.k.min(self.n.saturating_sub(1));
+                r.y[k][1..].iter().all(|v| *v == 0.0) && r.x[k][1..].iter().all(|v| *v == 0.0)
+            }
+        }
+    }
+
+    /// Swaps in a controller prepared off the real-time thread (same
+    /// trajectory, new parameters) and returns the old one (to be dropped
+    /// off the real-time thread). Refused (returned back) unless
+    /// [`Engine::can_swap`] and the trajectory length matches.
+    pub fn swap_controller(&mut self, new: Box<Controller>) -> Box<Controller> {
+        if !self.can_swap() || new.samples() != self.n {
+            return new;
+        }
+        self.counters.param_swaps += 1;
+        self.l = new.params().l;
+        std::mem::replace(&mut self.ctrl, new)
+    }
+
+    fn plausible(&self, m: &StateMeasurement) -> u32 {
+        let a = m.to_array();
+        if a.iter().any(|v| !v.is_finite()) {
+            return flags::NON_FINITE;
+        }
+        let s = &self.safety;
+        let ok = (0.0..=self.l).contains(&m.x_K)
+            && (s.y_min..=s.y_max).contains(&m.y_S)
+            && m.y_S_dot.abs() <= s.max_speed
+            && m.x_K_dot.abs() <= s.max_speed
+            && m.v_1.abs() <= s.max_deflection
+            && m.v_1_dot.abs() <= s.max_deflection_rate;
+        if ok {
+            0
+        } else {
+            flags::IMPLAUSIBLE
+        }
+    }
+
+    /// One cycle: `r` is this cycle's reading, `missed` the deadlines missed
+    /// since the last cycle. Allocation-free.
+    pub fn step(&mut self, r: &Reading, missed: u32) -> Output {
+        let mut fl = r.flags;
+        // Measurement checks.
+        let mut meas = r.meas;
+        if let Some(m) = &meas {
+            let f = self.plausible(m);
+            if f != 0 {
+                fl |= f;
+                if f == flags::NON_FINITE {
+                    self.counters.non_finite += 1;
+                } else {
+                    self.counters.implausible += 1;
+                }
+                meas = None;
+            }
+        } else {
+            fl |= flags::MISSING;
+        }
+        if missed > 0 {
+            fl |= flags::DEADLINE;
+            self.counters.deadline_misses += u64::from(missed);
+            if self.counters.deadline_misses > self.safety.max_deadline_misses {
+                self.request_stop(StopReason::DeadlineMisses);
+            }
+        }
+        if r.flags & flags::BACKEND != 0 {
+            self.request_stop(StopReason::Backend);
+        }
+
+        let kk = self.k.min(self.n.saturating_sub(1));
+        let y_Kd = self.ctrl.reference().y[kk][0];
+        let x_Kd = self.ctrl.reference().x[kk][0];
+        let mut u_d = 0.0;
+        let mut k_out = -1i64;
+        let (mut v_S, mut v_K) = (0.0, 0.0);
+
+        let stopping = self.state == RunState::Stopping;
+        if self.state == RunState::Running {
+            let k = self.k;
+            k_out = k as i64;
+            let mut good = false;
+            if let Some(m) = meas {
+                match self.ctrl.cycle(k, &m) {
+                    Ok(c) => {
+                        v_S = c.v_S;
+                        v_K = c.v_K;
+                        u_d = c.u_d;
+                        if c.saturated {
+                            fl |= flags::SATURATED;
+                            self.counters.saturated += 1;
+                        }
+                        good = true;
+                    }
+                    Err(_) => {
+                        fl |= flags::CONTROL;
+                        self.counters.control_errors += 1;
+                    }
+                }
+            }
+            if good {
+                self.consecutive_bad = 0;
+            } else {
+                // Within budget: hold the last command.
+                self.counters.bad_cycles += 1;
+                self.consecutive_bad += 1;
+                self.counters.max_consecutive_bad =
+                    self.counters.max_consecutive_bad.max(self.consecutive_bad);
+                (v_S, v_K) = self.last;
+                u_d = self.ctrl.reference().u_d[k.min(self.n - 1)];
+                if self.consecutive_bad > self.safety.max_bad_cycles {
+                    // The ramp starts next cycle from this (held) command.
+                    self.request_stop(StopReason::BadCycles);
+                }
+            }
+            self.k += 1;
+            if self.state == RunState::Running && self.k >= self.n {
+                self.request_stop(StopReason::TrajectoryEnd);
+            }
+        } else if stopping {
+            // Ramp down from the last command sent, within the deceleration.
+            v_S = ramp(self.last.0, self.safety.decel_y * self.ts);
+            v_K = ramp(self.last.1, self.safety.decel_x * self.ts);
+            if v_S == 0.0 && v_K == 0.0 {
+                self.state = if self.reason.is_fault() {
+                    RunState::Faulted
+                } else {
+                    RunState::Done
+                };
+            }
+        }
+        // Idle, faulted, done: zero velocity.
+
+        // The final guard: finite and within the velocity limits, always.
+        let (s, kz) = (limit(v_S, self.v_S_max), limit(v_K, self.v_K_max));
+        if s.to_bits() != v_S.to_bits() || kz.to_bits() != v_K.to_bits() {
+            fl |= flags::LIMITED;
+            self.counters.limited += 1;
+        }
+        self.last = (s, kz);
+        Output {
+            v_S: s,
+            v_K: kz,
+            u_d,
+            k: k_out,
+            y_Kd,
+            x_Kd,
+            state: self.state,
+            flags: fl,
+        }
+    }
+}

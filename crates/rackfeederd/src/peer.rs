@@ -1,0 +1,234 @@
+//! The plant-simulator peer for hardware-in-the-loop tests: the design
+//! plant behind the UDP protocol, with fault injection.
+//!
+//! Until the first command arrives it sends a sensor frame of the initial
+//! state every period; then, for every valid command frame, it holds the
+//! commands over t_s, and answers with one sensor frame (`ack` = the
+//! command's sequence number) — lockstep with the daemon. It checks every
+//! command it receives (finite, within the limits) and stops by itself
+//! after `idle_timeout` without commands (or `max_duration`).
+
+use crate::protocol::{CommandFrame, SensorFrame};
+use crate::sim::SimPlant;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+/// A fault injected into the reply to the `at`-th command (1-based), for
+/// `count` consecutive replies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    pub at: u64,
+    pub count: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultKind {
+    /// Send nothing.
+    Drop,
+    /// y_S = NaN.
+    Nan,
+    /// Flip a payload bit after the CRC was computed.
+    Crc,
+    /// Version 2 instead of 1.
+    Version,
+    /// Send the previous frame again (old sequence number) instead.
+    Replay,
+    /// Send this many frames at once (consecutive sequence numbers).
+    Burst(u32),
+    /// An impossible cage height (x_K = 100 m).
+    Impossible,
+}
+
+impl Fault {
+    /// Parses `KIND@AT[xCOUNT]`, KIND one of drop, nan, crc, version,
+    /// replay, burstN, impossible; e.g. `drop@100x3`, `burst5@300`.
+    pub fn parse(s: &str) -> Result<Fault, String> {
+        let (kind, rest) = s
+            .split_once('@')
+            .ok_or_else(|| format!("fault {s:?}: expected KIND@AT[xCOUNT]"))?;
+        let (at, count) = match rest.split_once('x') {
+            Some((a, c)) => (a, c),
+            None => (rest, "1"),
+        };
+        let at: u64 = at.parse().map_err(|_| format!("fault {s:?}: bad AT"))?;
+        let count: u64 = count
+            .parse()
+            .map_err(|_| format!("fault {s:?}: bad COUNT"))?;
+        let kind = match kind {
+            "drop" => FaultKind::Drop,
+            "nan" => FaultKind::Nan,
+            "crc" => FaultKind::Crc,
+            "version" => FaultKind::Version,
+            "replay" => FaultKind::Replay,
+            "impossible" => FaultKind::Impossible,
+            k if k.starts_with("burst") => {
+                let n = k[5..].parse().unwrap_or(4);
+                FaultKind::Burst(n)
+            }
+            k => return Err(format!("fault {s:?}: unknown kind {k:?}")),
+        };
+        Ok(Fault { kind, at, count })
+    }
+}
+
+/// The peer's configuration.
+#[allow(non_snake_case)]
+pub struct PeerConfig {
+    /// Where the peer listens (the daemon's `udp.peer`).
+    pub bind: SocketAddr,
+    /// The daemon (its `udp.bind`).
+    pub daemon: SocketAddr,
+    pub plant: SimPlant,
+    pub ts: f64,
+    pub v_S_max: f64,
+    pub v_K_max: f64,
+    pub faults: Vec<Fault>,
+    /// Stop after this long without a command (once one has arrived), or
+    /// without the first command.
+    pub idle_timeout: Duration,
+    pub max_duration: Duration,
+}
+
+/// What the peer saw.
+#[derive(Debug, Clone, Default)]
+pub struct PeerReport {
+    pub commands: u64,
+    pub bad_command_frames: u64,
+    pub out_of_order_commands: u64,
+    pub frames_sent: u64,
+    pub faults_injected: u64,
+    pub non_finite_commands: u64,
+    pub out_of_limit_commands: u64,
+    pub max_abs_v_S: f64,
+    pub max_abs_v_K: f64,
+    pub last_state: u32,
+    pub final_truth: [f64; 6],
+    pub plant_errors: u64,
+}
+
+fn fault_for(faults: &[Fault], i: u64) -> Option<FaultKind> {
+    faults
+        .iter()
+        .find(|f| i >= f.at && i < f.at + f.count)
+        .map(|f| f.kind)
+}
+
+/// Runs the peer until it times out.
+pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
+    let sock = UdpSocket::bind(cfg.bind)?;
+    let period = Duration::from_secs_f64(cfg.ts);
+    sock.set_read_timeout(Some(period))?;
+    let mut rep = PeerReport::default();
+    let mut seq = 0u64;
+    let mut last_cmd_seq = 0u64;
+    let mut prev_frame: Option<[u8; crate::protocol::SENSOR_FRAME_LEN]> = None;
+    let started = Instant::now();
+    let mut last_rx = Instant::now();
+    let now_ns = |t: &Instant| t.elapsed().as_nanos() as u64;
+    let mut buf = [0u8; 256];
+    loop {
+        if started.elapsed() > cfg.max_duration || last_rx.elapsed() > cfg.idle_timeout {
+            break;
+        }
+        match sock.recv_from(&mut buf) {
+            Ok((n, from)) => {
+                if from != cfg.daemon {
+                    continue;
+                }
+                let Ok(c) = CommandFrame::decode(&buf[..n]) else {
+                    rep.bad_command_frames += 1;
+                    continue;
+                };
+                if c.seq <= last_cmd_seq {
+                    rep.out_of_order_commands += 1;
+                    continue;
+                }
+                last_cmd_seq = c.seq;
+                last_rx = Instant::now();
+                rep.commands += 1;
+                rep.last_state = c.state;
+                if !(c.v_S.is_finite() && c.v_K.is_finite()) {
+                    rep.non_finite_commands += 1;
+                    continue;
+                }
+                if c.v_S.abs() > cfg.v_S_max || c.v_K.abs() > cfg.v_K_max {
+                    rep.out_of_limit_commands += 1;
+                }
+                rep.max_abs_v_S = rep.max_abs_v_S.max(c.v_S.abs());
+                rep.max_abs_v_K = rep.max_abs_v_K.max(c.v_K.abs());
+                cfg.plant.write(c.v_S, c.v_K);
+                let values = cfg
+                    .plant
+                    .read()
+                    .meas
+                    .map_or([f64::NAN; 6], |m| m.to_array());
+                let i = rep.commands;
+                let fault = fault_for(&cfg.faults, i);
+                if fault.is_some() {
+                    rep.faults_injected += 1;
+                }
+                let mut frames = 1u32;
+                let mut f = SensorFrame {
+                    seq: 0,
+                    timestamp_ns: now_ns(&started),
+                    ack: c.seq,
+                    values,
+                    flags: 0,
+                };
+                match fault {
+                    Some(FaultKind::Drop) => continue,
+                    Some(FaultKind::Nan) => f.values[0] = f64::NAN,
+                    Some(FaultKind::Impossible) => f.values[4] = 100.0,
+                    Some(FaultKind::Burst(n)) => frames = n.max(1),
+                    Some(FaultKind::Replay) => {
+                        if let Some(p) = prev_frame {
+                            sock.send_to(&p, cfg.daemon)?;
+                            rep.frames_sent += 1;
+                            continue;
+                        }
+                    }
+                    _ => {}
+                }
+                for _ in 0..frames {
+                    seq += 1;
+                    f.seq = seq;
+                    let mut b = f.encode();
+                    prev_frame = Some(b);
+                    match fault {
+                        Some(FaultKind::Crc) => b[40] ^= 0x10,
+                        Some(FaultKind::Version) => b[4] = 2,
+                        _ => {}
+                    }
+                    sock.send_to(&b, cfg.daemon)?;
+                    rep.frames_sent += 1;
+                }
+            }
+            Err(e)
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut =>
+            {
+                if rep.commands == 0 {
+                    // Announce the initial state until the daemon answers.
+                    seq += 1;
+                    let s = cfg.plant.truth();
+                    let f = SensorFrame {
+                        seq,
+                        timestamp_ns: now_ns(&started),
+                        ack: 0,
+                        values: s,
+                        flags: 0,
+                    };
+                    let b = f.encode();
+                    prev_frame = Some(b);
+                    sock.send_to(&b, cfg.daemon)?;
+                    rep.frames_sent += 1;
+                }
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    rep.final_truth = cfg.plant.truth();
+    rep.plant_errors = cfg.plant.errors();
+    Ok(rep)
+}

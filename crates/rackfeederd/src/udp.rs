@@ -1,0 +1,161 @@
+//! The `udp` backend: sensor frames in, command frames out (docs/protocol.md).
+//!
+//! The socket is non-blocking. Each cycle drains what has arrived (at most
+//! [`MAX_DATAGRAMS_PER_CYCLE`]), rejects and counts bad frames, keeps the
+//! newest valid one, and sends one command frame. No allocation, no lock.
+
+use crate::engine::{flags, Reading};
+use crate::protocol::{CommandFrame, FrameError, SensorFrame};
+use rf_control::StateMeasurement;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+
+/// Bound on the datagrams read per cycle.
+pub const MAX_DATAGRAMS_PER_CYCLE: usize = 64;
+
+/// Frame counters of the UDP backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct UdpCounters {
+    /// Valid frames received (used or superseded in a burst).
+    pub rx_ok: u64,
+    /// Cycles without a valid frame.
+    pub missing: u64,
+    /// Frames rejected as late (acknowledgement too old).
+    pub late: u64,
+    pub bad_crc: u64,
+    /// Bad magic, version, kind or length.
+    pub bad_format: u64,
+    /// Replayed or out-of-order sequence numbers.
+    pub out_of_sequence: u64,
+    /// Datagrams from a sender other than the peer.
+    pub foreign: u64,
+    /// Valid frames superseded by a newer one in the same cycle.
+    pub superseded: u64,
+    /// Command frames sent.
+    pub tx: u64,
+    /// Send errors.
+    pub tx_errors: u64,
+}
+
+/// The UDP backend.
+pub struct UdpBackend {
+    sock: UdpSocket,
+    peer: SocketAddr,
+    l: f64,
+    max_age: u64,
+    last_seq: u64,
+    used_seq: u64,
+    cmd_seq: u64,
+    counters: UdpCounters,
+}
+
+impl UdpBackend {
+    /// Binds `bind` (non-blocking); commands go to `peer`.
+    pub fn new(bind: SocketAddr, peer: SocketAddr, l: f64, max_age: u64) -> std::io::Result<Self> {
+        let sock = UdpSocket::bind(bind)?;
+        sock.set_nonblocking(true)?;
+        Ok(UdpBackend {
+            sock,
+            peer,
+            l,
+            max_age,
+            last_seq: 0,
+            used_seq: 0,
+            cmd_seq: 0,
+            counters: UdpCounters::default(),
+        })
+    }
+
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.sock.local_addr()
+    }
+
+    pub fn counters(&self) -> &UdpCounters {
+        &self.counters
+    }
+
+    /// Drains the socket and returns the newest valid measurement.
+    pub fn read(&mut self) -> Reading {
+        let mut buf = [0u8; 256];
+        let mut fl = 0u32;
+        let mut best: Option<SensorFrame> = None;
+        for _ in 0..MAX_DATAGRAMS_PER_CYCLE {
+            let (n, from) = match self.sock.recv_from(&mut buf) {
+                Ok(x) => x,
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                Err(_) => break,
+            };
+            if from != self.peer {
+                self.counters.foreign += 1;
+                fl |= flags::FOREIGN;
+                continue;
+            }
+            let frame = match SensorFrame::decode(&buf[..n]) {
+                Ok(f) => f,
+                Err(FrameError::Crc) => {
+                    self.counters.bad_crc += 1;
+                    fl |= flags::CRC;
+                    continue;
+                }
+                Err(_) => {
+                    self.counters.bad_format += 1;
+                    fl |= flags::FORMAT;
+                    continue;
+                }
+            };
+            if frame.seq <= self.last_seq {
+                self.counters.out_of_sequence += 1;
+                fl |= flags::SEQUENCE;
+                continue;
+            }
+            self.last_seq = frame.seq;
+            self.counters.rx_ok += 1;
+            if best.is_some() {
+                self.counters.superseded += 1;
+                fl |= flags::BURST;
+            }
+            best = Some(frame);
+        }
+        let mut meas = None;
+        let mut actual = [f64::NAN; 4];
+        match best {
+            None => self.counters.missing += 1,
+            Some(f) => {
+                if self.cmd_seq.saturating_sub(f.ack) > self.max_age {
+                    self.counters.late += 1;
+                    fl |= flags::LATE;
+                } else {
+                    let m = StateMeasurement::from_array(f.values);
+                    self.used_seq = f.seq;
+                    let c2 = rf_model::matrices::ritz_at_cage((m.x_K / self.l).clamp(0.0, 1.0));
+                    actual = [m.y_S, m.v_1, m.y_S + c2 * m.v_1, m.x_K];
+                    meas = Some(m);
+                }
+            }
+        }
+        Reading {
+            meas,
+            actual,
+            flags: fl,
+        }
+    }
+
+    /// Sends one command frame.
+    #[allow(non_snake_case)]
+    pub fn write(&mut self, v_S: f64, v_K: f64, state: u8, fl: u32, now_ns: u64) {
+        self.cmd_seq += 1;
+        let f = CommandFrame {
+            seq: self.cmd_seq,
+            timestamp_ns: now_ns,
+            ack: self.used_seq,
+            v_S,
+            v_K,
+            state: u32::from(state),
+            flags: fl,
+        };
+        match self.sock.send_to(&f.encode(), self.peer) {
+            Ok(_) => self.counters.tx += 1,
+            Err(_) => self.counters.tx_errors += 1,
+        }
+    }
+}

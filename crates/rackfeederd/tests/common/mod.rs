@@ -1,0 +1,28 @@
+#![allow(dead_code)]
+use rackfeederd::DaemonConfig;
+use std::path::{Path, PathBuf};
+
+/// A fresh temporary directory for one test.
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rackfeederd-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A config from TOML text (paths relative to `dir`).
+pub fn config(toml: &str, dir: &Path) -> DaemonConfig {
+    DaemonConfig::from_toml_str(toml, dir).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The first paper move, sim backend, telemetry in `dir`.
+pub fn first_move_toml(extra: &str) -> String {
+    format!(
+        "[trajectory]\nsource = \"paper\"\nmoves = 1\n\n[telemetry]\npath = \"telemetry.csv\"\n\n{extra}\n"
+    )
+}
+
+pub fn read_telemetry(dir: &Path) -> Vec<rackfeederd::telemetry::Record> {
+    let text = std::fs::read_to_string(dir.join("telemetry.csv")).unwrap();
+    rackfeederd::telemetry::read_csv(&text).unwrap()
+}

@@ -1,0 +1,127 @@
+//! The cycle function allocates nothing: sim and UDP backends, tracking,
+//! bad frames, the controlled stop and done, and a parameter swap.
+
+mod common;
+use alloc_counter::{count_allocations, CountingAlloc};
+use common::*;
+use rackfeederd::daemon::{Daemon, Request, Shared};
+use rackfeederd::peer::{Fault, FaultKind, PeerConfig};
+use rackfeederd::sim::SimPlant;
+use rackfeederd::{RunState, StopReason};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+#[test]
+fn sim_cycles_allocate_nothing() {
+    let dir = tmpdir("noalloc-sim");
+    let cfg = config(&first_move_toml(""), &dir);
+    let p = cfg.prepare().unwrap();
+    let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
+    let (mut req_p, req_c) = rtrb::RingBuffer::new(4);
+    let (ret_p, mut ret_c) = rtrb::RingBuffer::new(4);
+    d.connect(req_c, ret_p);
+    // Prepared off the cycle: a controller with a heavier cage.
+    let heavier = p.params.with("m_K", 8.0).unwrap();
+    let new_ctrl = Box::new(rf_control::Controller::new(heavier, p.ctrl, &p.traj).unwrap());
+    req_p.push(Request::Swap(new_ctrl)).ok().unwrap();
+    let n = p.traj.len() as u64;
+    let (_, allocs) = count_allocations(|| {
+        let mut t = 0u64;
+        for c in 0..(n + 500) {
+            t += 3_000_000;
+            if c == n / 2 {
+                d.engine.request_stop(StopReason::Command);
+            }
+            d.cycle(t, 1000, 0);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in {} cycles", n + 500);
+    assert_eq!(d.engine.state(), RunState::Done);
+    assert_eq!(d.engine.counters().param_swaps, 1);
+    assert!(
+        ret_c.pop().is_ok(),
+        "the old controller is handed back for dropping"
+    );
+}
+
+#[test]
+fn udp_cycles_allocate_nothing_even_with_faults() {
+    let dir = tmpdir("noalloc-udp");
+    let extra = "[io]\nbackend = \"udp\"\n[udp]\nbind = \"127.0.0.1:47310\"\npeer = \"127.0.0.1:47311\"\n[safety]\nmax_bad_cycles = 50\n";
+    let cfg = config(&first_move_toml(extra), &dir);
+    let p = cfg.prepare().unwrap();
+    let plant = SimPlant::new(
+        p.params,
+        0.0,
+        p.traj.x[0][0],
+        4,
+        p.sim.sensors,
+        0,
+        0,
+        p.ctrl.ts,
+    )
+    .unwrap();
+    let faults = vec![
+        Fault {
+            kind: FaultKind::Drop,
+            at: 100,
+            count: 3,
+        },
+        Fault {
+            kind: FaultKind::Nan,
+            at: 200,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Crc,
+            at: 300,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Replay,
+            at: 400,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Burst(4),
+            at: 500,
+            count: 1,
+        },
+    ];
+    let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
+    let peer = std::thread::spawn(move || {
+        rackfeederd::peer::run(PeerConfig {
+            bind: p.peer,
+            daemon: p.bind,
+            plant,
+            ts: 0.003,
+            v_S_max: 3.0,
+            v_K_max: 2.5,
+            faults,
+            idle_timeout: Duration::from_millis(500),
+            max_duration: Duration::from_secs(30),
+        })
+        .unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(30));
+    let (_, allocs) = count_allocations(|| {
+        let mut t = rackfeederd::rt::now_ns();
+        for _ in 0..800 {
+            t += 3_000_000;
+            rackfeederd::rt::sleep_until(t);
+            d.cycle(t, 0, 0);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in the UDP cycles");
+    let u = d.backend.udp_counters();
+    assert!(
+        u.bad_crc >= 1 && u.out_of_sequence >= 1 && u.superseded >= 3,
+        "{u:?}"
+    );
+    let rep = peer.join().unwrap();
+    assert_eq!(rep.out_of_limit_commands, 0);
+    assert_eq!(rep.non_finite_commands, 0);
+}

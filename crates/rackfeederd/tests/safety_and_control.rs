@@ -1,0 +1,130 @@
+//! Commands are always finite and within limits whatever the input; the
+//! control socket (JSON lines, mode 0600) drives the state machine and swaps
+//! parameters between moves.
+
+mod common;
+use common::*;
+use rackfeederd::engine::{Engine, Reading, Safety};
+use rackfeederd::{run, RunOptions, RunState};
+use rand::{RngExt, SeedableRng};
+use rf_control::StateMeasurement;
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::UnixStream;
+use std::time::Duration;
+
+#[test]
+fn commands_stay_finite_and_limited_for_garbage_input() {
+    let dir = tmpdir("garbage");
+    let cfg = config(
+        &first_move_toml("[controller]\nv_S_max = 0.5\nv_K_max = 0.4\n"),
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let ctrl = rf_control::Controller::new(p.params, p.ctrl, &p.traj).unwrap();
+    let mut e = Engine::new(ctrl, Safety::from(&cfg.safety));
+    e.start();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    let specials = [
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        1e300,
+        -1e300,
+        0.0,
+        0.45,
+        5e-324,
+    ];
+    for i in 0..20_000 {
+        if e.state() == RunState::Faulted || e.state() == RunState::Done {
+            e.reset();
+            e.start();
+        }
+        let mut a = [0.0; 6];
+        for v in a.iter_mut() {
+            *v = if rng.random_bool(0.3) {
+                specials[rng.random_range(0..specials.len())]
+            } else {
+                rng.random_range(-3.0..3.0)
+            };
+        }
+        if i % 3 == 0 {
+            a = [0.0, 0.0, 0.0, 0.0, 0.45, 0.0]; // sometimes a good frame
+        }
+        let r = Reading {
+            meas: if i % 7 == 0 {
+                None
+            } else {
+                Some(StateMeasurement::from_array(a))
+            },
+            actual: [f64::NAN; 4],
+            flags: 0,
+        };
+        let o = e.step(&r, u32::from(i % 97 == 0));
+        assert!(o.v_S.is_finite() && o.v_K.is_finite(), "cycle {i}: {o:?}");
+        assert!(o.v_S.abs() <= 0.5 && o.v_K.abs() <= 0.4, "cycle {i}: {o:?}");
+    }
+    assert!(e.counters().non_finite > 0 && e.counters().implausible > 0);
+}
+
+fn ask(s: &mut UnixStream, r: &mut BufReader<UnixStream>, line: &str) -> serde_json::Value {
+    writeln!(s, "{line}").unwrap();
+    let mut out = String::new();
+    r.read_line(&mut out).unwrap();
+    serde_json::from_str(&out).unwrap()
+}
+
+#[test]
+fn control_socket_status_start_params_stop() {
+    let dir = tmpdir("socket");
+    let sock = dir.join("ctl.sock");
+    let extra = format!(
+        "[control]\nsocket = \"{}\"\n[run]\nautostart = false\n[safety]\nmax_deadline_misses = 1000\n",
+        sock.display()
+    );
+    let cfg = config(&first_move_toml(&extra), &dir);
+    let h = std::thread::spawn(move || {
+        run(
+            &cfg,
+            &RunOptions {
+                no_rt: true,
+                quiet: true,
+                max_duration: Some(Duration::from_secs(20)),
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    });
+    let t0 = std::time::Instant::now();
+    while !sock.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mode = std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    let mut s = UnixStream::connect(&sock).unwrap();
+    let mut r = BufReader::new(s.try_clone().unwrap());
+    std::thread::sleep(Duration::from_millis(50));
+    let st = ask(&mut s, &mut r, r#"{"cmd":"status"}"#);
+    assert_eq!(st["state"], "idle", "{st}");
+    assert!(st["cycles"].as_u64().unwrap() > 0);
+    let bad = ask(&mut s, &mut r, r#"{"cmd":"params","set":{"m_K":-3.0}}"#);
+    assert_eq!(bad["ok"], false, "{bad}");
+    let ok = ask(&mut s, &mut r, r#"{"cmd":"params","set":{"m_K":7.5}}"#);
+    assert_eq!(ok["ok"], true, "{ok}");
+    std::thread::sleep(Duration::from_millis(50));
+    let st = ask(&mut s, &mut r, r#"{"cmd":"status"}"#);
+    assert_eq!(st["param_swaps"], 1, "{st}");
+    assert_eq!(ask(&mut s, &mut r, r#"{"cmd":"start"}"#)["ok"], true);
+    std::thread::sleep(Duration::from_millis(300));
+    let st = ask(&mut s, &mut r, r#"{"cmd":"status"}"#);
+    assert_eq!(st["state"], "running", "{st}");
+    assert!(st["lateness_us"]["p99"].as_f64().is_some());
+    assert_eq!(ask(&mut s, &mut r, r#"{"cmd":"bogus"}"#)["ok"], false);
+    assert_eq!(ask(&mut s, &mut r, r#"{"cmd":"stop"}"#)["ok"], true);
+    let summary = h.join().unwrap();
+    assert_eq!(summary.final_state, RunState::Done);
+    assert_eq!(summary.stop_reason, rackfeederd::StopReason::Command);
+    assert_eq!(summary.counters.param_swaps, 1);
+    assert!(!sock.exists(), "the socket file is removed at exit");
+}

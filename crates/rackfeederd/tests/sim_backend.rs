@@ -1,0 +1,161 @@
+//! The sim backend reproduces rf_control::simulate bit for bit.
+
+mod common;
+use common::*;
+use rackfeederd::{run, RunOptions, RunState, StopReason};
+use std::time::Duration;
+
+fn compare_with_simulate(dir: &std::path::Path, cfg: &rackfeederd::DaemonConfig) -> usize {
+    let p = cfg.prepare().unwrap();
+    let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
+    let recs = read_telemetry(dir);
+    let n = p.traj.len();
+    assert!(recs.len() >= n, "{} records < {n} samples", recs.len());
+    for (k, r) in recs.iter().enumerate().take(n) {
+        assert_eq!(r.k, k as i64);
+        if k + 1 < n {
+            assert_eq!(r.state, RunState::Running as u8, "cycle {k}");
+        }
+        let pairs = [
+            ("v_S", r.v_S, sim.u_y[k]),
+            ("v_K", r.v_K, sim.u_x[k]),
+            ("u_d", r.u_d, sim.u_d[k]),
+            ("y_K", r.y_K, sim.y_K[k]),
+            ("x_K", r.x_K, sim.x_K[k]),
+            ("y_S", r.y_S, sim.y_S[k]),
+            ("v_1", r.v_1, sim.v_1[k]),
+            ("y_Kd", r.y_Kd, sim.y_Kd[k]),
+            ("x_Kd", r.x_Kd, sim.x_Kd[k]),
+        ];
+        for (name, a, b) in pairs {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "{name} at k = {k}: daemon {a} vs simulate {b}"
+            );
+        }
+    }
+    n
+}
+
+#[test]
+fn fast_first_move_matches_simulate_bit_identically() {
+    let dir = tmpdir("fast");
+    let cfg = config(&first_move_toml(""), &dir);
+    let s = run(
+        &cfg,
+        &RunOptions {
+            fast: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.final_state, RunState::Done);
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    let n = compare_with_simulate(&dir, &cfg);
+    assert!(n > 900, "the first move has {n} samples");
+    assert_eq!(s.telemetry_dropped, 0);
+    assert!(s.all_commands_finite);
+}
+
+#[test]
+fn fast_with_noisy_delayed_sensors_matches_simulate() {
+    let dir = tmpdir("noisy");
+    let extra = "[sim]\nsensors = \"rig\"\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
+    let cfg = config(&first_move_toml(extra), &dir);
+    let s = run(
+        &cfg,
+        &RunOptions {
+            fast: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.final_state, RunState::Done);
+    compare_with_simulate(&dir, &cfg);
+}
+
+#[test]
+fn real_time_first_move_matches_simulate() {
+    let dir = tmpdir("realtime");
+    // Generous deadline budget: the test machine is shared and not real-time.
+    let cfg = config(
+        &first_move_toml("[safety]\nmax_deadline_misses = 1000\n"),
+        &dir,
+    );
+    let t0 = std::time::Instant::now();
+    let s = run(
+        &cfg,
+        &RunOptions {
+            no_rt: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    let n = compare_with_simulate(&dir, &cfg);
+    // Real time: the cycles take n · 3 ms of wall-clock time (no drift).
+    let expect = (s.cycles + s.counters.deadline_misses) as f64 * 0.003;
+    assert!(
+        (wall - expect).abs() < 0.25,
+        "wall {wall} s for {} cycles ({n} samples)",
+        s.cycles
+    );
+    let recs = read_telemetry(&dir);
+    // Absolute deadlines on a fixed grid (no drift): every cycle's deadline
+    // is t0 + j · period for a whole j (missed periods are skipped).
+    let t_first = recs[0].mono_ns as i64 - recs[0].lateness_ns;
+    let mut skipped = 0i64;
+    for r in &recs {
+        skipped += i64::from(r.missed);
+        let nominal = r.mono_ns as i64 - r.lateness_ns;
+        assert_eq!(
+            nominal - t_first,
+            (r.cycle as i64 + skipped) * 3_000_000,
+            "cycle {}",
+            r.cycle
+        );
+    }
+    eprintln!("{}", s.text());
+}
+
+#[test]
+fn cycle_limit_makes_a_controlled_stop() {
+    let dir = tmpdir("limit");
+    let cfg = config(&first_move_toml(""), &dir);
+    // Stop in the middle of the move.
+    let p = cfg.prepare().unwrap();
+    let mid = (p.traj.moves()[0].t_start / 0.003) as u64 + 150;
+    let s = run(
+        &cfg,
+        &RunOptions {
+            fast: true,
+            quiet: true,
+            max_cycles: Some(mid),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.final_state, RunState::Done);
+    assert_eq!(s.stop_reason, StopReason::Limit);
+    let recs = read_telemetry(&dir);
+    let stopping: Vec<_> = recs
+        .iter()
+        .filter(|r| r.state == RunState::Stopping as u8)
+        .collect();
+    assert!(!stopping.is_empty());
+    // The ramp stays within the deceleration (6 m/s² · 3 ms).
+    for w in recs.windows(2) {
+        if w[1].state == RunState::Stopping as u8 || w[1].state == RunState::Done as u8 {
+            assert!((w[1].v_S - w[0].v_S).abs() <= 6.0 * 0.003 + 1e-12);
+            assert!((w[1].v_K - w[0].v_K).abs() <= 6.0 * 0.003 + 1e-12);
+        }
+    }
+    assert_eq!(recs.last().unwrap().v_S, 0.0);
+    assert_eq!(recs.last().unwrap().v_K, 0.0);
+    let _ = Duration::ZERO;
+}

@@ -1,0 +1,223 @@
+//! Hardware-in-the-loop over loopback UDP with the plant-simulator peer:
+//! a short move end to end, and fault injection through the peer.
+
+mod common;
+use common::*;
+use rackfeederd::peer::{Fault, FaultKind, PeerConfig, PeerReport};
+use rackfeederd::sim::SimPlant;
+use rackfeederd::{flags, run, RunOptions, RunState, StopReason, Summary};
+use std::time::Duration;
+
+fn short_move_toml(port: u16, extra: &str) -> String {
+    format!(
+        "[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.0, 0.45], [0.4, 0.6]]\ndwell = 0.3\n\n\
+         [io]\nbackend = \"udp\"\n\n[udp]\nbind = \"127.0.0.1:{port}\"\npeer = \"127.0.0.1:{}\"\n\n\
+         [telemetry]\npath = \"telemetry.csv\"\n\n{extra}\n",
+        port + 1
+    )
+}
+
+fn hil(
+    name: &str,
+    port: u16,
+    extra: &str,
+    faults: Vec<Fault>,
+) -> (
+    Summary,
+    PeerReport,
+    std::path::PathBuf,
+    rackfeederd::DaemonConfig,
+) {
+    let dir = tmpdir(name);
+    let cfg = config(&short_move_toml(port, extra), &dir);
+    let p = cfg.prepare().unwrap();
+    let plant = SimPlant::new(
+        p.params,
+        p.traj.y[0][0],
+        p.traj.x[0][0],
+        4,
+        p.sim.sensors,
+        0,
+        0,
+        p.ctrl.ts,
+    )
+    .unwrap();
+    let (bind, daemon) = (p.peer, p.bind);
+    let peer = std::thread::spawn(move || {
+        rackfeederd::peer::run(PeerConfig {
+            bind,
+            daemon,
+            plant,
+            ts: 0.003,
+            v_S_max: 3.0,
+            v_K_max: 2.5,
+            faults,
+            idle_timeout: Duration::from_millis(400),
+            max_duration: Duration::from_secs(30),
+        })
+        .unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(20));
+    let s = run(
+        &cfg,
+        &RunOptions {
+            no_rt: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let rep = peer.join().unwrap();
+    // Whatever happened: every command finite and within the limits.
+    assert!(s.all_commands_finite);
+    assert!(s.max_abs_v_S <= 3.0 && s.max_abs_v_K <= 2.5);
+    assert_eq!(rep.non_finite_commands, 0, "{rep:?}");
+    assert_eq!(rep.out_of_limit_commands, 0, "{rep:?}");
+    (s, rep, dir, cfg)
+}
+
+#[test]
+fn short_move_end_to_end_tracks_like_the_simulation() {
+    let (s, rep, dir, cfg) = hil(
+        "udp-e2e",
+        47400,
+        "[safety]\nmax_deadline_misses = 1000\n",
+        vec![],
+    );
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    assert!(rep.commands as f64 >= s.cycles as f64 * 0.95, "{rep:?}");
+    let recs = read_telemetry(&dir);
+    let p = cfg.prepare().unwrap();
+    let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
+    // Tracking within the closed-loop bounds: the TCP follows the plan
+    // within the simulation's own error plus 1 mm, and ends within 1 mm.
+    let sim_err = (0..p.traj.len())
+        .map(|k| (sim.y_K[k] - sim.y_Kd[k]).abs())
+        .fold(0.0, f64::max);
+    let mut max_err = 0.0f64;
+    for r in recs.iter().filter(|r| r.k >= 0 && r.y_K.is_finite()) {
+        max_err = max_err.max((r.y_K - r.y_Kd).abs());
+    }
+    assert!(
+        max_err <= sim_err + 1e-3,
+        "udp max |e_y| {max_err} vs sim {sim_err}"
+    );
+    let last = recs.iter().rev().find(|r| r.y_K.is_finite()).unwrap();
+    assert!(
+        (last.y_K - 0.4).abs() < 1e-3 && (last.x_K - 0.6).abs() < 1e-3,
+        "{last:?}"
+    );
+    eprintln!(
+        "udp e2e: max |e_y| {max_err:.3e} m (sim {sim_err:.3e}); {}",
+        s.text()
+    );
+}
+
+#[test]
+fn injected_faults_within_budget_are_detected_and_ridden_through() {
+    let faults = vec![
+        Fault {
+            kind: FaultKind::Drop,
+            at: 80,
+            count: 3,
+        },
+        Fault {
+            kind: FaultKind::Nan,
+            at: 120,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Crc,
+            at: 160,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Replay,
+            at: 200,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Burst(5),
+            at: 240,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Version,
+            at: 280,
+            count: 1,
+        },
+        Fault {
+            kind: FaultKind::Impossible,
+            at: 320,
+            count: 1,
+        },
+    ];
+    let (s, rep, dir, _) = hil(
+        "udp-faults",
+        47410,
+        "[safety]\nmax_deadline_misses = 1000\n",
+        faults,
+    );
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(rep.faults_injected, 9);
+    let u = s.udp;
+    assert!(u.missing >= 3, "dropped frames: {u:?}");
+    assert!(u.bad_crc >= 1, "{u:?}");
+    assert!(u.bad_format >= 1, "version: {u:?}");
+    assert!(u.out_of_sequence >= 1, "replay: {u:?}");
+    assert!(u.superseded >= 4, "burst: {u:?}");
+    assert!(s.counters.non_finite >= 1, "NaN: {:?}", s.counters);
+    assert!(s.counters.implausible >= 1, "impossible: {:?}", s.counters);
+    let recs = read_telemetry(&dir);
+    let seen = recs.iter().fold(0u32, |a, r| a | r.flags);
+    for f in [
+        flags::MISSING,
+        flags::CRC,
+        flags::FORMAT,
+        flags::SEQUENCE,
+        flags::BURST,
+        flags::NON_FINITE,
+        flags::IMPLAUSIBLE,
+    ] {
+        assert!(seen & f != 0, "flag {f:#x} never raised");
+    }
+}
+
+#[test]
+fn a_long_dropout_makes_a_controlled_stop_into_faulted() {
+    // 30 dropped frames during the move > budget 5.
+    let faults = vec![Fault {
+        kind: FaultKind::Drop,
+        at: 150,
+        count: 30,
+    }];
+    let (s, _rep, dir, _) = hil(
+        "udp-dropout",
+        47420,
+        "[safety]\nmax_deadline_misses = 1000\ndecel_y = 4.0\ndecel_x = 4.0\n",
+        faults,
+    );
+    assert_eq!(s.final_state, RunState::Faulted, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::BadCycles);
+    let recs = read_telemetry(&dir);
+    let first_stop = recs
+        .iter()
+        .position(|r| r.state == RunState::Stopping as u8)
+        .unwrap();
+    for w in recs[first_stop - 1..].windows(2) {
+        assert!(
+            (w[1].v_S - w[0].v_S).abs() <= 4.0 * 0.003 + 1e-12,
+            "{:?}",
+            w
+        );
+        assert!(
+            (w[1].v_K - w[0].v_K).abs() <= 4.0 * 0.003 + 1e-12,
+            "{:?}",
+            w
+        );
+    }
+    let last = recs.last().unwrap();
+    assert_eq!((last.v_S, last.v_K), (0.0, 0.0));
+    assert_eq!(last.state, RunState::Faulted as u8);
+}
