@@ -51,7 +51,11 @@ fn simulation(c: &mut Criterion) {
     g.sample_size(20);
     g.throughput(Throughput::Elements(traj.len() as u64));
     for (name, cfg, sim) in [
-        ("design_plant_mpc", ControllerConfig::default(), SimConfig::default()),
+        (
+            "design_plant_mpc",
+            ControllerConfig::default(),
+            SimConfig::default(),
+        ),
         (
             "truth_plant_N3_modal_kalman",
             ControllerConfig {

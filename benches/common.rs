@@ -296,7 +296,9 @@ pub mod closed_loop {
         let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).expect("plant");
         for i in 0..k {
             let c = ctrl.cycle(i, &measure(&plant)).expect("cycle");
-            plant.step(c.v_S, c.v_K, rf_model::TS_DEFAULT).expect("step");
+            plant
+                .step(c.v_S, c.v_K, rf_model::TS_DEFAULT)
+                .expect("step");
         }
         (ctrl, plant, traj)
     }

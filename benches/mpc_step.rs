@@ -15,8 +15,11 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rf_benches::mpc::{flops, timer_overhead, Case, Fixture};
 
+/// (case, flops, trials, per-iteration sample means in seconds).
+type Row = (String, u64, u32, Vec<f64>);
+
 thread_local! {
-    static SUMMARY: RefCell<Vec<(String, u64, u32, Vec<f64>)>> = const { RefCell::new(Vec::new()) };
+    static SUMMARY: RefCell<Vec<Row>> = const { RefCell::new(Vec::new()) };
 }
 
 fn bench(c: &mut Criterion) {

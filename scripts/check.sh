@@ -15,6 +15,9 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== cargo test (default members: no Python needed)"
 cargo test --locked
 
+echo "== latency budget (release; fails only if an MPC step exceeds 10 % of the 3 ms period)"
+cargo bench --locked -p rf-benches --bench latency_budget
+
 echo "== ruff"
 python3 -m ruff check python tests
 python3 -m ruff format --check python tests

@@ -15,7 +15,9 @@ def paper_runs():
     traj = rf.scenarios.paper(p)
     return traj, {
         "frozen": rf.simulate(traj, params=p, controller=rf.ControllerConfig()),
-        "planned": rf.simulate(traj, params=p, controller=rf.ControllerConfig(scheduling="planned")),
+        "planned": rf.simulate(
+            traj, params=p, controller=rf.ControllerConfig(scheduling="planned")
+        ),
         "ff": rf.simulate(traj, params=p, controller=rf.ControllerConfig(mpc=False)),
         "inverse": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="inverse")),
     }
@@ -68,7 +70,9 @@ def _settle(r, t_from, level):
 def test_fig8_disturbance():
     p = rf.Params.lab_rig()
     rest = rf.plan_moves([(0.5, 0.5 * p.l)], dwell=22.0)
-    on = rf.simulate(rest, params=p, plant=rf.PlantConfig(disturbance_v_1=0.01, disturbance_t_on=1.0))
+    on = rf.simulate(
+        rest, params=p, plant=rf.PlantConfig(disturbance_v_1=0.01, disturbance_t_on=1.0)
+    )
     assert on.v_1[0] == pytest.approx(0.01)
     assert _settle(on, 1.0, 5e-4) <= 0.5
     assert np.abs(on.u_y).max() <= 2.5
@@ -128,8 +132,8 @@ def test_bad_settings_raise_clear_errors():
 def test_run_file(tmp_path):
     run = tmp_path / "run.toml"
     run.write_text(
-        'seed = 1\n[trajectory]\nwaypoints = [[0.0, 0.45], [0.5, 0.9]]\ndwell = 0.5\n'
-        '[controller]\nhorizon = 30\n[plant]\nnoise = true\n'
+        "seed = 1\n[trajectory]\nwaypoints = [[0.0, 0.45], [0.5, 0.9]]\ndwell = 0.5\n"
+        "[controller]\nhorizon = 30\n[plant]\nnoise = true\n"
     )
     from rackfeeder.runconfig import run_from_toml
 
@@ -170,7 +174,9 @@ def test_payload_scheduling_beats_unscheduled():
         sched: rf.simulate(
             traj,
             params=p,
-            plant=rf.PlantConfig(payload_waypoint=1, payload_m_K=2 * p.m_K, payload_scheduled=sched),
+            plant=rf.PlantConfig(
+                payload_waypoint=1, payload_m_K=2 * p.m_K, payload_scheduled=sched
+            ),
         )
         for sched in (False, True)
     }
@@ -214,9 +220,7 @@ def test_truth_plant_kind_tracks_with_the_energy_consistent_model():
     traj = rf.plan_moves([(0.0, 0.5 * p.l), (0.8, 0.5 * p.l)], dwell=0.3)
     cfg = rf.ControllerConfig(cage_inertia="energy")
     design = rf.simulate(traj, params=p, controller=cfg)
-    truth = rf.simulate(
-        traj, params=p, controller=cfg, plant=rf.PlantConfig(kind="truth", modes=1)
-    )
+    truth = rf.simulate(traj, params=p, controller=cfg, plant=rf.PlantConfig(kind="truth", modes=1))
     assert truth.metrics["max_abs_e_y_motion"] < 1.5e-3
     assert design.metrics["max_abs_e_y_motion"] < 5e-3
     with pytest.raises(ValueError, match="kind"):

@@ -261,7 +261,13 @@ def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> N
     lines = [ln for ln in table.splitlines() if ln.startswith("| ")]
     assert len(lines) == 1 + len(compare.CONTROLLERS)  # header + one row per controller
     assert [ln.split(" | ")[0][2:4] for ln in lines[1:]] == [
-        "1 ", "2 ", "3 ", "3b", "4 ", "5 ", "6 "
+        "1 ",
+        "2 ",
+        "3 ",
+        "3b",
+        "4 ",
+        "5 ",
+        "6 ",
     ]
     cells = [ln.replace("\\|", "").count("|") for ln in lines]  # \| is a literal bar
     assert len(set(cells)) == 1

@@ -247,8 +247,13 @@ def test_toml_errors(p, tmp_path):
 
 @pytest.mark.parametrize("kappa", [-0.01, 1.01, float("nan"), float("inf")])
 def test_bad_kappa_raises_value_error(p, kappa):
-    for f in (model.state_space, model.mass_damping_stiffness, model.transfer_function,
-              model.feedforward_gains, model.first_mode):
+    for f in (
+        model.state_space,
+        model.mass_damping_stiffness,
+        model.transfer_function,
+        model.feedforward_gains,
+        model.first_mode,
+    ):
         with pytest.raises(ValueError, match="kappa"):
             f(p, kappa)
     with pytest.raises(ValueError, match="kappa"):

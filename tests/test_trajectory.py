@@ -12,10 +12,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import rackfeeder as rf
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.polynomial import Polynomial
+
+import rackfeeder as rf
 
 S = Polynomial([0, 0, 0, 0, 0, 126, -420, 540, -315, 70])
 PAPER = dict(v_y=2.0, a_y=6.0, j_y=60.0, v_x=1.5, a_x=6.0, j_x=60.0)

@@ -1,7 +1,7 @@
 # Hand-kept stubs of the private extension module, checked by mypy stubtest
 # in scripts/check.sh. Each area keeps its own section.
 import os
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt

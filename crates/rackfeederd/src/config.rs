@@ -7,8 +7,10 @@
 //! Errors name the key and the offending value.
 
 use mpc_core::MpcConfig;
-use rf_control::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
-use rf_model::{Params, PARAM_NAMES};
+use rf_control::{
+    ControllerConfig, Discretization, ObserverKind, ReferenceMethod, Scheduling, WarmStart,
+};
+use rf_model::{CageInertia, Params, PARAM_NAMES};
 use rf_traj::{Limits, Trajectory};
 use serde::Deserialize;
 use std::fmt;
@@ -117,6 +119,55 @@ pub enum ReferenceOpt {
     Inverse,
 }
 
+/// `controller.observer`: what the controller is fed with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverOpt {
+    /// The full measured state (y_S, v_1, their rates, x_K, ẋ_K).
+    #[default]
+    State,
+    /// Rig sensors (y_S, x_K, gauge), velocities by finite differences.
+    None,
+    /// Rig sensors, one-mode Kalman filter with disturbance state and delay compensation.
+    Kalman,
+    /// Rig sensors, three-mode Kalman filter (first mode to the MPC).
+    KalmanModal,
+}
+
+impl ObserverOpt {
+    /// The rf-control observer.
+    pub fn kind(self) -> ObserverKind {
+        match self {
+            ObserverOpt::State => ObserverKind::State,
+            ObserverOpt::None => ObserverKind::FiniteDifference,
+            ObserverOpt::Kalman => ObserverKind::Kalman,
+            ObserverOpt::KalmanModal => ObserverKind::ModalKalman,
+        }
+    }
+}
+
+/// `controller.cage_inertia`: the cage term of m22 in the design model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CageInertiaOpt {
+    /// Eq. (5) as printed.
+    #[default]
+    Paper,
+    /// Energy-consistent.
+    Energy,
+}
+
+/// `sim.plant`: the simulated plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantOpt {
+    /// The design model (one Ritz function).
+    #[default]
+    Design,
+    /// The truth plant with `sim.modes` Ritz functions.
+    Truth,
+}
+
 /// `[controller]`.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Deserialize)]
@@ -131,6 +182,13 @@ pub struct ControllerSection {
     pub warm_start: WarmStartOpt,
     pub discretization: DiscretizationOpt,
     pub reference: ReferenceOpt,
+    /// What the controller is fed with.
+    pub observer: ObserverOpt,
+    /// The cage term of m22 (design model, reference, one-mode Kalman).
+    pub cage_inertia: CageInertiaOpt,
+    /// The measurement delay the Kalman observers compensate \[samples\]
+    /// (default: `sim.delay_steps` with the sim backend, 0 with udp).
+    pub delay_steps: Option<usize>,
     pub K_R: f64,
     pub v_S_max: f64,
     pub v_K_max: f64,
@@ -149,6 +207,9 @@ impl Default for ControllerSection {
             warm_start: WarmStartOpt::Reference,
             discretization: DiscretizationOpt::Euler,
             reference: ReferenceOpt::Paper,
+            observer: ObserverOpt::State,
+            cage_inertia: CageInertiaOpt::Paper,
+            delay_steps: None,
             K_R: d.K_R,
             v_S_max: d.v_S_max,
             v_K_max: d.v_K_max,
@@ -228,28 +289,45 @@ pub enum SensorPreset {
     Rig,
 }
 
-/// `[sim]`: the in-process design plant and its sensors.
+/// `[sim]`: the in-process plant and its sensors.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSection {
+    /// The plant: `design` (one Ritz function) or `truth` (`modes` Ritz functions).
+    pub plant: PlantOpt,
+    /// Ritz functions of the truth plant (1..=6).
+    pub modes: usize,
+    /// RK4 sub-steps per period (the truth plant uses at least 10, as
+    /// `rf.simulate`, and more if its stability guard needs them).
     pub substeps: usize,
-    /// Sensor preset (`ideal` | `rig`), overridden by `sigma`/`quantum`.
+    /// Sensor preset (`ideal` | `rig`), overridden by `sigma`/`quantum`
+    /// (the six channels of the full-state path, observer "state").
     pub sensors: SensorPreset,
     pub sigma: Option<[f64; 6]>,
     pub quantum: Option<[f64; 6]>,
+    /// Noise of the rig sensors (y_S, x_K, gauge; the other observers).
+    /// Default: on with `sensors = "rig"`, off with `"ideal"`.
+    pub rig_noise: Option<bool>,
     pub delay_steps: usize,
     pub seed: u64,
+    /// The plant's own parameters (model mismatch), like `[params]`
+    /// (`file` and/or inline overrides of the lab rig); default: `[params]`.
+    pub plant_params: Option<toml::Table>,
 }
 
 impl Default for SimSection {
     fn default() -> Self {
         SimSection {
+            plant: PlantOpt::Design,
+            modes: 3,
             substeps: 4,
             sensors: SensorPreset::Ideal,
             sigma: None,
             quantum: None,
+            rig_noise: None,
             delay_steps: 0,
             seed: 0,
+            plant_params: None,
         }
     }
 }
@@ -268,6 +346,24 @@ impl SimSection {
             s.quantum = q;
         }
         s
+    }
+
+    /// Whether the rig sensors are noisy.
+    pub fn rig_noise(&self) -> bool {
+        self.rig_noise
+            .unwrap_or(self.sensors == SensorPreset::Rig)
+    }
+
+    /// The simulated plant as rf-control's [`rf_control::PlantKind`].
+    pub fn plant_kind(&self) -> rf_control::PlantKind {
+        match self.plant {
+            PlantOpt::Design => rf_control::PlantKind::Design,
+            PlantOpt::Truth => rf_control::PlantKind::Truth(rf_model::truth::TruthConfig {
+                modes: self.modes,
+                substeps: self.substeps.max(10),
+                ..rf_model::truth::TruthConfig::default()
+            }),
+        }
     }
 }
 
@@ -419,7 +515,11 @@ pub struct Prepared {
     pub params: Params,
     pub ctrl: ControllerConfig,
     pub traj: Trajectory,
+    /// The sim backend's plant, sensors, delay and seed (exactly what
+    /// `rf_control::simulate` takes for the same run).
     pub sim: rf_control::SimConfig,
+    /// The measurement delay the observer compensates \[samples\].
+    pub observer_delay: usize,
     pub bind: SocketAddr,
     pub peer: SocketAddr,
 }
@@ -533,6 +633,11 @@ impl DaemonConfig {
                 ReferenceOpt::Paper => ReferenceMethod::Paper,
                 ReferenceOpt::Inverse => ReferenceMethod::Inverse,
             },
+            cage_inertia: match c.cage_inertia {
+                CageInertiaOpt::Paper => CageInertia::AsPrinted,
+                CageInertiaOpt::Energy => CageInertia::FromEnergy,
+            },
+            observer: c.observer.kind(),
             K_R: c.K_R,
             v_S_max: c.v_S_max,
             v_K_max: c.v_K_max,
@@ -681,6 +786,28 @@ impl DaemonConfig {
         if sim.delay_steps > 10_000 {
             return err("sim.delay_steps", sim.delay_steps, "must be <= 10000");
         }
+        if sim.plant == PlantOpt::Truth && !(1..=6).contains(&sim.modes) {
+            return err("sim.modes", sim.modes, "must be in 1..=6 Ritz functions");
+        }
+        let max_delay = rf_control::observer::MAX_DELAY;
+        if self.controller.observer.kind() != ObserverKind::State {
+            let (key, d) = match self.controller.delay_steps {
+                Some(d) => ("controller.delay_steps", d),
+                None if self.io.backend == BackendKind::Sim => {
+                    ("sim.delay_steps", sim.delay_steps)
+                }
+                None => ("controller.delay_steps", 0),
+            };
+            if d > max_delay {
+                return err(
+                    key,
+                    d,
+                    &format!(
+                        "must be <= {max_delay} samples (the observer's delay compensation)"
+                    ),
+                );
+            }
+        }
         let sc = sim.sensor_config();
         for (name, arr) in [("sim.sigma", sc.sigma), ("sim.quantum", sc.quantum)] {
             for v in arr {
@@ -715,17 +842,31 @@ impl DaemonConfig {
         let params = self.params()?;
         let ctrl = self.controller_config()?;
         let traj = self.trajectory(&params)?;
-        // The controller's own checks (reference over the whole trajectory).
-        rf_control::Controller::new(params, ctrl, &traj)
+        let plant_params = match &self.sim.plant_params {
+            None => None,
+            Some(t) => Some(params_from_table(t, &self.base_dir).map_err(|mut e| {
+                e.key = e.key.replacen("params", "sim.plant_params", 1);
+                e
+            })?),
+        };
+        let observer_delay = self.controller.delay_steps.unwrap_or(match self.io.backend {
+            BackendKind::Sim => self.sim.delay_steps,
+            BackendKind::Udp => 0,
+        });
+        // The control loop's own checks (reference over the whole
+        // trajectory, the observer's models).
+        rf_control::ControlLoop::new(params, ctrl, &traj, observer_delay)
             .map_err(|e| ConfigError::new("controller", "", e.to_string()))?;
         let sim = rf_control::SimConfig {
-            plant_params: None,
+            plant: self.sim.plant_kind(),
+            plant_params,
             substeps: self.sim.substeps,
             sensors: self.sim.sensor_config(),
+            rig_noise: self.sim.rig_noise(),
             delay_steps: self.sim.delay_steps,
             disturbance: None,
             seed: self.sim.seed,
-            ..rf_control::SimConfig::default()
+            payload: None,
         };
         let bind = self.addr("udp.bind", &self.udp.bind)?;
         let peer = self.addr("udp.peer", &self.udp.peer)?;
@@ -734,6 +875,7 @@ impl DaemonConfig {
             ctrl,
             traj,
             sim,
+            observer_delay,
             bind,
             peer,
         })

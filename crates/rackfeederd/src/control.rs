@@ -4,15 +4,16 @@
 //! - `{"cmd":"status"}` → state, cycles, latency statistics, fault counters
 //! - `{"cmd":"start"}`, `{"cmd":"stop"}`, `{"cmd":"reset"}`
 //! - `{"cmd":"params","file":"p.toml"}` or `{"cmd":"params","set":{"m_K":12.0}}`
-//!   → a controller with the new parameters is built here (off the real-time
-//!   thread) and swapped in by the cycle between moves.
+//!   → a control loop (controller and observer) with the new parameters is
+//!   built here (off the real-time thread) and swapped in by the cycle
+//!   between moves.
 //!
 //! Everything here runs on a non-real-time thread; it talks to the cycle
 //! only through lock-free rings and atomics.
 
 use crate::daemon::{Request, Shared};
 use crate::engine::{RunState, StopReason};
-use rf_control::{Controller, ControllerConfig};
+use rf_control::{ControlLoop, ControllerConfig};
 use rf_traj::Trajectory;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Write};
@@ -28,8 +29,10 @@ use std::time::Duration;
 pub struct ControlContext {
     pub shared: Arc<Shared>,
     pub requests: rtrb::Producer<Request>,
-    pub retired: rtrb::Consumer<Box<Controller>>,
+    pub retired: rtrb::Consumer<Box<ControlLoop>>,
     pub ctrl_cfg: ControllerConfig,
+    /// The measurement delay the observer compensates \[samples\].
+    pub observer_delay: usize,
     pub traj: Trajectory,
     pub base_dir: PathBuf,
 }
@@ -190,7 +193,7 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
                 Ok(p) => p,
                 Err(e) => return json!({"ok": false, "error": e.to_string()}),
             };
-            match Controller::new(p, ctx.ctrl_cfg, &ctx.traj) {
+            match ControlLoop::new(p, ctx.ctrl_cfg, &ctx.traj, ctx.observer_delay) {
                 Ok(c) => {
                     let mut r = push(ctx, Request::Swap(Box::new(c)));
                     r["note"] = json!("swapped in between moves");

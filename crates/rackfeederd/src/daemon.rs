@@ -8,7 +8,7 @@ use crate::sim::SimPlant;
 use crate::stats::Histogram;
 use crate::telemetry::{self, Record};
 use crate::udp::{UdpBackend, UdpCounters};
-use rf_control::Controller;
+use rf_control::ControlLoop;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering::Relaxed};
 use std::sync::Arc;
 use std::time::Duration;
@@ -53,8 +53,8 @@ pub enum Request {
     Start,
     Stop,
     Reset,
-    /// A controller prepared off the real-time thread with new parameters.
-    Swap(Box<Controller>),
+    /// A control loop prepared off the real-time thread with new parameters.
+    Swap(Box<ControlLoop>),
 }
 
 /// Status shared lock-free with other threads (atomics only).
@@ -125,8 +125,8 @@ pub struct Daemon {
     pub backend: Backend,
     telemetry: rtrb::Producer<Record>,
     requests: Option<rtrb::Consumer<Request>>,
-    retired: Option<rtrb::Producer<Box<Controller>>>,
-    pending_swap: Option<Box<Controller>>,
+    retired: Option<rtrb::Producer<Box<ControlLoop>>>,
+    pending_swap: Option<Box<ControlLoop>>,
     pub shared: Arc<Shared>,
     ts: f64,
     cycle_no: u64,
@@ -141,7 +141,9 @@ impl Daemon {
         p: &Prepared,
         shared: Arc<Shared>,
     ) -> Result<(Self, rtrb::Consumer<Record>), String> {
-        let ctrl = Controller::new(p.params, p.ctrl, &p.traj).map_err(|e| e.to_string())?;
+        let ctrl = ControlLoop::new(p.params, p.ctrl, &p.traj, p.observer_delay)
+            .map_err(|e| e.to_string())?;
+        let full_state = p.ctrl.observer == rf_control::ObserverKind::State;
         let mut engine = Engine::new(ctrl, Safety::from(&cfg.safety));
         if cfg.run.autostart {
             engine.start();
@@ -150,20 +152,25 @@ impl Daemon {
             BackendKind::Sim => {
                 let y0 = p.traj.y_at_index(0);
                 let x0 = p.traj.x_at_index(0);
-                Backend::Sim(Box::new(SimPlant::new(
-                    p.sim.plant_params.unwrap_or(p.params),
+                Backend::Sim(Box::new(SimPlant::from_sim_config(
+                    &p.params,
+                    &p.sim,
+                    p.ctrl.observer,
                     y0[0],
                     x0[0],
-                    p.sim.substeps,
-                    p.sim.sensors,
-                    p.sim.delay_steps,
-                    p.sim.seed,
+                    p.traj.t[0],
                     p.ctrl.ts,
                 )?))
             }
             BackendKind::Udp => Backend::Udp(Box::new(
-                UdpBackend::new(p.bind, p.peer, p.params.l, cfg.udp.max_frame_age)
-                    .map_err(|e| format!("udp.bind = {}: {e}", p.bind))?,
+                UdpBackend::new(
+                    p.bind,
+                    p.peer,
+                    p.params.l,
+                    cfg.udp.max_frame_age,
+                    full_state,
+                )
+                .map_err(|e| format!("udp.bind = {}: {e}", p.bind))?,
             )),
         };
         let (prod, cons) = rtrb::RingBuffer::new(cfg.telemetry.ring_capacity);
@@ -185,11 +192,11 @@ impl Daemon {
     }
 
     /// Connects the request ring (from the control socket) and the ring
-    /// that returns replaced controllers for dropping off the RT thread.
+    /// that returns replaced control loops for dropping off the RT thread.
     pub fn connect(
         &mut self,
         requests: rtrb::Consumer<Request>,
-        retired: rtrb::Producer<Box<Controller>>,
+        retired: rtrb::Producer<Box<ControlLoop>>,
     ) {
         self.requests = Some(requests);
         self.retired = Some(retired);
@@ -233,7 +240,7 @@ impl Daemon {
         }
     }
 
-    fn retire(&mut self, c: Box<Controller>) {
+    fn retire(&mut self, c: Box<ControlLoop>) {
         if let Some(r) = &mut self.retired {
             if let Err(rtrb::PushError::Full(c)) = r.push(c) {
                 // Cannot happen with the sizes used (one swap at a time);
@@ -291,6 +298,10 @@ impl Daemon {
             flags: out.flags,
             bad_run: 0,
             mono_ns: wake_ns,
+            y_S_hat: out.est[0],
+            v_1_hat: out.est[1],
+            y_S_dot_hat: out.est[2],
+            v_1_dot_hat: out.est[3],
         };
         if self.telemetry.push(rec).is_err() {
             self.dropped += 1;
@@ -440,6 +451,7 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
             requests: req_p,
             retired: ret_c,
             ctrl_cfg: prepared.ctrl,
+            observer_delay: prepared.observer_delay,
             traj: prepared.traj.clone(),
             base_dir: cfg.base_dir.clone(),
         };

@@ -1,11 +1,13 @@
 //! The control engine: the state machine, the plausibility checks, the
-//! safety budgets and the controlled stop around `rf_control::Controller`.
+//! safety budgets and the controlled stop around `rf_control::ControlLoop`
+//! (estimator → controller → disturbance compensation → limits, the same
+//! cycle as `rf_control::simulate`).
 //!
 //! [`Engine::step`] is one control cycle's decision; it allocates nothing,
 //! takes no lock and never blocks.
 
 use crate::config::SafetySection;
-use rf_control::{Controller, StateMeasurement};
+use rf_control::{ControlLoop, Input, SensorFrame, StateMeasurement};
 
 /// Fault / event bits of one cycle (the telemetry's `flags` column).
 pub mod flags {
@@ -139,8 +141,9 @@ impl StopReason {
 /// What a backend read this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reading {
-    /// The newest accepted measurement (None = none this cycle).
-    pub meas: Option<StateMeasurement>,
+    /// The newest accepted measurement (None = none this cycle): the full
+    /// state (observer "state") or the rig's sensors (the other observers).
+    pub meas: Option<Input>,
     /// Actual positions for the telemetry \[y_S, v_1, y_K, x_K\] (the truth
     /// for the sim backend, the measurement otherwise; NaN if unknown).
     pub actual: [f64; 4],
@@ -161,6 +164,36 @@ pub struct Output {
     pub x_Kd: f64,
     pub state: RunState,
     pub flags: u32,
+    /// The state the controller used this cycle \[y_S, v_1, ẏ_S, v̇_1\]
+    /// (`ControlLoop::last_estimate`; NaN when the controller did not run).
+    pub est: [f64; 4],
+}
+
+impl Reading {
+    /// The six values of a UDP sensor frame \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\]
+    /// (rig sensors: v_1 = the gauge, the velocities NaN = not measured).
+    pub fn frame_values(&self) -> [f64; 6] {
+        match self.meas {
+            None => [f64::NAN; 6],
+            Some(Input::State(m)) => m.to_array(),
+            Some(Input::Sensors(f)) => [f.y_S, f.v_1, f64::NAN, f64::NAN, f.x_K, f64::NAN],
+        }
+    }
+}
+
+/// The controller's input from the six values of a sensor frame
+/// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\]: the full state, or (`full_state` false)
+/// the rig's sensors y_S, x_K and the gauge in the v_1 field.
+pub fn input_from_values(v: [f64; 6], full_state: bool) -> Input {
+    if full_state {
+        Input::State(StateMeasurement::from_array(v))
+    } else {
+        Input::Sensors(SensorFrame {
+            y_S: v[0],
+            x_K: v[4],
+            v_1: v[1],
+        })
+    }
 }
 
 /// Counters of the engine.
@@ -209,7 +242,7 @@ impl From<&SafetySection> for Safety {
 
 /// The control engine.
 pub struct Engine {
-    ctrl: Box<Controller>,
+    ctrl: Box<ControlLoop>,
     safety: Safety,
     ts: f64,
     l: f64,
@@ -244,11 +277,11 @@ fn limit(v: f64, max: f64) -> f64 {
 }
 
 impl Engine {
-    /// An engine around `ctrl` (starts in idle).
-    pub fn new(ctrl: Controller, safety: Safety) -> Self {
-        let cfg = *ctrl.config();
-        let l = ctrl.params().l;
-        let n = ctrl.samples();
+    /// An engine around the control loop `ctrl` (starts in idle).
+    pub fn new(ctrl: ControlLoop, safety: Safety) -> Self {
+        let cfg = *ctrl.controller().config();
+        let l = ctrl.controller().params().l;
+        let n = ctrl.controller().samples();
         Engine {
             ctrl: Box::new(ctrl),
             safety,
@@ -275,7 +308,8 @@ impl Engine {
     pub fn counters(&self) -> &EngineCounters {
         &self.counters
     }
-    pub fn controller(&self) -> &Controller {
+    /// The control loop (estimator and controller).
+    pub fn control_loop(&self) -> &ControlLoop {
         &self.ctrl
     }
     /// The next trajectory sample.
@@ -294,7 +328,8 @@ impl Engine {
             self.k = 0;
             self.consecutive_bad = 0;
             self.reason = StopReason::None;
-            self.ctrl.reset();
+            // The estimator keeps tracking the plant across a restart; the
+            // MPC's warm start (a) is not reset (ControlLoop has no reset).
             true
         } else {
             false
@@ -350,39 +385,49 @@ impl Engine {
             RunState::Idle | RunState::Done | RunState::Faulted => true,
             RunState::Stopping => false,
             RunState::Running => {
-                let r = self.ctrl.reference();
+                let r = self.ctrl.controller().reference();
                 let k = self.k.min(self.n.saturating_sub(1));
                 r.y[k][1..].iter().all(|v| *v == 0.0) && r.x[k][1..].iter().all(|v| *v == 0.0)
             }
         }
     }
 
-    /// Swaps in a controller prepared off the real-time thread (same
-    /// trajectory, new parameters) and returns the old one (to be dropped
-    /// off the real-time thread). Refused (returned back) unless
-    /// [`Engine::can_swap`] and the trajectory length matches.
-    pub fn swap_controller(&mut self, new: Box<Controller>) -> Box<Controller> {
-        if !self.can_swap() || new.samples() != self.n {
+    /// Swaps in a control loop prepared off the real-time thread (same
+    /// trajectory and observer, new parameters) and returns the old one (to
+    /// be dropped off the real-time thread). Refused (returned back) unless
+    /// [`Engine::can_swap`] and the trajectory length matches. The new
+    /// loop's estimator starts afresh from the next measurement.
+    pub fn swap_controller(&mut self, new: Box<ControlLoop>) -> Box<ControlLoop> {
+        if !self.can_swap() || new.controller().samples() != self.n {
             return new;
         }
         self.counters.param_swaps += 1;
-        self.l = new.params().l;
+        self.l = new.controller().params().l;
         std::mem::replace(&mut self.ctrl, new)
     }
 
-    fn plausible(&self, m: &StateMeasurement) -> u32 {
-        let a = m.to_array();
-        if a.iter().any(|v| !v.is_finite()) {
-            return flags::NON_FINITE;
-        }
+    fn plausible(&self, input: &Input) -> u32 {
         let s = &self.safety;
-        let ok = (0.0..=self.l).contains(&m.x_K)
-            && (s.y_min..=s.y_max).contains(&m.y_S)
-            && m.y_S_dot.abs() <= s.max_speed
-            && m.x_K_dot.abs() <= s.max_speed
-            && m.v_1.abs() <= s.max_deflection
-            && m.v_1_dot.abs() <= s.max_deflection_rate;
-        if ok {
+        let (finite, ok) = match input {
+            Input::State(m) => (
+                m.to_array().iter().all(|v| v.is_finite()),
+                (0.0..=self.l).contains(&m.x_K)
+                    && (s.y_min..=s.y_max).contains(&m.y_S)
+                    && m.y_S_dot.abs() <= s.max_speed
+                    && m.x_K_dot.abs() <= s.max_speed
+                    && m.v_1.abs() <= s.max_deflection
+                    && m.v_1_dot.abs() <= s.max_deflection_rate,
+            ),
+            Input::Sensors(f) => (
+                f.y_S.is_finite() && f.x_K.is_finite() && f.v_1.is_finite(),
+                (0.0..=self.l).contains(&f.x_K)
+                    && (s.y_min..=s.y_max).contains(&f.y_S)
+                    && f.v_1.abs() <= s.max_deflection,
+            ),
+        };
+        if !finite {
+            flags::NON_FINITE
+        } else if ok {
             0
         } else {
             flags::IMPLAUSIBLE
@@ -421,8 +466,9 @@ impl Engine {
         }
 
         let kk = self.k.min(self.n.saturating_sub(1));
-        let y_Kd = self.ctrl.reference().y[kk][0];
-        let x_Kd = self.ctrl.reference().x[kk][0];
+        let y_Kd = self.ctrl.controller().reference().y[kk][0];
+        let x_Kd = self.ctrl.controller().reference().x[kk][0];
+        let mut est = [f64::NAN; 4];
         let mut u_d = 0.0;
         let mut k_out = -1i64;
         let (mut v_S, mut v_K) = (0.0, 0.0);
@@ -442,6 +488,8 @@ impl Engine {
                             fl |= flags::SATURATED;
                             self.counters.saturated += 1;
                         }
+                        let e = self.ctrl.last_estimate();
+                        est = [e.y_S, e.v_1, e.y_S_dot, e.v_1_dot];
                         good = true;
                     }
                     Err(_) => {
@@ -459,7 +507,7 @@ impl Engine {
                 self.counters.max_consecutive_bad =
                     self.counters.max_consecutive_bad.max(self.consecutive_bad);
                 (v_S, v_K) = self.last;
-                u_d = self.ctrl.reference().u_d[k.min(self.n - 1)];
+                u_d = self.ctrl.controller().reference().u_d[k.min(self.n - 1)];
                 if self.consecutive_bad > self.safety.max_bad_cycles {
                     // The ramp starts next cycle from this (held) command.
                     self.request_stop(StopReason::BadCycles);
@@ -499,6 +547,7 @@ impl Engine {
             x_Kd,
             state: self.state,
             flags: fl,
+            est,
         }
     }
 }

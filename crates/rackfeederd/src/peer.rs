@@ -1,5 +1,6 @@
-//! The plant-simulator peer for hardware-in-the-loop tests: the design
-//! plant behind the UDP protocol, with fault injection.
+//! The plant-simulator peer for hardware-in-the-loop tests: a [`SimPlant`]
+//! (design or truth plant, full-state or rig sensors) behind the UDP
+//! protocol, with fault injection.
 //!
 //! Until the first command arrives it sends a sensor frame of the initial
 //! state every period; then, for every valid command frame, it holds the
@@ -158,11 +159,7 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                 rep.max_abs_v_S = rep.max_abs_v_S.max(c.v_S.abs());
                 rep.max_abs_v_K = rep.max_abs_v_K.max(c.v_K.abs());
                 cfg.plant.write(c.v_S, c.v_K);
-                let values = cfg
-                    .plant
-                    .read()
-                    .meas
-                    .map_or([f64::NAN; 6], |m| m.to_array());
+                let values = cfg.plant.read().frame_values();
                 let i = rep.commands;
                 let fault = fault_for(&cfg.faults, i);
                 if fault.is_some() {
@@ -211,7 +208,7 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                 if rep.commands == 0 {
                     // Announce the initial state until the daemon answers.
                     seq += 1;
-                    let s = cfg.plant.truth();
+                    let s = cfg.plant.ideal_frame_values();
                     let f = SensorFrame {
                         seq,
                         timestamp_ns: now_ns(&started),

@@ -9,7 +9,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// The CSV columns, in order (docs/daemon.md).
-pub const COLUMNS: [&str; 19] = [
+pub const COLUMNS: [&str; 23] = [
     "cycle",
     "t",
     "k",
@@ -29,6 +29,10 @@ pub const COLUMNS: [&str; 19] = [
     "flags",
     "bad_run",
     "mono_ns",
+    "y_S_hat",
+    "v_1_hat",
+    "y_S_dot_hat",
+    "v_1_dot_hat",
 ];
 
 /// One cycle's telemetry.
@@ -56,6 +60,12 @@ pub struct Record {
     pub flags: u32,
     pub bad_run: u32,
     pub mono_ns: u64,
+    /// The state the controller used (`ControlLoop::last_estimate`); NaN
+    /// when the controller did not run this cycle.
+    pub y_S_hat: f64,
+    pub v_1_hat: f64,
+    pub y_S_dot_hat: f64,
+    pub v_1_dot_hat: f64,
 }
 
 impl Record {
@@ -64,7 +74,7 @@ impl Record {
         use std::fmt::Write as _;
         let _ = writeln!(
             out,
-            "{},{:?},{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{},{},{},{}",
+            "{},{:?},{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{},{},{},{},{:?},{:?},{:?},{:?}",
             self.cycle,
             self.t,
             self.k,
@@ -84,6 +94,10 @@ impl Record {
             self.flags,
             self.bad_run,
             self.mono_ns,
+            self.y_S_hat,
+            self.v_1_hat,
+            self.y_S_dot_hat,
+            self.v_1_dot_hat,
         );
     }
 }
@@ -123,6 +137,10 @@ pub fn read_csv(text: &str) -> Result<Vec<Record>, String> {
             flags: f[16].parse().map_err(|_| e(16))?,
             bad_run: f[17].parse().map_err(|_| e(17))?,
             mono_ns: f[18].parse().map_err(|_| e(18))?,
+            y_S_hat: fl(19)?,
+            v_1_hat: fl(20)?,
+            y_S_dot_hat: fl(21)?,
+            v_1_dot_hat: fl(22)?,
         });
     }
     Ok(out)

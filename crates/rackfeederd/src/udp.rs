@@ -6,7 +6,7 @@
 
 use crate::engine::{flags, Reading};
 use crate::protocol::{CommandFrame, FrameError, SensorFrame};
-use rf_control::StateMeasurement;
+use crate::engine::input_from_values;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
 
@@ -43,6 +43,7 @@ pub struct UdpBackend {
     peer: SocketAddr,
     l: f64,
     max_age: u64,
+    full_state: bool,
     last_seq: u64,
     used_seq: u64,
     cmd_seq: u64,
@@ -50,8 +51,16 @@ pub struct UdpBackend {
 }
 
 impl UdpBackend {
-    /// Binds `bind` (non-blocking); commands go to `peer`.
-    pub fn new(bind: SocketAddr, peer: SocketAddr, l: f64, max_age: u64) -> std::io::Result<Self> {
+    /// Binds `bind` (non-blocking); commands go to `peer`. With `full_state`
+    /// (observer "state") the frames' six values are the controller's input;
+    /// otherwise only y_S, x_K and the gauge (the v_1 field) are used.
+    pub fn new(
+        bind: SocketAddr,
+        peer: SocketAddr,
+        l: f64,
+        max_age: u64,
+        full_state: bool,
+    ) -> std::io::Result<Self> {
         let sock = UdpSocket::bind(bind)?;
         sock.set_nonblocking(true)?;
         Ok(UdpBackend {
@@ -59,6 +68,7 @@ impl UdpBackend {
             peer,
             l,
             max_age,
+            full_state,
             last_seq: 0,
             used_seq: 0,
             cmd_seq: 0,
@@ -125,11 +135,12 @@ impl UdpBackend {
                     self.counters.late += 1;
                     fl |= flags::LATE;
                 } else {
-                    let m = StateMeasurement::from_array(f.values);
+                    let v = f.values;
                     self.used_seq = f.seq;
-                    let c2 = rf_model::matrices::ritz_at_cage((m.x_K / self.l).clamp(0.0, 1.0));
-                    actual = [m.y_S, m.v_1, m.y_S + c2 * m.v_1, m.x_K];
-                    meas = Some(m);
+                    let (y_S, v_1, x_K) = (v[0], v[1], v[4]);
+                    let c2 = rf_model::matrices::ritz_at_cage((x_K / self.l).clamp(0.0, 1.0));
+                    actual = [y_S, v_1, y_S + c2 * v_1, x_K];
+                    meas = Some(input_from_values(v, self.full_state));
                 }
             }
         }

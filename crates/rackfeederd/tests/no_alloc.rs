@@ -14,18 +14,22 @@ use std::time::Duration;
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
-#[test]
-fn sim_cycles_allocate_nothing() {
-    let dir = tmpdir("noalloc-sim");
-    let cfg = config(&first_move_toml(""), &dir);
+/// Runs the first move plus 500 cycles through `Daemon::cycle` under the
+/// counting allocator, with a parameter swap (a control loop prepared off
+/// the cycle) and a stop request in the middle.
+fn sim_cycles_allocate_nothing_with(name: &str, extra: &str) {
+    let dir = tmpdir(name);
+    let cfg = config(&first_move_toml(extra), &dir);
     let p = cfg.prepare().unwrap();
     let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
     let (mut req_p, req_c) = rtrb::RingBuffer::new(4);
     let (ret_p, mut ret_c) = rtrb::RingBuffer::new(4);
     d.connect(req_c, ret_p);
-    // Prepared off the cycle: a controller with a heavier cage.
+    // Prepared off the cycle: a control loop with a heavier cage.
     let heavier = p.params.with("m_K", 8.0).unwrap();
-    let new_ctrl = Box::new(rf_control::Controller::new(heavier, p.ctrl, &p.traj).unwrap());
+    let new_ctrl = Box::new(
+        rf_control::ControlLoop::new(heavier, p.ctrl, &p.traj, p.observer_delay).unwrap(),
+    );
     req_p.push(Request::Swap(new_ctrl)).ok().unwrap();
     let n = p.traj.len() as u64;
     let (_, allocs) = count_allocations(|| {
@@ -39,11 +43,40 @@ fn sim_cycles_allocate_nothing() {
         }
     });
     assert_eq!(allocs, 0, "{allocs} allocations in {} cycles", n + 500);
-    assert_eq!(d.engine.state(), RunState::Done);
+    assert_eq!(
+        d.engine.state(),
+        RunState::Done,
+        "{:?} {:?}",
+        d.engine.stop_reason(),
+        d.engine.counters()
+    );
     assert_eq!(d.engine.counters().param_swaps, 1);
+    assert_eq!(d.engine.counters().control_errors, 0);
     assert!(
         ret_c.pop().is_ok(),
-        "the old controller is handed back for dropping"
+        "the old control loop is handed back for dropping"
+    );
+}
+
+#[test]
+fn sim_cycles_allocate_nothing() {
+    sim_cycles_allocate_nothing_with("noalloc-sim", "");
+}
+
+#[test]
+fn sim_cycles_with_the_kalman_observer_allocate_nothing() {
+    sim_cycles_allocate_nothing_with(
+        "noalloc-kalman",
+        "[controller]\nobserver = \"kalman\"\n[sim]\nsensors = \"rig\"\ndelay_steps = 1\nseed = 3\n",
+    );
+}
+
+#[test]
+fn sim_cycles_with_the_modal_kalman_observer_and_truth_plant_allocate_nothing() {
+    sim_cycles_allocate_nothing_with(
+        "noalloc-modal",
+        "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
+         [sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\ndelay_steps = 1\nseed = 7\n",
     );
 }
 

@@ -21,7 +21,7 @@ fn commands_stay_finite_and_limited_for_garbage_input() {
         &dir,
     );
     let p = cfg.prepare().unwrap();
-    let ctrl = rf_control::Controller::new(p.params, p.ctrl, &p.traj).unwrap();
+    let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
     let mut e = Engine::new(ctrl, Safety::from(&cfg.safety));
     e.start();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
@@ -55,7 +55,7 @@ fn commands_stay_finite_and_limited_for_garbage_input() {
             meas: if i % 7 == 0 {
                 None
             } else {
-                Some(StateMeasurement::from_array(a))
+                Some(rf_control::Input::State(StateMeasurement::from_array(a)))
             },
             actual: [f64::NAN; 4],
             flags: 0,

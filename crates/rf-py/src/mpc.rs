@@ -52,7 +52,10 @@ fn data<'a>(what: &str, a: &'a Arr<'_>, buf: &'a mut Vec<f64>) -> PyResult<&'a [
     };
     // Branch-free scan of the exponent bits (vectorises); locate on failure.
     const EXP: u64 = 0x7ff0_0000_0000_0000;
-    if s.iter().fold(0u64, |bad, x| bad | u64::from(x.to_bits() & EXP == EXP)) == 0 {
+    if s.iter()
+        .fold(0u64, |bad, x| bad | u64::from(x.to_bits() & EXP == EXP))
+        == 0
+    {
         return Ok(s);
     }
     if let Some(i) = s.iter().position(|x| !x.is_finite()) {

@@ -1,6 +1,7 @@
 //! `rackfeeder-plant-sim --udp --config daemon.toml [--fault drop@100x3 ...]`
 //!
-//! The plant-simulator peer: the design plant behind the UDP protocol, at
+//! The plant-simulator peer: the simulated plant of the config's `[sim]`
+//! section (design or truth) behind the UDP protocol, at
 //! the daemon's `udp.peer` address, answering the daemon at `udp.bind`.
 
 use clap::Parser;
@@ -63,14 +64,16 @@ fn main() -> ExitCode {
     }
     let y0 = p.traj.y_at_index(0)[0];
     let x0 = p.traj.x_at_index(0)[0];
-    let plant = match SimPlant::new(
-        p.params,
+    // The plant and sensors of the config's [sim] section: the design or
+    // truth plant, full-state sensors for observer "state", else the rig's
+    // (y_S, x_K, gauge; velocities sent as NaN = not measured).
+    let plant = match SimPlant::from_sim_config(
+        &p.params,
+        &p.sim,
+        p.ctrl.observer,
         y0,
         x0,
-        p.sim.substeps,
-        p.sim.sensors,
-        p.sim.delay_steps,
-        p.sim.seed,
+        p.traj.t[0],
         p.ctrl.ts,
     ) {
         Ok(pl) => pl,
