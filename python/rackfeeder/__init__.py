@@ -70,3 +70,9 @@ __all__ += ["experiments", "identify", "read_log"]
 from rackfeeder._rackfeeder import MpcInfo, TerminalMpc  # noqa: E402
 
 __all__ += ["MpcInfo", "TerminalMpc"]
+
+# ---- daemon telemetry (rackfeederd) ----
+from rackfeeder import telemetry  # noqa: E402
+from rackfeeder.telemetry import read_telemetry  # noqa: E402
+
+__all__ += ["read_telemetry", "telemetry"]

@@ -89,6 +89,7 @@ def feedforward_gains(p: Params, kappa: float) -> _F64_1D: ...
 def desired_state(
     p: Params, kappa: float, y_derivs: npt.ArrayLike
 ) -> tuple[_F64_1D, float, float]: ...
+
 # ---- mpc (mpc-core) ----
 import typing as _typing  # noqa: E402
 
@@ -167,6 +168,7 @@ class TerminalMpc:
     def u_max(self) -> float | None: ...
     @property
     def penalty_weight(self) -> float: ...
+
 # ---- trajectory (rf-traj) ----
 from collections.abc import Iterator, Sequence  # noqa: E402
 from typing import final  # noqa: E402

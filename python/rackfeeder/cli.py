@@ -12,7 +12,10 @@ import rackfeeder as rf
 def _cmd_model(args: argparse.Namespace) -> int:
     p = rf.Params.from_toml(args.params) if args.params else rf.Params.lab_rig()
     kappas = [float(k) for k in args.kappa.split(",")]
-    print("rackfeeder design model" + (f" ({args.params})" if args.params else " (lab_rig, representative)"))
+    print(
+        "rackfeeder design model"
+        + (f" ({args.params})" if args.params else " (lab_rig, representative)")
+    )
     header = (
         f"{'kappa':>6} {'f_1 [Hz]':>9} {'zeta [%]':>9} {'k_V0':>6} {'k_V1':>7} "
         f"{'k_V2 [s]':>9} {'k_V3 [s^2]':>11} {'k_V4 [s^3]':>11}"
@@ -94,7 +97,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     t_on, v0 = 1.0, 0.010
     rest = rf.plan_moves([(0.5, 0.5 * p.l)], dwell=22.0)
     print(f"  [{len(configs) + 1}/{len(configs) + 2}] disturbance, control on at {t_on} s ...")
-    on = rf.simulate(rest, params=p, plant=rf.PlantConfig(disturbance_v_1=v0, disturbance_t_on=t_on))
+    on = rf.simulate(
+        rest, params=p, plant=rf.PlantConfig(disturbance_v_1=v0, disturbance_t_on=t_on)
+    )
     print(f"  [{len(configs) + 2}/{len(configs) + 2}] disturbance, control off ...")
     off = rf.simulate(
         rest, params=p, plant=rf.PlantConfig(disturbance_v_1=v0, disturbance_t_on=float("inf"))
@@ -105,8 +110,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     settle_off = _settling_time(off, 0.0, 0.05 * v0)
     dist = (
         f"Disturbance (Fig. 8): v_1(0) = {1e3 * v0:g} mm at kappa = 0.5. With control on at "
-        f"{t_on:g} s, |v_1| < 5 % after {settle_on:.3f} s (max |v_S| {on.metrics['max_abs_u_y']:.3f}"
-        " m/s); without control: "
+        f"{t_on:g} s, |v_1| < 5 % after {settle_on:.3f} s "
+        f"(max |v_S| {on.metrics['max_abs_u_y']:.3f} m/s); without control: "
         + (f"after {settle_off:.1f} s" if settle_off is not None else "not within 22 s")
         + "."
     )
@@ -157,7 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--kappa", default="0,0.25,0.5,0.75,1", help="comma-separated kappa values")
     m.set_defaults(func=_cmd_model)
     d = sub.add_parser("demo", help="the paper scenario in closed loop: metrics, figures, report")
-    d.add_argument("--out", default="rackfeeder-demo", help="output folder (default ./rackfeeder-demo)")
+    d.add_argument(
+        "--out", default="rackfeeder-demo", help="output folder (default ./rackfeeder-demo)"
+    )
     d.add_argument("--params", help="parameter TOML file (default: the embedded lab_rig)")
     d.set_defaults(func=_cmd_demo)
     s = sub.add_parser("simulate", help="run a closed-loop simulation from a TOML run file")
@@ -167,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rackfeeder.compare import add_parser as add_compare_parser
 
     add_compare_parser(sub)  # rackfeeder compare [--out DIR] [--quick]
+    from rackfeeder.telemetry import add_cli_parser as add_plot_log_parser
+
+    add_plot_log_parser(sub)  # rackfeeder plot-log LOG [--out DIR]
     return parser
 
 

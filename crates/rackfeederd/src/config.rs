@@ -350,8 +350,7 @@ impl SimSection {
 
     /// Whether the rig sensors are noisy.
     pub fn rig_noise(&self) -> bool {
-        self.rig_noise
-            .unwrap_or(self.sensors == SensorPreset::Rig)
+        self.rig_noise.unwrap_or(self.sensors == SensorPreset::Rig)
     }
 
     /// The simulated plant as rf-control's [`rf_control::PlantKind`].
@@ -793,18 +792,14 @@ impl DaemonConfig {
         if self.controller.observer.kind() != ObserverKind::State {
             let (key, d) = match self.controller.delay_steps {
                 Some(d) => ("controller.delay_steps", d),
-                None if self.io.backend == BackendKind::Sim => {
-                    ("sim.delay_steps", sim.delay_steps)
-                }
+                None if self.io.backend == BackendKind::Sim => ("sim.delay_steps", sim.delay_steps),
                 None => ("controller.delay_steps", 0),
             };
             if d > max_delay {
                 return err(
                     key,
                     d,
-                    &format!(
-                        "must be <= {max_delay} samples (the observer's delay compensation)"
-                    ),
+                    &format!("must be <= {max_delay} samples (the observer's delay compensation)"),
                 );
             }
         }
@@ -849,10 +844,13 @@ impl DaemonConfig {
                 e
             })?),
         };
-        let observer_delay = self.controller.delay_steps.unwrap_or(match self.io.backend {
-            BackendKind::Sim => self.sim.delay_steps,
-            BackendKind::Udp => 0,
-        });
+        let observer_delay = self
+            .controller
+            .delay_steps
+            .unwrap_or(match self.io.backend {
+                BackendKind::Sim => self.sim.delay_steps,
+                BackendKind::Udp => 0,
+            });
         // The control loop's own checks (reference over the whole
         // trajectory, the observer's models).
         rf_control::ControlLoop::new(params, ctrl, &traj, observer_delay)

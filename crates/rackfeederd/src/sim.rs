@@ -105,7 +105,7 @@ enum SensorPath {
     /// The full state with noise and a delay line: slot `k % (d + 1)` holds
     /// the sample taken at `k`.
     State {
-        sensors: Sensors,
+        sensors: Box<Sensors>,
         ring: Vec<[f64; 6]>,
         first: [f64; 6],
         delay: usize,
@@ -173,7 +173,7 @@ impl SimPlant {
         };
         let path = if observer == ObserverKind::State {
             SensorPath::State {
-                sensors: Sensors::new(sim.sensors, sim.seed),
+                sensors: Box::new(Sensors::new(sim.sensors, sim.seed)),
                 ring: vec![[0.0; 6]; sim.delay_steps + 1],
                 first: [0.0; 6],
                 delay: sim.delay_steps,

@@ -57,6 +57,22 @@ fn bad_configs_are_rejected_naming_key_and_value() {
             "[telemetry]\nring_capacity = 1\n",
             "telemetry.ring_capacity = 1",
         ),
+        ("[controller]\nobserver = \"magic\"\n", "magic"),
+        ("[controller]\ncage_inertia = \"heavy\"\n", "heavy"),
+        ("[sim]\nplant = \"toy\"\n", "toy"),
+        ("[sim]\nplant = \"truth\"\nmodes = 9\n", "sim.modes = 9"),
+        (
+            "[controller]\nobserver = \"kalman\"\ndelay_steps = 17\n",
+            "controller.delay_steps = 17",
+        ),
+        (
+            "[controller]\nobserver = \"kalman_modal\"\n[sim]\ndelay_steps = 20\n",
+            "sim.delay_steps = 20",
+        ),
+        (
+            "[sim]\nplant_params = { m_K = -2.0 }\n",
+            "sim.plant_params.m_K",
+        ),
     ];
     for (body, needle) in cases {
         let cfg = write_cfg(&dir, body);

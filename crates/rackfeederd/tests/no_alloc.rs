@@ -1,5 +1,6 @@
 //! The cycle function allocates nothing: sim and UDP backends, tracking,
-//! bad frames, the controlled stop and done, and a parameter swap.
+//! bad frames, the controlled stop and done, and a parameter swap; with the
+//! observers "state", "kalman" and "kalman_modal" (truth plant).
 
 mod common;
 use alloc_counter::{count_allocations, CountingAlloc};
@@ -15,9 +16,9 @@ use std::time::Duration;
 static ALLOC: CountingAlloc = CountingAlloc;
 
 /// Runs the first move plus 500 cycles through `Daemon::cycle` under the
-/// counting allocator, with a parameter swap (a control loop prepared off
-/// the cycle) and a stop request in the middle.
-fn sim_cycles_allocate_nothing_with(name: &str, extra: &str) {
+/// counting allocator, with a parameter swap (a control loop with cage mass
+/// `m_K` prepared off the cycle) and a stop request in the middle.
+fn sim_cycles_allocate_nothing_with(name: &str, extra: &str, m_k: f64) {
     let dir = tmpdir(name);
     let cfg = config(&first_move_toml(extra), &dir);
     let p = cfg.prepare().unwrap();
@@ -25,11 +26,10 @@ fn sim_cycles_allocate_nothing_with(name: &str, extra: &str) {
     let (mut req_p, req_c) = rtrb::RingBuffer::new(4);
     let (ret_p, mut ret_c) = rtrb::RingBuffer::new(4);
     d.connect(req_c, ret_p);
-    // Prepared off the cycle: a control loop with a heavier cage.
-    let heavier = p.params.with("m_K", 8.0).unwrap();
-    let new_ctrl = Box::new(
-        rf_control::ControlLoop::new(heavier, p.ctrl, &p.traj, p.observer_delay).unwrap(),
-    );
+    // Prepared off the cycle: a control loop with new parameters.
+    let heavier = p.params.with("m_K", m_k).unwrap();
+    let new_ctrl =
+        Box::new(rf_control::ControlLoop::new(heavier, p.ctrl, &p.traj, p.observer_delay).unwrap());
     req_p.push(Request::Swap(new_ctrl)).ok().unwrap();
     let n = p.traj.len() as u64;
     let (_, allocs) = count_allocations(|| {
@@ -60,7 +60,7 @@ fn sim_cycles_allocate_nothing_with(name: &str, extra: &str) {
 
 #[test]
 fn sim_cycles_allocate_nothing() {
-    sim_cycles_allocate_nothing_with("noalloc-sim", "");
+    sim_cycles_allocate_nothing_with("noalloc-sim", "", 8.0);
 }
 
 #[test]
@@ -68,6 +68,7 @@ fn sim_cycles_with_the_kalman_observer_allocate_nothing() {
     sim_cycles_allocate_nothing_with(
         "noalloc-kalman",
         "[controller]\nobserver = \"kalman\"\n[sim]\nsensors = \"rig\"\ndelay_steps = 1\nseed = 3\n",
+        8.0,
     );
 }
 
@@ -75,8 +76,12 @@ fn sim_cycles_with_the_kalman_observer_allocate_nothing() {
 fn sim_cycles_with_the_modal_kalman_observer_and_truth_plant_allocate_nothing() {
     sim_cycles_allocate_nothing_with(
         "noalloc-modal",
-        "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
-         [sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\ndelay_steps = 1\nseed = 7\n",
+        "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\n\
+         eta = 0.2\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\ndelay_steps = 1\n\
+         seed = 7\n",
+        // The plant's own cage mass: a larger mismatch destabilises this
+        // loop on the truth plant (in rf_control::simulate too).
+        6.0,
     );
 }
 

@@ -1,4 +1,6 @@
-//! The sim backend reproduces rf_control::simulate bit for bit.
+//! The sim backend reproduces rf_control::simulate bit for bit: the design
+//! plant with the full-state path, and the truth plant with the rig sensors
+//! and the modal Kalman observer.
 
 mod common;
 use common::*;
@@ -57,6 +59,77 @@ fn fast_first_move_matches_simulate_bit_identically() {
     assert!(n > 900, "the first move has {n} samples");
     assert_eq!(s.telemetry_dropped, 0);
     assert!(s.all_commands_finite);
+}
+
+/// The configuration that tracks the realistic case (docs/comparison.md,
+/// row 3b): the truth plant with N = 3 Ritz functions and noisy rig sensors
+/// delayed by one sample, the three-mode Kalman observer, the
+/// energy-consistent design model, M = 50, eta = 0.2.
+const REALISTIC: &str = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
+horizon = 50\neta = 0.2\n\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n\
+delay_steps = 1\nseed = 7\n";
+
+#[test]
+fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
+    let dir = tmpdir("fast-truth-modal");
+    let cfg = config(&first_move_toml(REALISTIC), &dir);
+    let p = cfg.prepare().unwrap();
+    assert!(matches!(
+        p.sim.plant,
+        rf_control::PlantKind::Truth(rf_model::truth::TruthConfig { modes: 3, .. })
+    ));
+    assert!(p.sim.rig_noise && p.sim.delay_steps == 1 && p.sim.seed == 7);
+    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::ModalKalman);
+    assert_eq!(p.ctrl.cage_inertia, rf_model::CageInertia::FromEnergy);
+    assert_eq!((p.ctrl.horizon, p.ctrl.mpc.eta), (50, 0.2));
+    let s = run(
+        &cfg,
+        &RunOptions {
+            fast: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    let n = compare_with_simulate(&dir, &cfg);
+    // The estimate columns: finite while tracking, the observer's own
+    // (not the plant's truth, which it only approximates).
+    let recs = read_telemetry(&dir);
+    let mut max_dev = 0.0f64;
+    for r in recs.iter().take(n) {
+        for v in [r.y_S_hat, r.v_1_hat, r.y_S_dot_hat, r.v_1_dot_hat] {
+            assert!(v.is_finite(), "cycle {}: {r:?}", r.cycle);
+        }
+        max_dev = max_dev.max((r.y_S_hat - r.y_S).abs());
+    }
+    assert!(
+        max_dev > 0.0 && max_dev < 5e-3,
+        "|y_S_hat - y_S| <= {max_dev}"
+    );
+    // After the move (stopping, done) the controller does not run: NaN.
+    assert!(recs[n..].iter().all(|r| r.y_S_hat.is_nan()));
+}
+
+#[test]
+fn estimate_columns_with_the_state_observer_are_the_measured_state() {
+    let dir = tmpdir("est-state");
+    let cfg = config(&first_move_toml(""), &dir);
+    run(
+        &cfg,
+        &RunOptions {
+            fast: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // Ideal sensors, no delay: the controller sees the plant's true state.
+    for r in read_telemetry(&dir).iter().filter(|r| r.k >= 0) {
+        assert_eq!(r.y_S_hat.to_bits(), r.y_S.to_bits(), "cycle {}", r.cycle);
+        assert_eq!(r.v_1_hat.to_bits(), r.v_1.to_bits(), "cycle {}", r.cycle);
+    }
 }
 
 #[test]

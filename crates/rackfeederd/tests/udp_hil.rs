@@ -115,6 +115,91 @@ fn short_move_end_to_end_tracks_like_the_simulation() {
 }
 
 #[test]
+fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
+    // The peer serves the truth plant (N = 3) through the rig's sensors:
+    // y_S, x_K and the gauge in the v_1 field, velocities NaN (not
+    // measured); the daemon's modal Kalman observer runs on them.
+    let extra = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
+                 horizon = 50\neta = 0.2\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n\
+                 seed = 7\n[safety]\nmax_deadline_misses = 1000\n";
+    let dir = tmpdir("udp-truth");
+    let cfg = config(&short_move_toml(47430, extra), &dir);
+    let p = cfg.prepare().unwrap();
+    assert_eq!(
+        p.observer_delay, 0,
+        "udp: no compensated delay unless configured"
+    );
+    let plant = SimPlant::from_sim_config(
+        &p.params,
+        &p.sim,
+        p.ctrl.observer,
+        p.traj.y[0][0],
+        p.traj.x[0][0],
+        p.traj.t[0],
+        p.ctrl.ts,
+    )
+    .unwrap();
+    assert!(!plant.full_state());
+    let (bind, daemon) = (p.peer, p.bind);
+    let peer = std::thread::spawn(move || {
+        rackfeederd::peer::run(PeerConfig {
+            bind,
+            daemon,
+            plant,
+            ts: 0.003,
+            v_S_max: 3.0,
+            v_K_max: 2.5,
+            faults: vec![],
+            idle_timeout: Duration::from_millis(400),
+            max_duration: Duration::from_secs(30),
+        })
+        .unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(20));
+    let s = run(
+        &cfg,
+        &RunOptions {
+            no_rt: true,
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let rep = peer.join().unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    assert_eq!(
+        s.counters.non_finite + s.counters.implausible,
+        0,
+        "{:?}",
+        s.counters
+    );
+    assert_eq!(
+        rep.non_finite_commands + rep.out_of_limit_commands,
+        0,
+        "{rep:?}"
+    );
+    let recs = read_telemetry(&dir);
+    let tracking: Vec<_> = recs
+        .iter()
+        .filter(|r| r.k >= 0 && r.y_K.is_finite())
+        .collect();
+    assert!(tracking
+        .iter()
+        .all(|r| r.v_1_hat.is_finite() && r.y_S_dot_hat.is_finite()));
+    let max_err = tracking
+        .iter()
+        .map(|r| (r.y_K - r.y_Kd).abs())
+        .fold(0.0, f64::max);
+    // The sensors' y_K (y_S + c2 · gauge) with the beam's higher modes in
+    // the gauge: within 1 cm of the plan during the move, at rest within 1 mm.
+    assert!(max_err < 1e-2, "udp truth max |e_y| {max_err}");
+    let last = recs.iter().rev().find(|r| r.y_K.is_finite()).unwrap();
+    assert!((last.y_S - 0.4).abs() < 1e-3, "{last:?}");
+    eprintln!("udp truth/modal: max |e_y| {max_err:.3e} m; {}", s.text());
+}
+
+#[test]
 fn injected_faults_within_budget_are_detected_and_ridden_through() {
     let faults = vec![
         Fault {

@@ -1,5 +1,6 @@
 //! The observers: convergence to the true state, delay compensation,
 //! allocation-free cycles.
+#![allow(non_snake_case)] // the paper's symbols (v_S, v_K)
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_control::modal_observer::ModalKalmanObserver;

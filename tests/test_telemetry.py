@@ -1,0 +1,257 @@
+"""rackfeederd telemetry from Python: rf.read_telemetry, rf.read_log and ``rackfeeder plot-log``.
+
+The tests without a daemon binary write a small CSV in the documented format
+(docs/daemon.md). The others run the built ``rackfeederd`` (found under
+``$CARGO_TARGET_DIR`` or ``./target``, release or debug; set ``RACKFEEDERD``
+to a binary to choose one) and are skipped if there is none: building it
+here would be too slow for CI (``cargo build -p rackfeederd --release``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rackfeeder as rf
+from rackfeeder.cli import main
+from rackfeeder.telemetry import (
+    COLUMNS,
+    ESTIMATE_COLUMNS,
+    INT_COLUMNS,
+    TelemetryError,
+    decode_flags,
+    plot_telemetry,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+PLOTS = ("positions", "errors", "bending", "commands", "timing")
+
+
+# ---- a hand-written telemetry file -------------------------------------------------------------
+
+
+def _row(i: int, n: int) -> dict[str, object]:
+    t = 0.003 * i
+    tracking = i < n - 5
+    y_d = 0.5 * (1 - math.cos(math.pi * i / n))
+    return {
+        "cycle": i, "t": t, "k": i if tracking else -1, "state": 1 if tracking else 4,
+        "y_Kd": y_d, "x_Kd": 0.45, "y_K": y_d + 1e-4 * math.sin(i), "x_K": 0.45 + 1e-6 * i,
+        "y_S": y_d - 1e-3, "v_1": 1e-3 * math.sin(0.3 * i), "v_S": 0.1 * math.sin(0.1 * i),
+        "v_K": 0.0, "u_d": 0.1, "lateness_ns": 1000 + 17 * i, "compute_ns": 40_000 + 3 * i,
+        "missed": 1 if i == 7 else 0, "flags": 256 if i == 7 else 0, "bad_run": 0,
+        "mono_ns": 10**12 + 3_000_000 * i,
+        "y_S_hat": y_d - 1e-3 if tracking else math.nan,
+        "v_1_hat": 1e-3 * math.sin(0.3 * i) if tracking else math.nan,
+        "y_S_dot_hat": 0.01 if tracking else math.nan,
+        "v_1_dot_hat": -0.02 if tracking else math.nan,
+    }  # fmt: skip
+
+
+def _cell(v: object) -> str:
+    # As the daemon writes them: integers plain, floats shortest round trip, NaN as "NaN".
+    if isinstance(v, float):
+        return "NaN" if math.isnan(v) else repr(v)
+    return str(v)
+
+
+def write_telemetry(path: Path, n: int = 60, columns: tuple[str, ...] = COLUMNS) -> list[dict]:
+    rows = [_row(i, n) for i in range(n)]
+    lines = [",".join(columns)] + [",".join(_cell(r[c]) for c in columns) for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return rows
+
+
+def test_read_telemetry_returns_every_documented_column(tmp_path: Path) -> None:
+    rows = write_telemetry(tmp_path / "tel.csv")
+    tel = rf.read_telemetry(tmp_path / "tel.csv")
+    assert tuple(tel)[: len(COLUMNS)] == COLUMNS
+    assert {"e_y", "e_x"} <= set(tel)
+    for c in COLUMNS:
+        assert tel[c].shape == (len(rows),), c
+        assert tel[c].dtype == (np.int64 if c in INT_COLUMNS else np.float64), c
+        want = np.array([r[c] for r in rows], dtype=tel[c].dtype)
+        np.testing.assert_array_equal(tel[c], want, err_msg=c)  # bit-exact, NaN == NaN
+    np.testing.assert_array_equal(tel["e_y"], tel["y_K"] - tel["y_Kd"])
+    assert np.isnan(tel["v_1_hat"][-1]) and np.isfinite(tel["v_1_hat"][0])
+    assert decode_flags(int(tel["flags"][7])) == ["deadline_miss"]
+
+
+def test_read_log_reads_daemon_telemetry_for_identification(tmp_path: Path) -> None:
+    rows = write_telemetry(tmp_path / "tel.csv")
+    log = rf.read_log(tmp_path / "tel.csv")
+    assert len(log) == len(rows)
+    np.testing.assert_array_equal(log.v_1_gauge, [r["v_1"] for r in rows])
+    np.testing.assert_array_equal(log.v_S, [r["v_S"] for r in rows])
+    assert log.ts == pytest.approx(0.003)
+
+
+def test_older_files_without_estimates_and_comments(tmp_path: Path) -> None:
+    old = tuple(c for c in COLUMNS if c not in ESTIMATE_COLUMNS)
+    write_telemetry(tmp_path / "old.csv", n=20, columns=old)
+    text = (tmp_path / "old.csv").read_text()
+    (tmp_path / "old.csv").write_text("# rackfeederd telemetry\n" + text)
+    tel = rf.read_telemetry(tmp_path / "old.csv")
+    assert all(np.isnan(tel[c]).all() and tel[c].size == 20 for c in ESTIMATE_COLUMNS)
+    assert tel["cycle"][-1] == 19
+
+
+def test_bad_files_are_reported(tmp_path: Path) -> None:
+    cols = tuple(c for c in COLUMNS if c != "v_S")
+    write_telemetry(tmp_path / "a.csv", n=5, columns=cols)
+    with pytest.raises(TelemetryError, match="missing column.*v_S"):
+        rf.read_telemetry(tmp_path / "a.csv")
+    write_telemetry(tmp_path / "b.csv", n=5)
+    lines = (tmp_path / "b.csv").read_text().splitlines()
+    f = lines[3].split(",")
+    f[COLUMNS.index("y_K")] = "abc"
+    lines[3] = ",".join(f)
+    (tmp_path / "b.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(TelemetryError, match="row 4, column y_K"):
+        rf.read_telemetry(tmp_path / "b.csv")
+    (tmp_path / "c.csv").write_text("")
+    with pytest.raises(TelemetryError, match="empty"):
+        rf.read_telemetry(tmp_path / "c.csv")
+
+
+def test_plot_log_writes_the_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    write_telemetry(tmp_path / "run.csv")
+    paths = plot_telemetry(tmp_path / "run.csv", tmp_path / "direct")
+    assert [p.name for p in paths] == [f"telemetry_{k}.png" for k in PLOTS]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    rc = main(["plot-log", str(tmp_path / "run.csv"), "--out", str(tmp_path / "cli")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "60 cycles" in out and "1 deadline misses" in out
+    for k in PLOTS:
+        assert (tmp_path / "cli" / f"run_{k}.png").stat().st_size > 10_000
+
+
+def test_plot_log_reports_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "x.csv").write_text("t,v_S\n0,0\n")
+    assert main(["plot-log", str(tmp_path / "x.csv"), "--out", str(tmp_path)]) == 2
+    assert "missing column" in capsys.readouterr().err
+
+
+# ---- the built daemon --------------------------------------------------------------------------
+
+
+def _daemon_binary() -> Path | None:
+    if os.environ.get("RACKFEEDERD"):
+        return Path(os.environ["RACKFEEDERD"])
+    roots = [Path(os.environ["CARGO_TARGET_DIR"])] if os.environ.get("CARGO_TARGET_DIR") else []
+    roots.append(REPO / "target")
+    found = [
+        r / prof / "rackfeederd"
+        for r in roots
+        for prof in ("release", "debug")
+        if (r / prof / "rackfeederd").is_file()
+    ]
+    return max(found, key=lambda p: p.stat().st_mtime) if found else None
+
+
+@pytest.fixture(scope="module")
+def daemon() -> Path:
+    b = _daemon_binary()
+    if b is None:
+        pytest.skip(
+            "no rackfeederd binary under $CARGO_TARGET_DIR or ./target (release/debug); "
+            "build it with `cargo build -p rackfeederd --release` to run these tests"
+        )
+    return b
+
+
+# The configuration that tracks the realistic case: the truth plant (N = 3) with noisy rig
+# sensors delayed by one sample, the modal Kalman observer, the energy-consistent model,
+# M = 50, eta = 0.2; a short move.
+WAYPOINTS = [(0.0, 0.45), (0.4, 0.6)]
+REALISTIC_TOML = """
+[trajectory]
+source = "waypoints"
+waypoints = [[0.0, 0.45], [0.4, 0.6]]
+dwell = 0.3
+[controller]
+observer = "kalman_modal"
+cage_inertia = "energy"
+horizon = 50
+eta = 0.2
+[sim]
+plant = "truth"
+modes = 3
+rig_noise = true
+delay_steps = 1
+seed = 7
+[telemetry]
+path = "telemetry.csv"
+"""
+
+
+def _run_daemon(daemon: Path, cfg: Path) -> subprocess.CompletedProcess[str]:
+    res = subprocess.run(
+        [str(daemon), "--config", str(cfg), "--fast"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    header = (cfg.parent / "telemetry.csv").read_text().split("\n", 1)[0].split(",")
+    if not set(ESTIMATE_COLUMNS) <= set(header):
+        pytest.skip(f"{daemon} predates the estimate columns: rebuild it")
+    return res
+
+
+def test_daemon_telemetry_matches_rf_simulate(daemon: Path, tmp_path: Path) -> None:
+    cfg = tmp_path / "daemon.toml"
+    cfg.write_text(REALISTIC_TOML)
+    res = _run_daemon(daemon, cfg)
+    assert "stop reason: trajectory end" in res.stderr
+    tel = rf.read_telemetry(tmp_path / "telemetry.csv")
+    traj = rf.plan_moves(WAYPOINTS, dwell=0.3)
+    sim = rf.simulate(
+        traj,
+        controller=rf.ControllerConfig(
+            observer="kalman_modal", cage_inertia="energy", horizon=50, eta=0.2
+        ),
+        plant=rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1),
+        seed=7,
+    )
+    n = len(traj)
+    assert len(tel["cycle"]) >= n
+    np.testing.assert_array_equal(tel["k"][:n], np.arange(n))
+    # The same Rust code in the same order: bit-identical.
+    for col, ref in [
+        ("v_S", sim.u_y), ("v_K", sim.u_x), ("u_d", sim.u_d), ("y_K", sim.y_K),
+        ("x_K", sim.x_K), ("y_S", sim.y_S), ("v_1", sim.v_1), ("y_Kd", sim.y_Kd),
+    ]:  # fmt: skip
+        np.testing.assert_array_equal(tel[col][:n], ref, err_msg=col)
+    assert np.isfinite(tel["v_1_hat"][:n]).all() and np.isnan(tel["v_1_hat"][n:]).all()
+    assert np.max(np.abs(tel["y_S_hat"][:n] - tel["y_S"][:n])) < 5e-3
+    # The identification reader takes the same file.
+    log = rf.read_log(tmp_path / "telemetry.csv")
+    np.testing.assert_array_equal(log.v_1_gauge, tel["v_1"])
+    # And plot-log draws it.
+    assert main(["plot-log", str(tmp_path / "telemetry.csv"), "--out", str(tmp_path / "p")]) == 0
+    for k in PLOTS:
+        assert (tmp_path / "p" / f"telemetry_{k}.png").stat().st_size > 10_000
+
+
+def test_daemon_state_observer_estimates_are_the_measured_state(
+    daemon: Path, tmp_path: Path
+) -> None:
+    cfg = tmp_path / "daemon.toml"
+    cfg.write_text(
+        '[trajectory]\nsource = "waypoints"\nwaypoints = [[0.0, 0.45], [0.4, 0.6]]\n'
+        'dwell = 0.3\n[telemetry]\npath = "telemetry.csv"\n'
+    )
+    _run_daemon(daemon, cfg)
+    tel = rf.read_telemetry(tmp_path / "telemetry.csv")
+    on = tel["k"] >= 0
+    # Ideal full-state sensors without delay: the controller sees the plant's state.
+    np.testing.assert_array_equal(tel["y_S_hat"][on], tel["y_S"][on])
+    np.testing.assert_array_equal(tel["v_1_hat"][on], tel["v_1"][on])
+    assert np.max(np.abs(tel["e_y"][on])) < 5e-3
