@@ -279,14 +279,7 @@ pub mod closed_loop {
     /// The true state of a design plant as a measurement.
     pub fn measure(plant: &DesignPlant) -> StateMeasurement {
         let s = plant.state();
-        StateMeasurement {
-            y_S: s.y_S,
-            v_1: s.v_1,
-            y_S_dot: s.y_S_dot,
-            v_1_dot: s.v_1_dot,
-            x_K: s.x_K,
-            x_K_dot: s.x_K_dot,
-        }
+        StateMeasurement::from_plant(&s)
     }
 
     /// A controller and a plant run in closed loop up to sample `k`.

@@ -65,6 +65,18 @@ impl StateMeasurement {
         }
     }
 
+    /// The true state of a plant, as if every state were measured exactly.
+    pub fn from_plant(s: &rf_model::plant::PlantState) -> Self {
+        StateMeasurement {
+            y_S: s.y_S,
+            v_1: s.v_1,
+            y_S_dot: s.y_S_dot,
+            v_1_dot: s.v_1_dot,
+            x_K: s.x_K,
+            x_K_dot: s.x_K_dot,
+        }
+    }
+
     fn check(&self) -> Result<(), ControlError> {
         for (field, value) in Self::NAMES.iter().zip(self.to_array()) {
             if !value.is_finite() {

@@ -20,7 +20,7 @@
 
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::observer::{KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY};
+use crate::observer::{measurement_update, KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY};
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
 use rf_model::truth::{TruthConfig, TruthPlant};
@@ -202,11 +202,7 @@ impl ModalKalmanObserver {
     /// One cycle: `meas` was taken `delay` samples ago; returns the present
     /// state with the first mode only.
     pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
-        for (field, value) in [("y_S", meas.y_S), ("x_K", meas.x_K), ("v_1", meas.v_1)] {
-            if !value.is_finite() {
-                return Err(ControlError::NonFiniteMeasurement { field, value });
-            }
-        }
+        meas.check()?;
         let t = self.tuning;
         let n = OBS_MODES;
         if !self.started {
@@ -243,17 +239,8 @@ impl ModalKalmanObserver {
             t.r_y_S.powi(2),
             t.r_v_1.powi(2),
         ));
-        let s = h * self.cov * h.transpose() + r;
-        let s_inv = s.try_inverse().ok_or(ControlError::InvalidConfig {
-            field: "kalman",
-            value: f64::NAN,
-            rule: "a positive-definite innovation covariance",
-        })?;
-        let k = self.cov * h.transpose() * s_inv;
-        let innov = nalgebra::Vector2::new(meas.y_S, meas.v_1) - h * self.z;
-        self.z += k * innov;
-        let i_kh = PZ::identity() - k * h;
-        self.cov = i_kh * self.cov * i_kh.transpose() + k * r * k.transpose();
+        let y = nalgebra::Vector2::new(meas.y_S, meas.v_1);
+        measurement_update(&mut self.z, &mut self.cov, &h, &r, &y)?;
 
         // Delay compensation over the inputs applied at k−D … k−1.
         let mut z = self.z;

@@ -128,6 +128,41 @@ pub struct SensorFrame {
     pub v_1: f64,
 }
 
+impl SensorFrame {
+    /// Checks that every value is finite.
+    pub fn check(&self) -> Result<(), ControlError> {
+        for (field, value) in [("y_S", self.y_S), ("x_K", self.x_K), ("v_1", self.v_1)] {
+            if !value.is_finite() {
+                return Err(ControlError::NonFiniteMeasurement { field, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The Kalman measurement update of `z`, `cov` with two measurements `y`
+/// (rows `h`, noise covariance `r`), the covariance in Joseph form so that it
+/// stays symmetric positive definite. Allocation-free.
+pub(crate) fn measurement_update<const N: usize>(
+    z: &mut SVector<f64, N>,
+    cov: &mut SMatrix<f64, N, N>,
+    h: &SMatrix<f64, 2, N>,
+    r: &Matrix2<f64>,
+    y: &Vector2<f64>,
+) -> Result<(), ControlError> {
+    let s = h * *cov * h.transpose() + r;
+    let s_inv = s.try_inverse().ok_or(ControlError::InvalidConfig {
+        field: "kalman",
+        value: f64::NAN,
+        rule: "a positive-definite innovation covariance",
+    })?;
+    let k = *cov * h.transpose() * s_inv;
+    *z += k * (y - h * *z);
+    let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
+    *cov = i_kh * *cov * i_kh.transpose() + k * r * k.transpose();
+    Ok(())
+}
+
 type Z = SVector<f64, 5>;
 type P5 = SMatrix<f64, 5, 5>;
 
@@ -207,11 +242,7 @@ impl KalmanObserver {
     /// of the present state. Call [`record_input`](Self::record_input) with
     /// the commands applied after the cycle.
     pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
-        for (field, value) in [("y_S", meas.y_S), ("x_K", meas.x_K), ("v_1", meas.v_1)] {
-            if !value.is_finite() {
-                return Err(ControlError::NonFiniteMeasurement { field, value });
-            }
-        }
+        meas.check()?;
         let t = &self.tuning;
         let ts = self.ts;
         if !self.started {
@@ -239,18 +270,13 @@ impl KalmanObserver {
         // Update with y = [y_S, v_1] (rows 0 and 1 of z).
         let h = SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
         let r = Matrix2::from_diagonal(&Vector2::new(t.r_y_S.powi(2), t.r_v_1.powi(2)));
-        let s = h * self.cov * h.transpose() + r;
-        let s_inv = s.try_inverse().ok_or(ControlError::InvalidConfig {
-            field: "kalman",
-            value: f64::NAN,
-            rule: "a positive-definite innovation covariance",
-        })?;
-        let k = self.cov * h.transpose() * s_inv;
-        let innov = Vector2::new(meas.y_S, meas.v_1) - h * self.z;
-        self.z += k * innov;
-        let i_kh = P5::identity() - k * h;
-        // Joseph form keeps the covariance symmetric positive definite.
-        self.cov = i_kh * self.cov * i_kh.transpose() + k * r * k.transpose();
+        measurement_update(
+            &mut self.z,
+            &mut self.cov,
+            &h,
+            &r,
+            &Vector2::new(meas.y_S, meas.v_1),
+        )?;
 
         // Delay compensation: predict over the inputs applied at k−D … k−1.
         let mut z = self.z;

@@ -19,14 +19,7 @@ fn closed_loop_cycles(cfg: ControllerConfig) -> (Vec<f64>, u64) {
     let (_, n) = count_allocations(|| {
         for k in 0..traj.len() {
             let s = plant.state();
-            let m = StateMeasurement {
-                y_S: s.y_S,
-                v_1: s.v_1,
-                y_S_dot: s.y_S_dot,
-                v_1_dot: s.v_1_dot,
-                x_K: s.x_K,
-                x_K_dot: s.x_K_dot,
-            };
+            let m = StateMeasurement::from_plant(&s);
             let c = ctrl.cycle(k, &m).unwrap();
             out[2 * k] = c.v_S;
             out[2 * k + 1] = c.v_K;

@@ -137,14 +137,7 @@ fn control_loop_cycles_allocate_nothing_with_every_observer() {
             for k in 0..1500 {
                 let s = plant.state();
                 let input = if observer == ObserverKind::State {
-                    Input::State(rf_control::StateMeasurement {
-                        y_S: s.y_S,
-                        v_1: s.v_1,
-                        y_S_dot: s.y_S_dot,
-                        v_1_dot: s.v_1_dot,
-                        x_K: s.x_K,
-                        x_K_dot: s.x_K_dot,
-                    })
+                    Input::State(rf_control::StateMeasurement::from_plant(&s))
                 } else {
                     Input::Sensors(SensorFrame {
                         y_S: s.y_S,
