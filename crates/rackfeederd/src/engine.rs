@@ -328,8 +328,9 @@ impl Engine {
             self.k = 0;
             self.consecutive_bad = 0;
             self.reason = StopReason::None;
-            // The estimator keeps tracking the plant across a restart; the
-            // MPC's warm start (a) is not reset (ControlLoop has no reset).
+            // The estimator only runs with the controller: start it afresh
+            // (at rest, from the next frame) together with the warm start.
+            self.ctrl.reset();
             true
         } else {
             false

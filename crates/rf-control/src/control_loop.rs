@@ -91,6 +91,19 @@ impl ControlLoop {
         Ok(())
     }
 
+    /// Restarts the estimator (from the next measurement, at rest) and the
+    /// MPC's warm start, e.g. when the controller is switched on again after
+    /// a stop. Allocation-free.
+    pub fn reset(&mut self) {
+        self.ctrl.reset();
+        match &mut self.est {
+            Estimator::State => {}
+            Estimator::FiniteDifference(fd) => fd.reset(),
+            Estimator::Kalman(kf) => kf.reset(),
+            Estimator::Modal(kf) => kf.reset(),
+        }
+    }
+
     /// One cycle at sample k.
     pub fn cycle(&mut self, k: usize, input: &Input) -> Result<Command, ControlError> {
         let (state, offset) = match (&mut self.est, input) {

@@ -193,6 +193,14 @@ impl ModalKalmanObserver {
         self.z[NP]
     }
 
+    /// Forgets the estimate: the next update starts again at rest at the
+    /// measurement.
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.vertical.reset();
+        self.inputs = [(0.0, 0.0); MAX_DELAY + 1];
+    }
+
     /// Records the commands applied in this cycle.
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
         self.inputs.copy_within(0..MAX_DELAY, 1);

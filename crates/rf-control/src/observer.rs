@@ -302,6 +302,14 @@ impl KalmanObserver {
         self.z[4]
     }
 
+    /// Forgets the estimate: the next update starts again at rest at the
+    /// measurement (e.g. when the controller is switched on again).
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.vertical.reset();
+        self.inputs = [(0.0, 0.0); MAX_DELAY + 1];
+    }
+
     /// Records the commands applied in this cycle (newest first buffer).
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
         self.inputs.copy_within(0..MAX_DELAY, 1);
@@ -336,6 +344,11 @@ impl VerticalKalman {
             q: (t.q_x_K_ddot * ts).powi(2),
             started: false,
         })
+    }
+
+    /// Forgets the estimate (the next step starts at rest at the measurement).
+    pub fn reset(&mut self) {
+        self.started = false;
     }
 
     /// The present estimate's height x_K \[m\].
@@ -384,6 +397,11 @@ impl FiniteDifference {
     /// For the sampling time `ts`.
     pub fn new(ts: f64) -> Self {
         FiniteDifference { last: None, ts }
+    }
+
+    /// Forgets the previous measurement.
+    pub fn reset(&mut self) {
+        self.last = None;
     }
 
     /// The state from this and the previous measurement.

@@ -191,3 +191,42 @@ fn observer_rejects_bad_input() {
         .unwrap_err();
     assert!(e.to_string().contains("y_S"));
 }
+
+#[test]
+fn reset_makes_a_restarted_loop_behave_like_a_new_one() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, TS).unwrap();
+    let cfg = ControllerConfig {
+        observer: ObserverKind::Kalman,
+        warm_start: rf_control::WarmStart::Shift,
+        ..ControllerConfig::default()
+    };
+    let run = |lp: &mut ControlLoop| -> Vec<f64> {
+        let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).unwrap();
+        (0..600)
+            .map(|k| {
+                let s = plant.state();
+                let c = lp
+                    .cycle(
+                        k,
+                        &Input::Sensors(SensorFrame {
+                            y_S: s.y_S,
+                            x_K: s.x_K,
+                            v_1: s.v_1,
+                        }),
+                    )
+                    .unwrap();
+                plant.step(c.v_S, c.v_K, TS).unwrap();
+                c.v_S
+            })
+            .collect()
+    };
+    let mut used = ControlLoop::new(p, cfg, &traj, 1).unwrap();
+    let first = run(&mut used);
+    let (_, n) = count_allocations(|| used.reset());
+    assert_eq!(n, 0);
+    let again = run(&mut used);
+    let fresh = run(&mut ControlLoop::new(p, cfg, &traj, 1).unwrap());
+    assert_eq!(again, fresh);
+    assert_eq!(first, fresh);
+}
