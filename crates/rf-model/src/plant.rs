@@ -118,7 +118,8 @@ impl DesignPlant {
     }
 }
 
-fn check_height(x_K: f64, l: f64) -> Result<(), ModelError> {
+/// The cage must stay on the beam, 0 <= x_K <= l.
+pub(crate) fn check_height(x_K: f64, l: f64) -> Result<(), ModelError> {
     if (0.0..=l).contains(&x_K) {
         Ok(())
     } else {
@@ -142,17 +143,23 @@ fn check_command(name: &'static str, v: f64) -> Result<(), ModelError> {
     }
 }
 
+/// The arguments of [`Plant::step`]: finite commands, a finite step > 0.
+pub(crate) fn check_step_inputs(v_S: f64, v_K: f64, dt: f64) -> Result<(), ModelError> {
+    check_command("v_S", v_S)?;
+    check_command("v_K", v_K)?;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(ModelError::InvalidArgument {
+            name: "dt",
+            value: dt,
+            reason: "the step must be finite and > 0 s",
+        });
+    }
+    Ok(())
+}
+
 impl Plant for DesignPlant {
     fn step(&mut self, v_S: f64, v_K: f64, dt: f64) -> Result<(), ModelError> {
-        check_command("v_S", v_S)?;
-        check_command("v_K", v_K)?;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(ModelError::InvalidArgument {
-                name: "dt",
-                value: dt,
-                reason: "the step must be finite and > 0 s",
-            });
-        }
+        check_step_inputs(v_S, v_K, dt)?;
         let h = dt / self.substeps as f64;
         let mut x = self.x;
         for _ in 0..self.substeps {

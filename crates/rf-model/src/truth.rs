@@ -38,7 +38,7 @@
 
 use crate::error::ModelError;
 use crate::params::Params;
-use crate::plant::{Plant, PlantState};
+use crate::plant::{check_height, check_step_inputs, Plant, PlantState};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 /// The largest number of Ritz functions.
@@ -859,44 +859,12 @@ fn gen_eig_hz(k: &DMatrix<f64>, m: &DMatrix<f64>, skip: usize) -> Result<Vec<f64
         .collect())
 }
 
-fn check_height(x_K: f64, l: f64) -> Result<(), ModelError> {
-    if (0.0..=l).contains(&x_K) {
-        Ok(())
-    } else {
-        Err(ModelError::InvalidArgument {
-            name: "x_K",
-            value: x_K,
-            reason: "the cage left the beam (0 <= x_K <= l)",
-        })
-    }
-}
-
-fn check_command(name: &'static str, v: f64) -> Result<(), ModelError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(ModelError::InvalidArgument {
-            name,
-            value: v,
-            reason: "velocity commands must be finite",
-        })
-    }
-}
-
 impl Plant for TruthPlant {
     /// Advances by `dt` with RK4, [`TruthPlant::substeps_for`]`(dt)` sub-steps.
     /// On error (bad input, the cage leaves the beam, a non-finite state) the
     /// plant is unchanged.
     fn step(&mut self, v_S: f64, v_K: f64, dt: f64) -> Result<(), ModelError> {
-        check_command("v_S", v_S)?;
-        check_command("v_K", v_K)?;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(ModelError::InvalidArgument {
-                name: "dt",
-                value: dt,
-                reason: "the step must be finite and > 0 s",
-            });
-        }
+        check_step_inputs(v_S, v_K, dt)?;
         let n = self.substeps_for(dt);
         let h = dt / n as f64;
         let mut x = self.x;
