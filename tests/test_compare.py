@@ -43,7 +43,7 @@ def short(p: rf.Params) -> rf.Trajectory:
 def short_runs(p: rf.Params, short: rf.Trajectory) -> dict[str, compare.Row]:
     pytest.importorskip("scipy")
     pytest.importorskip("osqp")
-    rows = compare.run_comparison(short, p, only=[1, 5, 6, 7])  # the Python baselines
+    rows = compare.run_comparison(short, p, only=[1, 6, 7, 8])  # the Python baselines
     return {r.name: r for r in rows}
 
 
@@ -255,8 +255,8 @@ def test_feedforward_matches_rust_feedforward_on_the_same_plant(p: rf.Params, sh
 
 def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> None:
     pytest.importorskip("scipy")
-    rows = compare.run_comparison(short, p, only=[1, 2, 3, 4])
-    rows += [compare.Row(n, None, None, "not run in this test") for n, _ in compare.CONTROLLERS[4:]]
+    rows = compare.run_comparison(short, p, only=[1, 2, 3, 4, 5])
+    rows += [compare.Row(n, None, None, "not run in this test") for n, _ in compare.CONTROLLERS[5:]]
     table = compare.markdown_table(rows)
     lines = [ln for ln in table.splitlines() if ln.startswith("| ")]
     assert len(lines) == 1 + len(compare.CONTROLLERS)  # header + one row per controller
@@ -265,6 +265,7 @@ def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> N
         "2 ",
         "3 ",
         "3b",
+        "3c",
         "4 ",
         "5 ",
         "6 ",
@@ -275,8 +276,8 @@ def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> N
 
 def test_compare_is_deterministic(p: rf.Params, short: rf.Trajectory) -> None:
     pytest.importorskip("scipy")
-    a = compare.run_comparison(short, p, only=[5])[0].run
-    b = compare.run_comparison(short, p, only=[5])[0].run
+    a = compare.run_comparison(short, p, only=[6])[0].run
+    b = compare.run_comparison(short, p, only=[6])[0].run
     assert a is not None and b is not None
     np.testing.assert_array_equal(a.y_K, b.y_K)
     np.testing.assert_array_equal(a.u_y, b.u_y)
