@@ -421,7 +421,7 @@ impl Default for RtSection {
 }
 
 /// `[safety]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetySection {
     /// Consecutive bad cycles (no valid frame, implausible frame, controller

@@ -2,7 +2,7 @@
 //! write → telemetry, allocation-free) and the periodic loop [`run`].
 
 use crate::config::{BackendKind, DaemonConfig, Prepared};
-use crate::engine::{Engine, EngineCounters, Output, Reading, RunState, Safety, StopReason};
+use crate::engine::{Engine, EngineCounters, Output, Reading, RunState, StopReason};
 use crate::rt;
 use crate::sim::SimPlant;
 use crate::stats::Histogram;
@@ -144,7 +144,7 @@ impl Daemon {
         let ctrl = ControlLoop::new(p.params, p.ctrl, &p.traj, p.observer_delay)
             .map_err(|e| e.to_string())?;
         let full_state = p.ctrl.observer == rf_control::ObserverKind::State;
-        let mut engine = Engine::new(ctrl, Safety::from(&cfg.safety));
+        let mut engine = Engine::new(ctrl, cfg.safety);
         if cfg.run.autostart {
             engine.start();
         }

@@ -210,35 +210,8 @@ pub struct EngineCounters {
     pub param_swaps: u64,
 }
 
-/// Plausibility ranges and budgets (a copy of `[safety]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Safety {
-    pub max_bad_cycles: u32,
-    pub max_deadline_misses: u64,
-    pub decel_y: f64,
-    pub decel_x: f64,
-    pub y_min: f64,
-    pub y_max: f64,
-    pub max_speed: f64,
-    pub max_deflection: f64,
-    pub max_deflection_rate: f64,
-}
-
-impl From<&SafetySection> for Safety {
-    fn from(s: &SafetySection) -> Self {
-        Safety {
-            max_bad_cycles: s.max_bad_cycles,
-            max_deadline_misses: s.max_deadline_misses,
-            decel_y: s.decel_y,
-            decel_x: s.decel_x,
-            y_min: s.y_min,
-            y_max: s.y_max,
-            max_speed: s.max_speed,
-            max_deflection: s.max_deflection,
-            max_deflection_rate: s.max_deflection_rate,
-        }
-    }
-}
+/// Plausibility ranges and budgets: the validated `[safety]` section.
+pub type Safety = SafetySection;
 
 /// The control engine.
 pub struct Engine {

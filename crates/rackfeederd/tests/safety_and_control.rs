@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use rackfeederd::engine::{Engine, Reading, Safety};
+use rackfeederd::engine::{Engine, Reading};
 use rackfeederd::{run, RunOptions, RunState};
 use rand::{RngExt, SeedableRng};
 use rf_control::StateMeasurement;
@@ -22,7 +22,7 @@ fn commands_stay_finite_and_limited_for_garbage_input() {
     );
     let p = cfg.prepare().unwrap();
     let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
-    let mut e = Engine::new(ctrl, Safety::from(&cfg.safety));
+    let mut e = Engine::new(ctrl, cfg.safety);
     e.start();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     let specials = [
@@ -87,10 +87,8 @@ fn control_socket_status_start_params_stop() {
         run(
             &cfg,
             &RunOptions {
-                no_rt: true,
-                quiet: true,
                 max_duration: Some(Duration::from_secs(20)),
-                ..Default::default()
+                ..no_rt()
             },
         )
         .unwrap()

@@ -44,15 +44,7 @@ fn compare_with_simulate(dir: &std::path::Path, cfg: &rackfeederd::DaemonConfig)
 fn fast_first_move_matches_simulate_bit_identically() {
     let dir = tmpdir("fast");
     let cfg = config(&first_move_toml(""), &dir);
-    let s = run(
-        &cfg,
-        &RunOptions {
-            fast: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done);
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
     let n = compare_with_simulate(&dir, &cfg);
@@ -82,15 +74,7 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
     assert_eq!(p.ctrl.observer, rf_control::ObserverKind::ModalKalman);
     assert_eq!(p.ctrl.cage_inertia, rf_model::CageInertia::FromEnergy);
     assert_eq!((p.ctrl.horizon, p.ctrl.mpc.eta), (50, 0.2));
-    let s = run(
-        &cfg,
-        &RunOptions {
-            fast: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
     let n = compare_with_simulate(&dir, &cfg);
@@ -116,15 +100,7 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
 fn estimate_columns_with_the_state_observer_are_the_measured_state() {
     let dir = tmpdir("est-state");
     let cfg = config(&first_move_toml(""), &dir);
-    run(
-        &cfg,
-        &RunOptions {
-            fast: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    run(&cfg, &fast()).unwrap();
     // Ideal sensors, no delay: the controller sees the plant's true state.
     for r in read_telemetry(&dir).iter().filter(|r| r.k >= 0) {
         assert_eq!(r.y_S_hat.to_bits(), r.y_S.to_bits(), "cycle {}", r.cycle);
@@ -137,15 +113,7 @@ fn fast_with_noisy_delayed_sensors_matches_simulate() {
     let dir = tmpdir("noisy");
     let extra = "[sim]\nsensors = \"rig\"\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
     let cfg = config(&first_move_toml(extra), &dir);
-    let s = run(
-        &cfg,
-        &RunOptions {
-            fast: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done);
     compare_with_simulate(&dir, &cfg);
 }
@@ -159,15 +127,7 @@ fn real_time_first_move_matches_simulate() {
         &dir,
     );
     let t0 = std::time::Instant::now();
-    let s = run(
-        &cfg,
-        &RunOptions {
-            no_rt: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &no_rt()).unwrap();
     let wall = t0.elapsed().as_secs_f64();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     let n = compare_with_simulate(&dir, &cfg);
@@ -206,10 +166,8 @@ fn cycle_limit_makes_a_controlled_stop() {
     let s = run(
         &cfg,
         &RunOptions {
-            fast: true,
-            quiet: true,
             max_cycles: Some(mid),
-            ..Default::default()
+            ..fast()
         },
     )
     .unwrap();

@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use rackfeederd::peer::{Fault, FaultKind, PeerConfig, PeerReport};
 use rackfeederd::sim::SimPlant;
-use rackfeederd::{flags, run, RunOptions, RunState, StopReason, Summary};
+use rackfeederd::{flags, run, RunState, StopReason, Summary};
 use std::time::Duration;
 
 fn short_move_toml(port: u16, extra: &str) -> String {
@@ -58,15 +58,7 @@ fn hil(
         .unwrap()
     });
     std::thread::sleep(Duration::from_millis(20));
-    let s = run(
-        &cfg,
-        &RunOptions {
-            no_rt: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &no_rt()).unwrap();
     let rep = peer.join().unwrap();
     // Whatever happened: every command finite and within the limits.
     assert!(s.all_commands_finite);
@@ -156,15 +148,7 @@ fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
         .unwrap()
     });
     std::thread::sleep(Duration::from_millis(20));
-    let s = run(
-        &cfg,
-        &RunOptions {
-            no_rt: true,
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = run(&cfg, &no_rt()).unwrap();
     let rep = peer.join().unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);

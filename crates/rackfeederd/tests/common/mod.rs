@@ -1,5 +1,5 @@
 #![allow(dead_code)]
-use rackfeederd::DaemonConfig;
+use rackfeederd::{DaemonConfig, RunOptions};
 use std::path::{Path, PathBuf};
 
 /// A fresh temporary directory for one test.
@@ -25,4 +25,22 @@ pub fn first_move_toml(extra: &str) -> String {
 pub fn read_telemetry(dir: &Path) -> Vec<rackfeederd::telemetry::Record> {
     let text = std::fs::read_to_string(dir.join("telemetry.csv")).unwrap();
     rackfeederd::telemetry::read_csv(&text).unwrap()
+}
+
+/// Quiet lockstep run, as fast as possible.
+pub fn fast() -> RunOptions {
+    RunOptions {
+        fast: true,
+        quiet: true,
+        ..Default::default()
+    }
+}
+
+/// Quiet real-time run without SCHED_FIFO / mlockall.
+pub fn no_rt() -> RunOptions {
+    RunOptions {
+        no_rt: true,
+        quiet: true,
+        ..Default::default()
+    }
 }
