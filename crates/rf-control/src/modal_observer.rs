@@ -20,7 +20,9 @@
 
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::observer::{measurement_update, KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY};
+use crate::observer::{
+    measurement_update, InputHistory, KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY,
+};
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
 use rf_model::truth::{TruthConfig, TruthPlant};
@@ -57,7 +59,7 @@ pub struct ModalKalmanObserver {
     z: Z,
     cov: PZ,
     vertical: VerticalKalman,
-    inputs: [(f64, f64); MAX_DELAY + 1],
+    inputs: InputHistory,
     started: bool,
 }
 
@@ -171,7 +173,7 @@ impl ModalKalmanObserver {
             z: Z::zeros(),
             cov: PZ::zeros(),
             vertical,
-            inputs: [(0.0, 0.0); MAX_DELAY + 1],
+            inputs: InputHistory::default(),
             started: false,
         })
     }
@@ -198,13 +200,12 @@ impl ModalKalmanObserver {
     pub fn reset(&mut self) {
         self.started = false;
         self.vertical.reset();
-        self.inputs = [(0.0, 0.0); MAX_DELAY + 1];
+        self.inputs.clear();
     }
 
     /// Records the commands applied in this cycle.
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
-        self.inputs.copy_within(0..MAX_DELAY, 1);
-        self.inputs[0] = (v_S, v_K);
+        self.inputs.record(v_S, v_K);
     }
 
     /// One cycle: `meas` was taken `delay` samples ago; returns the present
@@ -226,7 +227,7 @@ impl ModalKalmanObserver {
             self.cov = PZ::from_diagonal(&d);
             self.started = true;
         } else {
-            let (u_S, _) = self.inputs[self.delay];
+            let (u_S, _) = self.inputs.get(self.delay);
             let m = self.model(self.vertical.x_K());
             self.z = m.f * self.z + m.g * u_S;
             let mut q = Z::zeros();
@@ -237,7 +238,7 @@ impl ModalKalmanObserver {
             q[NP] = t.q_d.powi(2) * self.ts;
             self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);
         }
-        self.vertical.step(meas.x_K, self.inputs[self.delay].1);
+        self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
         let mut h = SMatrix::<f64, 2, NZ>::zeros();
         h[(0, 0)] = 1.0;
         for i in 0..n {
@@ -254,7 +255,7 @@ impl ModalKalmanObserver {
         let mut z = self.z;
         let mut xv = self.vertical.state();
         for j in (0..self.delay).rev() {
-            let (u_S, u_K) = self.inputs[j];
+            let (u_S, u_K) = self.inputs.get(j);
             let m = self.model(xv[0]);
             z = m.f * z + m.g * u_S;
             xv = self.vertical.predict(&xv, u_K);

@@ -39,6 +39,35 @@ use rf_model::Params;
 /// The largest measurement delay that can be compensated \[samples\].
 pub const MAX_DELAY: usize = 16;
 
+/// The commands (v_S, v_K) applied in the last cycles, newest first:
+/// `get(j)` is the command applied at k − 1 − j. Fixed capacity, no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputHistory([(f64, f64); MAX_DELAY + 1]);
+
+impl Default for InputHistory {
+    fn default() -> Self {
+        InputHistory([(0.0, 0.0); MAX_DELAY + 1])
+    }
+}
+
+impl InputHistory {
+    /// The command applied `j` cycles before the last one (`j <= MAX_DELAY`).
+    pub fn get(&self, j: usize) -> (f64, f64) {
+        self.0[j]
+    }
+
+    /// Pushes the command applied in this cycle.
+    pub fn record(&mut self, v_S: f64, v_K: f64) {
+        self.0.copy_within(0..MAX_DELAY, 1);
+        self.0[0] = (v_S, v_K);
+    }
+
+    /// Forgets every command (all zero).
+    pub fn clear(&mut self) {
+        *self = InputHistory::default();
+    }
+}
+
 /// Which estimate the controller is fed with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ObserverKind {
@@ -179,7 +208,7 @@ pub struct KalmanObserver {
     cov: P5,
     vertical: VerticalKalman,
     /// Inputs (v_S, v_K) applied at k−1, k−2, …, newest first.
-    inputs: [(f64, f64); MAX_DELAY + 1],
+    inputs: InputHistory,
     started: bool,
 }
 
@@ -212,7 +241,7 @@ impl KalmanObserver {
             z: Z::zeros(),
             cov: P5::zeros(),
             vertical: VerticalKalman::new(&p, ts, &tuning)?,
-            inputs: [(0.0, 0.0); MAX_DELAY + 1],
+            inputs: InputHistory::default(),
             started: false,
         })
     }
@@ -254,7 +283,7 @@ impl KalmanObserver {
             self.started = true;
         } else {
             // Predict from k−D−1 to k−D with the input applied at k−D−1.
-            let (u_S, _) = self.inputs[self.delay];
+            let (u_S, _) = self.inputs.get(self.delay);
             let (f, g) = self.models(self.vertical.x_K())?;
             self.z = f * self.z + g * u_S;
             let q = P5::from_diagonal(&Z::new(
@@ -266,7 +295,7 @@ impl KalmanObserver {
             ));
             self.cov = f * self.cov * f.transpose() + q;
         }
-        self.vertical.step(meas.x_K, self.inputs[self.delay].1);
+        self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
         // Update with y = [y_S, v_1] (rows 0 and 1 of z).
         let h = SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
         let r = Matrix2::from_diagonal(&Vector2::new(t.r_y_S.powi(2), t.r_v_1.powi(2)));
@@ -282,7 +311,7 @@ impl KalmanObserver {
         let mut z = self.z;
         let mut xv = self.vertical.state();
         for j in (0..self.delay).rev() {
-            let (u_S, u_K) = self.inputs[j];
+            let (u_S, u_K) = self.inputs.get(j);
             let (f, g) = self.models(xv[0])?;
             z = f * z + g * u_S;
             xv = self.vertical.predict(&xv, u_K);
@@ -307,13 +336,12 @@ impl KalmanObserver {
     pub fn reset(&mut self) {
         self.started = false;
         self.vertical.reset();
-        self.inputs = [(0.0, 0.0); MAX_DELAY + 1];
+        self.inputs.clear();
     }
 
     /// Records the commands applied in this cycle (newest first buffer).
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
-        self.inputs.copy_within(0..MAX_DELAY, 1);
-        self.inputs[0] = (v_S, v_K);
+        self.inputs.record(v_S, v_K);
     }
 }
 

@@ -18,9 +18,13 @@ pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 
 /// The shape of `a` as a tuple-like string, e.g. `(4, 4)`.
 pub fn shape_str(a: &AnyArray<'_>) -> String {
-    let s = a.shape();
-    match s.len() {
-        1 => format!("({},)", s[0]),
+    dims_str(a.shape())
+}
+
+/// A shape as a Python tuple, e.g. `(4, 4)` or `(3,)`.
+pub fn dims_str(s: &[usize]) -> String {
+    match s {
+        [d] => format!("({d},)"),
         _ => format!(
             "({})",
             s.iter()

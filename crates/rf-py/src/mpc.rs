@@ -10,6 +10,7 @@ use nalgebra::{SMatrix, SVector};
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
+use crate::convert::dims_str;
 use crate::errors::{value_error, SolverError};
 
 /// The state dimensions n compiled into the extension.
@@ -21,19 +22,6 @@ fn to_py(e: MpcError) -> PyErr {
     match e {
         MpcError::NotPositiveDefinite { .. } => SolverError::new_err(e.to_string()),
         _ => value_error(e.to_string()),
-    }
-}
-
-fn shape_str(s: &[usize]) -> String {
-    match s {
-        [a] => format!("({a},)"),
-        _ => format!(
-            "({})",
-            s.iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
     }
 }
 
@@ -70,7 +58,7 @@ fn data<'a>(what: &str, a: &'a Arr<'_>, buf: &'a mut Vec<f64>) -> PyResult<&'a [
 fn bad_shape(what: &str, expected: &str, got: &[usize]) -> PyErr {
     value_error(format!(
         "{what} must have shape {expected}, got {}",
-        shape_str(got)
+        dims_str(got)
     ))
 }
 
