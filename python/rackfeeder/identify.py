@@ -38,7 +38,6 @@ excite a free parameter enough.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -49,6 +48,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from rackfeeder._csvio import read_table
 from rackfeeder._rackfeeder import ParameterError, Params, Plant
 
 FloatArray = npt.NDArray[np.float64]
@@ -189,32 +189,26 @@ def read_log(path: str | os.PathLike[str]) -> Log:
     missing ones), ``t_meas`` and ``segment`` are used if present, any other
     column (e.g. more daemon telemetry) is ignored."""
     path = Path(path)
-    with path.open(newline="") as fh:
-        rows = csv.reader(line for line in fh if line.strip() and not line.lstrip().startswith("#"))
-        try:
-            header = [h.strip() for h in next(rows)]
-        except StopIteration:
-            raise LogError(f"{path}: empty file (no header)") from None
-        found = _resolve_aliases({h: i for i, h in enumerate(header)})
-        missing = [c for c in REQUIRED_COLUMNS if c not in found]
-        if missing:
-            raise LogError(
-                f"{path}: missing required column(s) {', '.join(missing)} "
-                f"(have: {', '.join(header)})"
-            )
-        wanted = {c: found[c] for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in found}
-        data: dict[str, list[float]] = {c: [] for c in wanted}
-        for lineno, row in enumerate(rows, start=2):
-            if len(row) < len(header):
-                raise LogError(f"{path}: row {lineno} has {len(row)} fields, header {len(header)}")
-            for c, i in wanted.items():
-                cell = row[i].strip()
-                try:
-                    data[c].append(float(cell) if cell else math.nan)
-                except ValueError:
-                    raise LogError(
-                        f"{path}: row {lineno}, column {c}: not a number: {cell!r}"
-                    ) from None
+    header, rows = read_table(path, LogError)
+    found = _resolve_aliases({h: i for i, h in enumerate(header)})
+    missing = [c for c in REQUIRED_COLUMNS if c not in found]
+    if missing:
+        raise LogError(
+            f"{path}: missing required column(s) {', '.join(missing)} (have: {', '.join(header)})"
+        )
+    wanted = {c: found[c] for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in found}
+    data: dict[str, list[float]] = {c: [] for c in wanted}
+    for lineno, row in enumerate(rows, start=2):
+        if len(row) < len(header):
+            raise LogError(f"{path}: row {lineno} has {len(row)} fields, header {len(header)}")
+        for c, i in wanted.items():
+            cell = row[i].strip()
+            try:
+                data[c].append(float(cell) if cell else math.nan)
+            except ValueError:
+                raise LogError(
+                    f"{path}: row {lineno}, column {c}: not a number: {cell!r}"
+                ) from None
     try:
         return Log(**{c: np.asarray(v) for c, v in data.items()})
     except LogError as e:

@@ -21,7 +21,6 @@ the commands, wake-up lateness and compute time to PNG files.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 from collections.abc import Mapping
@@ -30,6 +29,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from rackfeeder._csvio import read_table
 
 __all__ = [
     "COLUMNS",
@@ -85,25 +86,20 @@ def read_telemetry(path: str | os.PathLike[str]) -> dict[str, Array]:
     documented column or a malformed value raises :class:`TelemetryError`
     naming it."""
     path = Path(path)
-    with path.open(newline="") as fh:
-        rows = csv.reader(line for line in fh if line.strip() and not line.lstrip().startswith("#"))
-        try:
-            header = [h.strip() for h in next(rows)]
-        except StopIteration:
-            raise TelemetryError(f"{path}: empty file (no header)") from None
-        missing = [c for c in COLUMNS if c not in header and c not in ESTIMATE_COLUMNS]
-        if missing:
+    header, rows = read_table(path, TelemetryError)
+    missing = [c for c in COLUMNS if c not in header and c not in ESTIMATE_COLUMNS]
+    if missing:
+        raise TelemetryError(
+            f"{path}: missing column(s) {', '.join(missing)} (have: {', '.join(header)})"
+        )
+    cells: list[list[str]] = [[] for _ in header]
+    for lineno, row in enumerate(rows, start=2):
+        if len(row) != len(header):
             raise TelemetryError(
-                f"{path}: missing column(s) {', '.join(missing)} (have: {', '.join(header)})"
+                f"{path}: row {lineno} has {len(row)} fields, the header {len(header)}"
             )
-        cells: list[list[str]] = [[] for _ in header]
-        for lineno, row in enumerate(rows, start=2):
-            if len(row) != len(header):
-                raise TelemetryError(
-                    f"{path}: row {lineno} has {len(row)} fields, the header {len(header)}"
-                )
-            for i, cell in enumerate(row):
-                cells[i].append(cell.strip())
+        for i, cell in enumerate(row):
+            cells[i].append(cell.strip())
     out: dict[str, Array] = {}
     for name, col in zip(header, cells, strict=True):
         out[name] = _convert(path, name, col)
