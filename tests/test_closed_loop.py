@@ -20,6 +20,10 @@ def paper_runs():
         ),
         "ff": rf.simulate(traj, params=p, controller=rf.ControllerConfig(mpc=False)),
         "inverse": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="inverse")),
+        "blended": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="blended")),
+        "anchored": rf.simulate(
+            traj, params=p, controller=rf.ControllerConfig(reference="anchored")
+        ),
     }
 
 
@@ -36,6 +40,25 @@ def test_paper_scenario_acceptance(paper_runs):
     assert ff["max_abs_e_y_motion"] > 2 * m["max_abs_e_y_motion"]
     assert runs["planned"].metrics["max_abs_e_y_motion"] <= m["max_abs_e_y_motion"]
     assert runs["inverse"].metrics["max_abs_e_y_rest"] <= 0.05e-3
+
+
+def test_anchored_and_blended_targets_rest_exactly(paper_runs):
+    """Beyond the paper: neither target acts ahead of a move (strict rest figure and the
+    beam's residual motion vanish); blended keeps the paper's motion figure, anchored
+    tracks at least as well on the design plant."""
+    traj, runs = paper_runs
+    paper_m = runs["frozen"].metrics
+    for name in ("anchored", "blended"):
+        m = runs[name].metrics
+        assert m["max_abs_e_y_rest"] <= 1e-6, name
+        assert m["residual_v_1"] <= 1e-6, name
+        assert m["max_abs_e_x"] <= 0.5e-3, name
+    assert runs["blended"].metrics["max_abs_e_y_motion"] == pytest.approx(
+        paper_m["max_abs_e_y_motion"], rel=0.01
+    )
+    assert runs["anchored"].metrics["max_abs_e_y_motion"] <= paper_m["max_abs_e_y_motion"]
+    with pytest.raises(ValueError, match="reference"):
+        rf.simulate(traj, controller=rf.ControllerConfig(reference="bogus"))  # type: ignore[arg-type]
 
 
 def test_signals_are_consistent(paper_runs):

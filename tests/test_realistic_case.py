@@ -12,10 +12,16 @@ MISMATCH = P.replace(m_K=1.25 * P.m_K, T_1y=1.1 * P.T_1y, E=0.95 * P.E, T_1x=1.1
 PLANT = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
 
 
-def modal(horizon: int, eta: float) -> rf.ControllerConfig:
+def modal(horizon: int, eta: float, **kw) -> rf.ControllerConfig:
     return rf.ControllerConfig(
-        observer="kalman_modal", cage_inertia="energy", horizon=horizon, eta=eta
+        observer="kalman_modal", cage_inertia="energy", horizon=horizon, eta=eta, **kw
     )
+
+
+#: Controller 3 of the comparison: the paper's MPC with the modal Kalman observer, delay
+#: compensation, the energy-consistent design model and the blended terminal target
+#: (anchored while the plan rests, the paper's x_d in motion), M = 36, eta = 0.15.
+CONTROLLER_3 = modal(36, 0.15, mu=1e-7, reference="blended")
 
 
 @pytest.fixture(scope="module")
@@ -23,33 +29,53 @@ def paper() -> rf.Trajectory:
     return rf.scenarios.paper(P)
 
 
-def test_identified_parameters_meet_the_tracking_bounds(paper):
-    """Controller 3 with the plant's parameters (what rf.identify recovers): motion
-    <= 2.0 mm, <= 0.05 mm after arrival, e_x <= 1.0 mm."""
-    r = rf.simulate(
-        paper, params=MISMATCH, plant_params=MISMATCH, controller=modal(50, 0.5), plant=PLANT
+def on_mismatched_plant(traj, controller, design=P, seed: int = 0):
+    """One run on the realistic case: truth plant N = 3 with MISMATCH, noise, delay 1."""
+    return rf.simulate(
+        traj, params=design, plant_params=MISMATCH, controller=controller, plant=PLANT, seed=seed
     )
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_controller_3_meets_the_bounds_with_nominal_parameters(paper, seed):
+    """The issue's acceptance 2: controller 3 designed on lab_rig against the mismatched
+    plant (m_K +25 %, T_1y +10 %, E -5 %, T_1x +10 %), noise, one sample of delay:
+    motion <= 2.0 mm, at rest <= 0.05 mm (the strict figure: every sample the plan
+    rests), e_x <= 1.0 mm; for three noise seeds."""
+    r = on_mismatched_plant(paper, CONTROLLER_3, seed=seed)
     m = r.metrics
     assert m["max_abs_e_y_motion"] <= 2.0e-3
-    assert m["max_abs_e_y_arrived"] <= 0.05e-3
+    assert m["max_abs_e_y_rest"] <= 0.05e-3
     assert m["max_abs_e_x"] <= 1.0e-3
     assert np.abs(r.u_y).max() <= 3.0
 
 
-def test_nominal_parameters_on_the_mismatched_plant(paper):
-    """With lab_rig against the mismatched plant the bounds are not met: pinned figures
-    (2.76 mm / 0.051 mm at M = 50, eta = 0.2), and the paper's M = 35, eta = 1 diverges
-    to the command limit."""
-    r = rf.simulate(paper, params=P, plant_params=MISMATCH, controller=modal(50, 0.2), plant=PLANT)
+def test_the_blended_target_is_what_meets_the_rest_bound(paper):
+    """The same controller with the paper's terminal target x_d(t_k + T_P): motion within
+    the bound, but it acts ahead of each move and misses the strict rest figure."""
+    r = on_mismatched_plant(paper, modal(36, 0.15, mu=1e-7, reference="paper"))
     m = r.metrics
-    assert 2.0e-3 < m["max_abs_e_y_motion"] < 3.0e-3
-    assert m["max_abs_e_y_arrived"] < 0.06e-3
+    assert m["max_abs_e_y_motion"] <= 2.0e-3
+    assert m["max_abs_e_y_rest"] > 0.05e-3
+
+
+def test_identified_parameters_meet_the_bounds_with_margin(paper):
+    """Controller 3 with the plant's parameters (what rf.identify recovers), M = 45,
+    eta = 0.3: well inside every bound."""
+    r = on_mismatched_plant(paper, modal(45, 0.3, mu=1e-7, reference="blended"), MISMATCH)
+    m = r.metrics
+    assert m["max_abs_e_y_motion"] <= 1.5e-3
+    assert m["max_abs_e_y_rest"] <= 0.05e-3
     assert m["max_abs_e_x"] <= 1.0e-3
-    paper_mpc = rf.simulate(
-        paper, params=P, plant_params=MISMATCH, controller=modal(35, 1.0), plant=PLANT
-    )
-    assert paper_mpc.metrics["max_abs_e_y_motion"] > 0.1
-    assert np.abs(paper_mpc.u_y).max() == pytest.approx(3.0)
+
+
+def test_the_papers_tuning_is_not_robust_to_the_mismatch(paper):
+    """Pinned: the paper's own M = 35, eta = 1 on this case stays bounded (with the
+    modal observer's higher-mode process noise) but misses the bounds by far."""
+    r = on_mismatched_plant(paper, modal(35, 1.0))
+    m = r.metrics
+    assert m["max_abs_e_y_motion"] > 2.0e-3
+    assert m["max_abs_e_y_rest"] > 0.1e-3
 
 
 def _settle(r, t_from: float, level: float):

@@ -86,6 +86,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "MPC M=35 frozen (paper)": rf.ControllerConfig(),
         "MPC M=35 planned": rf.ControllerConfig(scheduling="planned"),
         "MPC M=35 exact-inverse ref.": rf.ControllerConfig(reference="inverse"),
+        "MPC M=35 blended ref.": rf.ControllerConfig(reference="blended"),
         "feedforward only": rf.ControllerConfig(mpc=False),
     }
     runs = {}

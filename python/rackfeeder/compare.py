@@ -313,29 +313,29 @@ def _qp(p: rf.Params, ref: Reference, y0: float) -> Controller:
 
 
 #: The controllers in table order: (name, Python factory, or the settings of the Rust MPC).
-#: Row 3 is the paper's MPC (M = 35, eta = 1) with the three-mode Kalman observer and the
-#: energy-consistent design model; 3b the same observer with the horizon and step width
-#: that were found robust to the mismatch of this case (M = 50, eta = 0.2); 3c the
-#: controller with the plant's own parameters (identification, issue 7, recovers them to
-#: < 0.1 %), M = 50, eta = 0.5.
+#: Row 3 is the MPC with the three-mode Kalman observer, delay compensation, the
+#: energy-consistent design model and the blended terminal target (anchored while the plan
+#: rests, the paper's x_d in motion), tuned for this mismatched case: M = 36, eta = 0.15,
+#: mu = 1e-7. 3b is the paper's own tuning (M = 35, eta = 1, paper target) with the same
+#: observer, for contrast; 3c controller 3 with the plant's own parameters (identification,
+#: issue 7, recovers them to < 0.1 %), M = 45, eta = 0.3.
+_MODAL: dict[str, Any] = {"observer": "kalman_modal", "cage_inertia": "energy"}
 CONTROLLERS: list[tuple[str, Callable[..., Controller] | dict[str, Any]]] = [
     ("1 feedforward only", _ff),
     ("2 MPC, measured + finite diff. (Rust)", {"observer": "none"}),
     (
-        "3 MPC + modal Kalman + delay comp. (Rust)",
-        {"observer": "kalman_modal", "cage_inertia": "energy"},
+        "3 MPC + modal Kalman + delay comp., M=36, eta=0.15, blended (Rust)",
+        {**_MODAL, "horizon": 36, "eta": 0.15, "mu": 1e-7, "reference": "blended"},
     ),
+    ("3b same observer, the paper's M=35, eta=1 (Rust)", dict(_MODAL)),
     (
-        "3b same, M=50, eta=0.2 (Rust)",
-        {"observer": "kalman_modal", "cage_inertia": "energy", "horizon": 50, "eta": 0.2},
-    ),
-    (
-        "3c same with identified parameters, M=50, eta=0.5 (Rust)",
+        "3c controller 3 with identified parameters, M=45, eta=0.3 (Rust)",
         {
-            "observer": "kalman_modal",
-            "cage_inertia": "energy",
-            "horizon": 50,
-            "eta": 0.5,
+            **_MODAL,
+            "horizon": 45,
+            "eta": 0.3,
+            "mu": 1e-7,
+            "reference": "blended",
             "design": "plant",
         },
     ),

@@ -42,8 +42,13 @@ class ControllerConfig:
     ``penalty_weight``; ``mpc=False`` = feedforward only; ``scheduling``
     "frozen" (measured kappa over the horizon, the paper) or "planned";
     ``discretization`` "euler" (42) or "zoh"; ``warm_start`` "reference" (35)
-    or "shift" (32); ``reference`` "paper" ((45)-(53)) or "inverse" (the
-    causal exact inverse, beyond the paper); ``K_R`` [1/s] of (16);
+    or "shift" (32); ``reference`` "paper" ((45)-(53)), "inverse" (the
+    causal exact inverse, beyond the paper) or "anchored" (u_d of (48), and
+    as terminal target the prediction model's response to u^(d) from the
+    desired state at the horizon's start: the MPC corrects only the
+    deviation from the desired state, so it does not act ahead of a move) or
+    "blended" (the anchored target while the plan rests, the paper's in
+    motion, blended over the first horizon of each move); ``K_R`` [1/s] of (16);
     ``v_max`` = (|v_S| limit, |v_K| limit) [m/s]; ``observer`` "state" (the
     full state is measured), "none" (measured positions and gauge,
     finite-difference velocities, no delay compensation) or "kalman" (Kalman
@@ -66,7 +71,7 @@ class ControllerConfig:
     scheduling: Literal["frozen", "planned"] = "frozen"
     discretization: Literal["euler", "zoh"] = "euler"
     warm_start: Literal["reference", "shift"] = "reference"
-    reference: Literal["paper", "inverse"] = "paper"
+    reference: Literal["paper", "inverse", "anchored", "blended"] = "paper"
     K_R: float = 20.0
     v_max: tuple[float, float] = (3.0, 2.5)
     ts: float = 0.003

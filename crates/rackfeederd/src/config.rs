@@ -117,6 +117,8 @@ pub enum ReferenceOpt {
     #[default]
     Paper,
     Inverse,
+    Anchored,
+    Blended,
 }
 
 /// `controller.observer`: what the controller is fed with.
@@ -631,6 +633,8 @@ impl DaemonConfig {
             reference: match c.reference {
                 ReferenceOpt::Paper => ReferenceMethod::Paper,
                 ReferenceOpt::Inverse => ReferenceMethod::Inverse,
+                ReferenceOpt::Anchored => ReferenceMethod::Anchored,
+                ReferenceOpt::Blended => ReferenceMethod::Blended,
             },
             cage_inertia: match c.cage_inertia {
                 CageInertiaOpt::Paper => CageInertia::AsPrinted,

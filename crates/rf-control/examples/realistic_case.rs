@@ -1,11 +1,12 @@
 //! The realistic case of the comparison issue: the paper's controller on the
 //! truth plant (N Ritz functions, rig sensors, delay), with the design
-//! model's m22 as printed or from the energy. Prints one line per case.
+//! model's m22 as printed or from the energy (first table), then controller 3's
+//! terminal target and tuning on the realistic case (second table).
 //!
 //! `cargo run --release -p rf-control --example realistic_case`
 
 use mpc_core::MpcConfig;
-use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, SimConfig};
+use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, ReferenceMethod, SimConfig};
 use rf_model::truth::TruthConfig;
 use rf_model::{CageInertia, Params};
 
@@ -55,23 +56,79 @@ fn main() {
                     delay_steps: delay,
                     ..SimConfig::default()
                 };
-                let line = match simulate(&traj, &p, &cfg, &sim) {
-                    Ok(r) => {
-                        let m = r.metrics;
-                        format!(
-                            "{:.3} | {:.4} | {:.3} | {:.2}",
-                            m.max_abs_e_y_motion * 1e3,
-                            m.max_abs_e_y_arrived * 1e3,
-                            m.max_abs_e_x * 1e3,
-                            m.max_abs_u_y
-                        )
-                    }
-                    Err(e) => format!("error: {e} | | |"),
-                };
+                let line = cells(simulate(&traj, &p, &cfg, &sim), false);
                 println!(
                     "| {modes} | {cage:?} | {mism} | {noise} | {delay} | {observer:?} | {horizon}, {eta} | {line} |"
                 );
             }
         }
+    }
+
+    // Controller 3 on the realistic case (N = 3, mismatch, noise, delay 1,
+    // modal Kalman, energy model): the terminal target and the tuning.
+    println!();
+    println!("| design params | reference | M, eta, mu | seed | max|e_y| motion [mm] | rest [mm] | arrived [mm] | max|e_x| [mm] | max|u_y| [m/s] |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (design, label) in [(p, "lab_rig"), (mismatch, "identified (= plant)")] {
+        for (reference, horizon, eta, mu) in [
+            (ReferenceMethod::Paper, 35, 1.0, 1e-9),
+            (ReferenceMethod::Paper, 36, 0.15, 1e-7),
+            (ReferenceMethod::Anchored, 36, 0.15, 1e-7),
+            (ReferenceMethod::Blended, 36, 0.15, 1e-7),
+            (ReferenceMethod::Blended, 45, 0.3, 1e-7),
+            (ReferenceMethod::Blended, 50, 0.5, 1e-9),
+        ] {
+            for seed in [0u64, 1, 2] {
+                let cfg = ControllerConfig {
+                    observer: ObserverKind::ModalKalman,
+                    cage_inertia: CageInertia::FromEnergy,
+                    reference,
+                    horizon,
+                    mpc: MpcConfig {
+                        mu,
+                        eta,
+                        ..MpcConfig::default()
+                    },
+                    ..ControllerConfig::default()
+                };
+                let sim = SimConfig {
+                    plant: PlantKind::Truth(TruthConfig {
+                        modes: 3,
+                        ..TruthConfig::default()
+                    }),
+                    plant_params: Some(mismatch),
+                    rig_noise: true,
+                    delay_steps: 1,
+                    seed,
+                    ..SimConfig::default()
+                };
+                let line = cells(simulate(&traj, &design, &cfg, &sim), true);
+                println!(
+                    "| {label} | {reference:?} | {horizon}, {eta}, {mu:e} | {seed} | {line} |"
+                );
+            }
+        }
+    }
+}
+
+/// The table cells of one run: motion, (rest,) arrived, e_x, |u_y|.
+fn cells(r: Result<rf_control::SimResult, rf_control::ControlError>, rest: bool) -> String {
+    match r {
+        Ok(r) => {
+            let m = r.metrics;
+            let rest = if rest {
+                format!("{:.4} | ", m.max_abs_e_y_rest * 1e3)
+            } else {
+                String::new()
+            };
+            format!(
+                "{:.3} | {rest}{:.4} | {:.3} | {:.2}",
+                m.max_abs_e_y_motion * 1e3,
+                m.max_abs_e_y_arrived * 1e3,
+                m.max_abs_e_x * 1e3,
+                m.max_abs_u_y
+            )
+        }
+        Err(e) => format!("error: {e} | | |"),
     }
 }

@@ -44,6 +44,22 @@ pub enum ReferenceMethod {
     /// and x_d, so the MPC does not act ahead of a move; the zero dynamics
     /// may leave the beam (not the cage) oscillating slightly after a move.
     Inverse,
+    /// Beyond the paper: u_d from (45)-(48) as in the paper, but the terminal
+    /// target of each sample is the prediction model's own response to
+    /// u^(d) from the desired state x_d(t_k) (53) at the start of the
+    /// horizon, x_T = x_{M}(x_d(t_k), u^(d)), instead of x_d(t_k + T_P).
+    /// The MPC then corrects only the measured deviation from the desired
+    /// state, never the inconsistency between the discrete prediction and
+    /// the continuous (frozen-κ) reference, so it does not act ahead of a
+    /// move and rests exactly when the plan rests.
+    Anchored,
+    /// Beyond the paper: the anchored target while the plan rests, the
+    /// paper's x_d(t_k + T_P) in motion (it also corrects the sampled
+    /// input's lag against the continuous reference, which tracks better
+    /// under model error), blended linearly over the first horizon of each
+    /// move: x_T = x_d(t_k + T_P) + w_k (x_anchored − x_d(t_k + T_P)) with
+    /// w_k = max(0, 1 − s_k / M), s_k the samples since the plan last rested.
+    Blended,
 }
 
 /// Configuration of the decentralised controller (section 3 and 4.4).

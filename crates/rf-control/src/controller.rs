@@ -5,6 +5,10 @@
 //!   discretised design model (42), started from the reference input vector
 //!   u^(d) (warm start (b), eq. 35-37) with the desired state x_d (53) at
 //!   the end of the horizon; v_S = v\[0\] (37).
+//!   With [`ReferenceMethod::Anchored`] (beyond the paper) the terminal target
+//!   is instead the prediction model's response to u^(d) from x_d at the
+//!   horizon's start, so only the deviation from the desired state is
+//!   corrected (no action ahead of a move).
 //!
 //! # Memory
 //! [`Controller::new`] allocates the reference (trajectory length plus one
@@ -12,7 +16,7 @@
 //! [`Controller::cycle`] allocates nothing (a test proves it with a counting
 //! allocator) and is deterministic.
 
-use crate::config::{ControllerConfig, Scheduling, WarmStart};
+use crate::config::{ControllerConfig, ReferenceMethod, Scheduling, WarmStart};
 use crate::error::ControlError;
 use crate::reference::{discrete_model, Reference};
 use mpc_core::{LtvModel, StepInfo, TerminalMpc};
@@ -222,7 +226,16 @@ impl Controller {
                 }
             }
             let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
-            let x_d = r.x_d[k + m];
+            let x_d = match cfg.reference {
+                ReferenceMethod::Anchored => {
+                    mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?
+                }
+                ReferenceMethod::Blended if r.anchor_weight[k] > 0.0 => {
+                    let x_a = mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?;
+                    r.x_d[k + m] + (x_a - r.x_d[k + m]) * r.anchor_weight[k]
+                }
+                _ => r.x_d[k + m],
+            };
             let u_init: &[f64] = match cfg.warm_start {
                 WarmStart::Reference => &r.u_d[k..k + m],
                 WarmStart::Shift => {

@@ -141,6 +141,7 @@ impl ModalKalmanObserver {
         tuning: KalmanTuning,
         delay: usize,
     ) -> Result<Self, ControlError> {
+        tuning.validate()?;
         if delay > MAX_DELAY {
             return Err(ControlError::InvalidConfig {
                 field: "delay_steps",
@@ -232,8 +233,9 @@ impl ModalKalmanObserver {
             self.z = m.f * self.z + m.g * u_S;
             let mut q = Z::zeros();
             q[n + 1] = (t.q_y_S_ddot * self.ts).powi(2);
-            for i in 0..n {
-                q[n + 2 + i] = (t.q_v_1_ddot * self.ts).powi(2);
+            q[n + 2] = (t.q_v_1_ddot * self.ts).powi(2);
+            for i in 1..n {
+                q[n + 2 + i] = (t.q_higher_modes * self.ts).powi(2);
             }
             q[NP] = t.q_d.powi(2) * self.ts;
             self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);

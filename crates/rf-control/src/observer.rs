@@ -102,6 +102,15 @@ pub struct KalmanTuning {
     pub q_v_1_ddot: f64,
     /// Random walk of the input disturbance \[m/s per √s\].
     pub q_d: f64,
+    /// Process noise on the accelerations of the second and higher Ritz
+    /// coordinates of the modal observer \[m/s²\]. Larger than
+    /// `q_v_1_ddot` on purpose: the observer's model of the higher modes is
+    /// the least certain part (their frequencies move most with m_K and E),
+    /// and trusting it lets gauge content it mispredicts leak into the
+    /// first-mode estimate. With 10 × q_v_1_ddot the closed loop stays
+    /// stable on the comparison case's mismatched plant (m_K +25 %, E −5 %),
+    /// where 1 × diverges (examples/realistic_case.rs).
+    pub q_higher_modes: f64,
     /// Process noise on the cage's vertical acceleration \[m/s²\].
     pub q_x_K_ddot: f64,
 }
@@ -117,13 +126,15 @@ impl Default for KalmanTuning {
             q_y_S_ddot: 2.0,
             q_v_1_ddot: 20.0,
             q_d: 0.05,
+            q_higher_modes: 200.0,
             q_x_K_ddot: 2.0,
         }
     }
 }
 
 impl KalmanTuning {
-    fn validate(&self) -> Result<(), ControlError> {
+    /// Checks that every noise level is finite and > 0.
+    pub fn validate(&self) -> Result<(), ControlError> {
         for (field, v) in [
             ("kalman.r_y_S", self.r_y_S),
             ("kalman.r_v_1", self.r_v_1),
@@ -131,6 +142,7 @@ impl KalmanTuning {
             ("kalman.q_y_S_ddot", self.q_y_S_ddot),
             ("kalman.q_v_1_ddot", self.q_v_1_ddot),
             ("kalman.q_d", self.q_d),
+            ("kalman.q_higher_modes", self.q_higher_modes),
             ("kalman.q_x_K_ddot", self.q_x_K_ddot),
         ] {
             if !(v.is_finite() && v > 0.0) {

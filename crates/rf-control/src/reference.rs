@@ -32,6 +32,10 @@ pub struct Reference {
     pub a_d: Vec<Matrix4<f64>>,
     /// Discretised b_y at the planned κ (planned scheduling only, else empty).
     pub b_d: Vec<Vector4<f64>>,
+    /// Weight w_k of the anchored target for [`ReferenceMethod::Blended`]
+    /// (1 while the plan rests, falling linearly to 0 over the first horizon
+    /// of a move; 1 at rest and 0 in motion for the other methods' use).
+    pub anchor_weight: Vec<f64>,
     /// Samples of the trajectory itself (the rest is the horizon's tail).
     pub samples: usize,
     t0: f64,
@@ -88,6 +92,7 @@ impl Reference {
             } else {
                 Vec::new()
             },
+            anchor_weight: vec![0.0; n],
             samples,
             t0: traj.t[0],
             ts: traj.ts,
@@ -124,6 +129,7 @@ impl Reference {
         if cfg.reference == ReferenceMethod::Inverse {
             self.exact_inverse(p, cfg.cage_inertia)?;
         }
+        self.anchor_weights(cfg.horizon);
         Ok(())
     }
 
@@ -188,6 +194,18 @@ impl Reference {
             vd += h / 6.0 * (a1.1 + 2.0 * a2.1 + 2.0 * a3.1 + a4.1);
         }
         Ok(())
+    }
+
+    /// w_k = max(0, 1 − s_k / M) with s_k the samples since the plan last
+    /// rested (every derivative of y_Kd and x_Kd exactly zero).
+    fn anchor_weights(&mut self, horizon: usize) {
+        let mut since = usize::MAX / 2;
+        for k in 0..self.y.len() {
+            let at_rest = self.y[k][1..].iter().all(|&d| d == 0.0)
+                && self.x[k][1..].iter().all(|&d| d == 0.0);
+            since = if at_rest { 0 } else { since.saturating_add(1) };
+            self.anchor_weight[k] = (1.0 - since as f64 / horizon as f64).max(0.0);
+        }
     }
 
     /// The time of sample k \[s\].

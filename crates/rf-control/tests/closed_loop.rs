@@ -97,6 +97,125 @@ fn exact_inverse_reference_meets_the_strict_rest_bound() {
     assert!(r.metrics.max_abs_e_y_motion <= 1.5e-3, "{:?}", r.metrics);
 }
 
+#[test]
+fn anchored_reference_rests_exactly_and_tracks_better_than_the_paper() {
+    let traj = paper();
+    let sim = SimConfig::default();
+    let paper_ref = run(ControllerConfig::default(), &traj, &sim);
+    let r = run(
+        ControllerConfig {
+            reference: ReferenceMethod::Anchored,
+            ..ControllerConfig::default()
+        },
+        &traj,
+        &sim,
+    );
+    print("anchored", &r);
+    let m = r.metrics;
+    // No action ahead of a move: the strict rest figure (0.1 mm with the
+    // paper's target) and the beam's residual motion both vanish.
+    assert!(m.max_abs_e_y_rest <= 1e-6, "{m:?}");
+    assert!(m.residual_v_1 <= 1e-6, "{m:?}");
+    assert!(paper_ref.metrics.max_abs_e_y_rest > 0.05e-3);
+    assert!(
+        m.max_abs_e_y_motion <= paper_ref.metrics.max_abs_e_y_motion,
+        "{m:?}"
+    );
+    assert!(m.max_abs_e_x <= 0.5e-3, "{m:?}");
+}
+
+#[test]
+fn blended_reference_keeps_the_papers_motion_and_rests_exactly() {
+    let traj = paper();
+    let sim = SimConfig::default();
+    for scheduling in [Scheduling::Frozen, Scheduling::Planned] {
+        let cfg = ControllerConfig {
+            scheduling,
+            ..ControllerConfig::default()
+        };
+        let paper_ref = run(cfg, &traj, &sim);
+        let r = run(
+            ControllerConfig {
+                reference: ReferenceMethod::Blended,
+                ..cfg
+            },
+            &traj,
+            &sim,
+        );
+        print("blended", &r);
+        let (m, mp) = (r.metrics, paper_ref.metrics);
+        assert!(m.max_abs_e_y_rest <= 1e-6, "{m:?}");
+        assert!(m.residual_v_1 <= 1e-6, "{m:?}");
+        // In motion the paper's target: the same error to 1 %.
+        assert!(
+            (m.max_abs_e_y_motion - mp.max_abs_e_y_motion).abs() <= 0.01 * mp.max_abs_e_y_motion,
+            "{m:?} vs {mp:?}"
+        );
+    }
+}
+
+#[test]
+fn anchor_weights_fall_over_the_first_horizon_of_a_move() {
+    use rf_control::Controller;
+    let traj = paper();
+    let cfg = ControllerConfig {
+        reference: ReferenceMethod::Blended,
+        ..ControllerConfig::default()
+    };
+    let c = Controller::new(Params::lab_rig(), cfg, &traj).unwrap();
+    let r = c.reference();
+    let m = cfg.horizon;
+    // The first move starts right after the initial dwell: find it.
+    let start = (1..r.samples)
+        .find(|&k| r.y[k][1] != 0.0 || r.x[k][1] != 0.0)
+        .unwrap();
+    assert_eq!(r.anchor_weight[start - 1], 1.0);
+    for j in 0..m {
+        let expected = 1.0 - (j + 1) as f64 / m as f64;
+        assert!((r.anchor_weight[start + j] - expected).abs() < 1e-12);
+    }
+    assert_eq!(r.anchor_weight[start + m], 0.0);
+}
+
+/// Fed exactly the desired state (53) at every sample, the anchored MPC
+/// returns the feedforward u_d (48) unchanged: its correction acts on the
+/// deviation from the desired state only. The paper's target x_d(t_k + T_P)
+/// does not have this property near a move's start (that is the anticipation).
+#[test]
+fn anchored_mpc_fed_the_desired_state_returns_the_feedforward() {
+    use rf_control::{Controller, StateMeasurement};
+    let traj = paper();
+    let p = Params::lab_rig();
+    let worst = |reference| {
+        let cfg = ControllerConfig {
+            reference,
+            ..ControllerConfig::default()
+        };
+        let mut c = Controller::new(p, cfg, &traj).unwrap();
+        let mut worst = 0.0f64;
+        for k in 0..c.samples() {
+            let x_d = c.reference().x_d[k];
+            let xr = c.reference().x[k];
+            let meas = StateMeasurement {
+                y_S: x_d[0],
+                v_1: x_d[1],
+                y_S_dot: x_d[2],
+                v_1_dot: x_d[3],
+                x_K: xr[0],
+                x_K_dot: xr[1],
+            };
+            let cmd = c.cycle(k, &meas).unwrap();
+            worst = worst.max((cmd.v_S - cmd.u_d).abs());
+        }
+        worst
+    };
+    let anchored = worst(ReferenceMethod::Anchored);
+    let paper_ref = worst(ReferenceMethod::Paper);
+    eprintln!("max |v_S - u_d| fed x_d: anchored {anchored:e}, paper {paper_ref:e} m/s");
+    assert!(anchored <= 1e-9, "{anchored:e}");
+    assert!(paper_ref > 1e-3, "{paper_ref:e}");
+}
+
 fn rest_at_half_height(duration: f64) -> Trajectory {
     let l = Params::lab_rig().l;
     let limits = Limits::new(2.0, 6.0, 60.0, 1.5, 6.0, 60.0).unwrap();

@@ -2,7 +2,8 @@
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_control::{
-    simulate, Controller, ControllerConfig, Scheduling, SimConfig, StateMeasurement, WarmStart,
+    simulate, Controller, ControllerConfig, ReferenceMethod, Scheduling, SimConfig,
+    StateMeasurement, WarmStart,
 };
 use rf_model::plant::{DesignPlant, Plant};
 use rf_model::Params;
@@ -43,6 +44,15 @@ fn control_cycles_allocate_nothing() {
         },
         ControllerConfig {
             mpc_enabled: false,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            reference: ReferenceMethod::Anchored,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            reference: ReferenceMethod::Blended,
+            scheduling: Scheduling::Planned,
             ..ControllerConfig::default()
         },
     ] {

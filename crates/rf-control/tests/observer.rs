@@ -173,6 +173,12 @@ fn observer_rejects_bad_input() {
     assert!(
         KalmanObserver::new(p, TS, Discretization::Euler, CageInertia::AsPrinted, bad, 0).is_err()
     );
+    let bad_modal = KalmanTuning {
+        q_higher_modes: f64::NAN,
+        ..KalmanTuning::default()
+    };
+    let e = ModalKalmanObserver::new(p, TS, bad_modal, 0).unwrap_err();
+    assert!(e.to_string().contains("kalman.q_higher_modes"), "{e}");
     let mut kf = KalmanObserver::new(
         p,
         TS,

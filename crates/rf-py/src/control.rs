@@ -176,6 +176,8 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
             &[
                 ("paper", ReferenceMethod::Paper),
                 ("inverse", ReferenceMethod::Inverse),
+                ("anchored", ReferenceMethod::Anchored),
+                ("blended", ReferenceMethod::Blended),
             ],
             def.reference,
         )?,
