@@ -43,7 +43,7 @@ def short(p: rf.Params) -> rf.Trajectory:
 def short_runs(p: rf.Params, short: rf.Trajectory) -> dict[str, compare.Row]:
     pytest.importorskip("scipy")
     pytest.importorskip("osqp")
-    rows = compare.run_comparison(short, p, only=[1, 6, 7, 8])  # the Python baselines
+    rows = compare.run_comparison(short, p, only=[1, 7, 8, 9])  # the Python baselines
     return {r.name: r for r in rows}
 
 
@@ -266,6 +266,7 @@ def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> N
         "3 ",
         "3b",
         "3c",
+        "3d",
         "4 ",
         "5 ",
         "6 ",
@@ -276,8 +277,8 @@ def test_table_has_a_row_per_controller(p: rf.Params, short: rf.Trajectory) -> N
 
 def test_compare_is_deterministic(p: rf.Params, short: rf.Trajectory) -> None:
     pytest.importorskip("scipy")
-    a = compare.run_comparison(short, p, only=[6])[0].run
-    b = compare.run_comparison(short, p, only=[6])[0].run
+    a = compare.run_comparison(short, p, only=[7])[0].run
+    b = compare.run_comparison(short, p, only=[7])[0].run
     assert a is not None and b is not None
     np.testing.assert_array_equal(a.y_K, b.y_K)
     np.testing.assert_array_equal(a.u_y, b.u_y)

@@ -78,6 +78,46 @@ def test_the_papers_tuning_is_not_robust_to_the_mismatch(paper):
     assert m["max_abs_e_y_rest"] > 0.1e-3
 
 
+#: A tuning robust over the whole mismatch box (longer horizon, more regularisation).
+ROBUST = modal(50, 0.5, mu=1e-5, reference="blended")
+
+
+def _corner(m_K: float, E: float, T_1y: float) -> rf.Params:
+    return P.replace(m_K=m_K * P.m_K, E=E * P.E, T_1y=T_1y * P.T_1y, T_1x=1.1 * P.T_1x)
+
+
+def test_the_robust_tuning_stays_bounded_over_the_mismatch_box(paper):
+    """M = 50, eta = 0.5, mu = 1e-5 over the corners of m_K +-25 %, E +-5 %, T_1y +-10 %
+    (T_1x +10 %): rest <= 0.05 mm everywhere, motion within 4 mm (within 2.0 mm in the
+    lighter/stiffer half; 3.7 mm in the issue's corner)."""
+    worst_motion, worst_rest, within = 0.0, 0.0, 0
+    for m_K in (0.75, 1.0, 1.25):
+        for E in (0.95, 1.05):
+            for T_1y in (0.9, 1.1):
+                plant = _corner(m_K, E, T_1y)
+                m = rf.simulate(
+                    paper, params=P, plant_params=plant, controller=ROBUST, plant=PLANT
+                ).metrics
+                worst_motion = max(worst_motion, m["max_abs_e_y_motion"])
+                worst_rest = max(worst_rest, m["max_abs_e_y_rest"])
+                within += m["max_abs_e_y_motion"] <= 2.0e-3
+    assert worst_rest <= 0.05e-3
+    assert 2.0e-3 < worst_motion <= 4.0e-3
+    assert within >= 4
+
+
+def test_controller_3_is_not_robust_to_a_stiffer_lighter_plant(paper):
+    """Pinned: controller 3's short horizon and small step width are tuned to the issue's
+    (heavier, softer) plant; with E +5 % and m_K -25 % the same loop diverges to the
+    command limit, where the robust tuning stays within 3.6 mm."""
+    stiff = _corner(0.75, 1.05, 0.9)
+    r = rf.simulate(paper, params=P, plant_params=stiff, controller=CONTROLLER_3, plant=PLANT)
+    assert r.metrics["max_abs_e_y_motion"] > 0.1
+    assert np.abs(r.u_y).max() == pytest.approx(3.0)
+    ok = rf.simulate(paper, params=P, plant_params=stiff, controller=ROBUST, plant=PLANT)
+    assert ok.metrics["max_abs_e_y_motion"] <= 4.0e-3
+
+
 def _settle(r, t_from: float, level: float):
     idx = np.nonzero((r.t >= t_from) & (np.abs(r.v_1) >= level))[0]
     return None if idx[-1] + 1 >= r.t.size else r.t[idx[-1] + 1] - t_from

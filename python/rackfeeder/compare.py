@@ -318,7 +318,9 @@ def _qp(p: rf.Params, ref: Reference, y0: float) -> Controller:
 #: rests, the paper's x_d in motion), tuned for this mismatched case: M = 36, eta = 0.15,
 #: mu = 1e-7. 3b is the paper's own tuning (M = 35, eta = 1, paper target) with the same
 #: observer, for contrast; 3c controller 3 with the plant's own parameters (identification,
-#: issue 7, recovers them to < 0.1 %), M = 45, eta = 0.3.
+#: issue 7, recovers them to < 0.1 %), M = 45, eta = 0.3; 3d the tuning that stays bounded
+#: over the whole mismatch box m_K +-25 %, E +-5 %, T_1y +-10 % (docs/realistic-case-table.md):
+#: M = 50, eta = 0.5, mu = 1e-5.
 _MODAL: dict[str, Any] = {"observer": "kalman_modal", "cage_inertia": "energy"}
 CONTROLLERS: list[tuple[str, Callable[..., Controller] | dict[str, Any]]] = [
     ("1 feedforward only", _ff),
@@ -338,6 +340,10 @@ CONTROLLERS: list[tuple[str, Callable[..., Controller] | dict[str, Any]]] = [
             "reference": "blended",
             "design": "plant",
         },
+    ),
+    (
+        "3d robust tuning (bounded over the mismatch box), M=50, eta=0.5 (Rust)",
+        {**_MODAL, "horizon": 50, "eta": 0.5, "mu": 1e-5, "reference": "blended"},
     ),
     ("4 gain-sched. LQR + KF", _lqr),
     ("5 ZVD shaper + P", _zvd),

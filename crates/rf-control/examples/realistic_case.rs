@@ -1,9 +1,11 @@
 //! The realistic case of the comparison issue: the paper's controller on the
 //! truth plant (N Ritz functions, rig sensors, delay), with the design
 //! model's m22 as printed or from the energy (first table), then controller 3's
-//! terminal target and tuning on the realistic case (second table).
+//! terminal target and tuning on the realistic case (second table), and two
+//! tunings over the corners of a mismatch box (third table).
 //!
 //! `cargo run --release -p rf-control --example realistic_case`
+#![allow(non_snake_case)] // factors named after the paper's symbols (m_K, E, T_1y)
 
 use mpc_core::MpcConfig;
 use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, ReferenceMethod, SimConfig};
@@ -79,33 +81,39 @@ fn main() {
             (ReferenceMethod::Blended, 50, 0.5, 1e-9),
         ] {
             for seed in [0u64, 1, 2] {
-                let cfg = ControllerConfig {
-                    observer: ObserverKind::ModalKalman,
-                    cage_inertia: CageInertia::FromEnergy,
-                    reference,
-                    horizon,
-                    mpc: MpcConfig {
-                        mu,
-                        eta,
-                        ..MpcConfig::default()
-                    },
-                    ..ControllerConfig::default()
-                };
-                let sim = SimConfig {
-                    plant: PlantKind::Truth(TruthConfig {
-                        modes: 3,
-                        ..TruthConfig::default()
-                    }),
-                    plant_params: Some(mismatch),
-                    rig_noise: true,
-                    delay_steps: 1,
-                    seed,
-                    ..SimConfig::default()
-                };
+                let cfg = modal(reference, horizon, eta, mu);
+                let sim = realistic(mismatch, seed);
                 let line = cells(simulate(&traj, &design, &cfg, &sim), true);
                 println!(
                     "| {label} | {reference:?} | {horizon}, {eta}, {mu:e} | {seed} | {line} |"
                 );
+            }
+        }
+    }
+
+    // Controller 3's tuning and a robust one over the corners of a mismatch
+    // box around lab_rig (m_K ±25 %, E ±5 %, T_1y ±10 %, T_1x +10 %).
+    println!();
+    println!("| tuning | m_K | E | T_1y | max|e_y| motion [mm] | rest [mm] | arrived [mm] | max|e_x| [mm] | max|u_y| [m/s] |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (label, horizon, eta, mu) in [
+        ("controller 3: M=36, eta=0.15, mu=1e-7", 36, 0.15, 1e-7),
+        ("robust: M=50, eta=0.5, mu=1e-5", 50, 0.5, 1e-5),
+    ] {
+        let cfg = modal(ReferenceMethod::Blended, horizon, eta, mu);
+        for f_m_K in [0.75, 1.0, 1.25] {
+            for f_E in [0.95, 1.0, 1.05] {
+                for f_T_1y in [0.9, 1.1] {
+                    let plant = Params {
+                        m_K: p.m_K * f_m_K,
+                        E: p.E * f_E,
+                        T_1y: p.T_1y * f_T_1y,
+                        T_1x: p.T_1x * 1.1,
+                        ..p
+                    };
+                    let line = cells(simulate(&traj, &p, &cfg, &realistic(plant, 0)), true);
+                    println!("| {label} | {f_m_K} | {f_E} | {f_T_1y} | {line} |");
+                }
             }
         }
     }
@@ -130,5 +138,37 @@ fn cells(r: Result<rf_control::SimResult, rf_control::ControlError>, rest: bool)
             )
         }
         Err(e) => format!("error: {e} | | |"),
+    }
+}
+
+/// The realistic case's simulation: truth plant N = 3 with `plant`, rig noise, one sample
+/// of delay.
+fn realistic(plant: Params, seed: u64) -> SimConfig {
+    SimConfig {
+        plant: PlantKind::Truth(TruthConfig {
+            modes: 3,
+            ..TruthConfig::default()
+        }),
+        plant_params: Some(plant),
+        rig_noise: true,
+        delay_steps: 1,
+        seed,
+        ..SimConfig::default()
+    }
+}
+
+/// Controller 3's structure: modal Kalman observer, energy-consistent design model.
+fn modal(reference: ReferenceMethod, horizon: usize, eta: f64, mu: f64) -> ControllerConfig {
+    ControllerConfig {
+        observer: ObserverKind::ModalKalman,
+        cage_inertia: CageInertia::FromEnergy,
+        reference,
+        horizon,
+        mpc: MpcConfig {
+            mu,
+            eta,
+            ..MpcConfig::default()
+        },
+        ..ControllerConfig::default()
     }
 }
