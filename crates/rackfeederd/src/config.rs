@@ -429,8 +429,12 @@ pub struct SafetySection {
     /// Consecutive bad cycles (no valid frame, implausible frame, controller
     /// error) tolerated; one more starts the controlled stop.
     pub max_bad_cycles: u32,
-    /// Deadline misses tolerated over the run; one more starts the stop.
+    /// Deadline misses tolerated within `deadline_miss_window_s`; one more
+    /// starts the controlled stop.
     pub max_deadline_misses: u64,
+    /// The sliding window over which deadline misses are counted \[s\]
+    /// (to 1/16 of it); 0 = over the whole run (since the last reset).
+    pub deadline_miss_window_s: f64,
     /// Deceleration of the controlled stop, carriage command \[m/s²\].
     pub decel_y: f64,
     /// Deceleration of the controlled stop, cage command \[m/s²\].
@@ -450,6 +454,7 @@ impl Default for SafetySection {
         SafetySection {
             max_bad_cycles: 5,
             max_deadline_misses: 20,
+            deadline_miss_window_s: 10.0,
             decel_y: 6.0,
             decel_x: 6.0,
             y_min: -1.0,
@@ -764,6 +769,13 @@ impl DaemonConfig {
         }
         let s = &self.safety;
         check_pos("safety.decel_y", s.decel_y)?;
+        if !(s.deadline_miss_window_s.is_finite() && s.deadline_miss_window_s >= 0.0) {
+            return err(
+                "safety.deadline_miss_window_s",
+                s.deadline_miss_window_s,
+                "must be finite and >= 0 s (0 = the whole run)",
+            );
+        }
         check_pos("safety.decel_x", s.decel_x)?;
         check_pos("safety.max_speed", s.max_speed)?;
         check_pos("safety.max_deflection", s.max_deflection)?;

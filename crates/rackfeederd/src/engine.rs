@@ -228,6 +228,57 @@ pub struct Engine {
     consecutive_bad: u32,
     reason: StopReason,
     counters: EngineCounters,
+    misses: MissWindow,
+}
+
+/// Deadline misses counted over a sliding window of periods, in 16 buckets
+/// (fixed size: no allocation). `window_periods == 0` counts over the run.
+#[derive(Debug, Clone, Copy)]
+struct MissWindow {
+    buckets: [u64; MissWindow::BUCKETS],
+    /// Periods per bucket (0 = no window).
+    width: u64,
+    /// The absolute index of the newest bucket.
+    newest: u64,
+    /// Periods elapsed (cycles plus skipped periods).
+    elapsed: u64,
+    total: u64,
+}
+
+impl MissWindow {
+    const BUCKETS: usize = 16;
+
+    fn new(window_periods: u64) -> Self {
+        MissWindow {
+            buckets: [0; Self::BUCKETS],
+            width: window_periods.div_ceil(Self::BUCKETS as u64),
+            newest: 0,
+            elapsed: 0,
+            total: 0,
+        }
+    }
+
+    /// One cycle after `missed` skipped periods; returns the misses in the
+    /// window (or since the last reset without a window).
+    fn cycle(&mut self, missed: u32) -> u64 {
+        self.elapsed += 1 + u64::from(missed);
+        self.total += u64::from(missed);
+        if self.width == 0 {
+            return self.total;
+        }
+        let b = self.elapsed / self.width;
+        let n = Self::BUCKETS as u64;
+        for i in 1..=(b.saturating_sub(self.newest)).min(n) {
+            self.buckets[((self.newest + i) % n) as usize] = 0;
+        }
+        self.newest = self.newest.max(b);
+        self.buckets[(b % n) as usize] += u64::from(missed);
+        self.buckets.iter().sum()
+    }
+
+    fn reset(&mut self) {
+        *self = MissWindow::new(self.width * Self::BUCKETS as u64);
+    }
 }
 
 /// One step of the controlled-stop ramp.
@@ -269,6 +320,7 @@ impl Engine {
             consecutive_bad: 0,
             reason: StopReason::None,
             counters: EngineCounters::default(),
+            misses: MissWindow::new((safety.deadline_miss_window_s / cfg.ts).round() as u64),
         }
     }
 
@@ -346,6 +398,7 @@ impl Engine {
             self.reason = StopReason::None;
             self.consecutive_bad = 0;
             self.counters.deadline_misses = 0;
+            self.misses.reset();
             true
         } else {
             false
@@ -428,10 +481,11 @@ impl Engine {
         } else {
             fl |= flags::MISSING;
         }
+        let in_window = self.misses.cycle(missed);
         if missed > 0 {
             fl |= flags::DEADLINE;
             self.counters.deadline_misses += u64::from(missed);
-            if self.counters.deadline_misses > self.safety.max_deadline_misses {
+            if in_window > self.safety.max_deadline_misses {
                 self.request_stop(StopReason::DeadlineMisses);
             }
         }

@@ -37,6 +37,11 @@ fn bad_configs_are_rejected_naming_key_and_value() {
         ("[rt]\nspin_us = 5000\n", "rt.spin_us = 5000"),
         ("[rt]\npriority = 150\n", "rt.priority = 150"),
         ("[safety]\ndecel_y = -1.0\n", "safety.decel_y = -1"),
+        (
+            "[safety]\ndeadline_miss_window_s = -2.0\n",
+            "safety.deadline_miss_window_s = -2",
+        ),
+        ("[controller]\nreference = \"later\"\n", "later"),
         ("[controller]\nhorizon = 0\n", "controller.horizon = 0"),
         ("[controller]\nscheduling = \"sometimes\"\n", "sometimes"),
         ("[controller]\nv_S_max = nan\n", "controller.v_S_max = NaN"),

@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use rackfeederd::engine::{Engine, Reading};
+use rackfeederd::engine::{Engine, Reading, StopReason};
 use rackfeederd::{run, RunOptions, RunState};
 use rand::{RngExt, SeedableRng};
 use rf_control::StateMeasurement;
@@ -125,4 +125,53 @@ fn control_socket_status_start_params_stop() {
     assert_eq!(summary.stop_reason, rackfeederd::StopReason::Command);
     assert_eq!(summary.counters.param_swaps, 1);
     assert!(!sock.exists(), "the socket file is removed at exit");
+}
+
+/// Steps a started engine with a good full-state frame; `miss(i)` deadlines
+/// missed before cycle i. Returns the cycle at which the controlled stop
+/// began (state left running), if any.
+fn first_stop(safety_toml: &str, cycles: usize, miss: impl Fn(usize) -> u32) -> Option<usize> {
+    let dir = tmpdir("misswin");
+    let toml = format!(
+        "[trajectory]\nsource = \"paper\"\n\n[telemetry]\npath = \"telemetry.csv\"\n\n{safety_toml}"
+    );
+    let cfg = config(&toml, &dir);
+    let p = cfg.prepare().unwrap();
+    let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
+    let mut e = Engine::new(ctrl, cfg.safety);
+    e.start();
+    let rest = [0.0, 0.0, 0.0, 0.0, p.traj.x[0][0], 0.0];
+    for i in 0..cycles {
+        let r = Reading {
+            meas: Some(rf_control::Input::State(StateMeasurement::from_array(rest))),
+            actual: [f64::NAN; 4],
+            flags: 0,
+        };
+        e.step(&r, miss(i));
+        if e.state() != RunState::Running {
+            assert_eq!(e.stop_reason(), StopReason::DeadlineMisses, "cycle {i}");
+            return Some(i);
+        }
+    }
+    None
+}
+
+#[test]
+fn deadline_misses_count_over_a_sliding_window() {
+    // Budget 2 per 1 s (333 periods of 3 ms): one miss every 200 cycles is
+    // never more than 2 in a window, over 4,000 cycles (12 s).
+    let windowed = "[safety]\nmax_deadline_misses = 2\ndeadline_miss_window_s = 1.0\n";
+    let spaced = |i: usize| u32::from(i % 200 == 199);
+    assert_eq!(first_stop(windowed, 4000, spaced), None);
+    // Three misses within 30 cycles exceed it: the stop begins at the third.
+    let burst = |i: usize| u32::from(i == 1000 || i == 1010 || i == 1030);
+    assert_eq!(first_stop(windowed, 4000, burst), Some(1030));
+    // One long stall that skips three periods at once, likewise.
+    assert_eq!(
+        first_stop(windowed, 4000, |i| 3 * u32::from(i == 500)),
+        Some(500)
+    );
+    // Without a window (0 = the whole run) the spaced misses add up.
+    let whole = "[safety]\nmax_deadline_misses = 2\ndeadline_miss_window_s = 0.0\n";
+    assert_eq!(first_stop(whole, 4000, spaced), Some(599));
 }
