@@ -255,3 +255,51 @@ def test_daemon_state_observer_estimates_are_the_measured_state(
     np.testing.assert_array_equal(tel["y_S_hat"][on], tel["y_S"][on])
     np.testing.assert_array_equal(tel["v_1_hat"][on], tel["v_1"][on])
     assert np.max(np.abs(tel["e_y"][on])) < 5e-3
+
+
+def test_daemon_plays_an_identification_experiment(daemon: Path, tmp_path: Path) -> None:
+    """`rackfeeder experiment` -> rackfeederd plays the commands open loop (source =
+    "commands") on the truth plant with m_K +25 % -> its telemetry is a log for
+    rf.identify.fit, which recovers T_1y, T_1x and m_K."""
+    from rackfeeder.cli import main
+
+    p = rf.Params.lab_rig()
+    cmds = tmp_path / "cmds.csv"
+    assert main(["experiment", "--out", str(cmds), "--hold", "3"]) == 0
+    design = rf.experiments.standard_design(p, hold=3.0)
+    n = sum(c.v_S.size for c in design.compile(0.5 * p.l))
+    cfg = tmp_path / "daemon.toml"
+    cfg.write_text(
+        f"""
+[trajectory]
+source = "commands"
+csv = "cmds.csv"
+start = [0.0, {0.5 * p.l}]
+[sim]
+plant = "truth"
+modes = 3
+[sim.plant_params]
+m_K = {1.25 * p.m_K}
+[telemetry]
+path = "telemetry.csv"
+"""
+    )
+    res = subprocess.run(
+        [str(daemon), "--config", str(cfg), "--fast"], capture_output=True, text=True, timeout=300
+    )
+    if res.returncode == 2 and "commands" in res.stderr:
+        pytest.skip(f"{daemon} predates source = 'commands': rebuild it")
+    assert res.returncode == 0, res.stderr
+    assert "stop reason: trajectory end" in res.stderr
+    tel = rf.read_telemetry(tmp_path / "telemetry.csv")
+    played = tel["k"] >= 0
+    assert played.sum() == n
+    written = np.loadtxt(cmds, delimiter=",", skiprows=2)
+    np.testing.assert_array_equal(tel["v_S"][played], written[:, 1])
+    np.testing.assert_array_equal(tel["v_K"][played], written[:, 2])
+    fit = rf.identify.fit(
+        rf.read_log(tmp_path / "telemetry.csv"), nominal=p, free=["T_1y", "T_1x", "m_K"]
+    )
+    assert fit.params.m_K == pytest.approx(1.25 * p.m_K, rel=0.01)
+    assert fit.params.T_1y == pytest.approx(p.T_1y, rel=0.01)
+    assert fit.params.T_1x == pytest.approx(p.T_1x, rel=0.01)

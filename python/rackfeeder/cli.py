@@ -143,6 +143,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    p = rf.Params.from_toml(args.params) if args.params else rf.Params.lab_rig()
+    x_K0 = 0.5 * p.l if args.x_K0 is None else args.x_K0
+    design = rf.experiments.standard_design(p, hold=args.hold)
+    n = rf.experiments.write_commands(design, args.out, x_K0)
+    print(
+        f"wrote {n} commands ({n * design.ts:.1f} s) to {args.out}; play them with rackfeederd:\n"
+        f'  [trajectory]\n  source = "commands"\n  csv = "{args.out}"\n'
+        f"  start = [0.0, {x_K0}]\n"
+        "then: rackfeeder identify TELEMETRY.csv --out params.toml"
+    )
+    return 0
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from rackfeeder.runconfig import run_from_toml
 
@@ -171,6 +185,17 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run a closed-loop simulation from a TOML run file")
     s.add_argument("--config", required=True, help="run configuration (see docs/simulate.md)")
     s.set_defaults(func=_cmd_simulate)
+    e = sub.add_parser(
+        "experiment",
+        help="write the standard identification experiment as commands for rackfeederd",
+    )
+    e.add_argument("--out", required=True, help="commands CSV (t, v_S, v_K, segment)")
+    e.add_argument("--params", help="nominal parameter TOML (default: the embedded lab_rig)")
+    e.add_argument(
+        "--x-K0", dest="x_K0", type=float, help="cage height at the start [m] (default l/2)"
+    )
+    e.add_argument("--hold", type=float, default=6.0, help="free-decay hold per height [s]")
+    e.set_defaults(func=_cmd_experiment)
     rf.identify.add_cli_parser(sub)  # rackfeeder identify LOG --out params.toml
     from rackfeeder.compare import add_parser as add_compare_parser
 

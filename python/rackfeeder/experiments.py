@@ -20,12 +20,16 @@ or by the daemon. Segment types:
   then v_S = v_K = 0 held for ``hold`` seconds while the gauge is recorded.
 
 The log format written by :func:`run` is documented in docs/identification.md
-(:class:`rackfeeder.identify.Log`).
+(:class:`rackfeeder.identify.Log`). :func:`write_commands` writes a design's
+commands as the CSV the daemon plays open loop (``trajectory.source =
+"commands"``, docs/daemon.md); its telemetry is a log for
+:func:`rackfeeder.identify.fit` (``rf.read_log``).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -174,6 +178,31 @@ def standard_design(
     return Design(
         tuple(segs), nominal=p, limits=Limits.paper() if limits is None else limits, ts=ts
     )
+
+
+def write_commands(design: Design, path: str | os.PathLike[str], x_K0: float) -> int:
+    """Write ``design``'s commands from a cage at ``x_K0`` [m] as CSV for
+    rackfeederd (columns ``t, v_S, v_K, segment``; one row per sample t_s,
+    t from 0). Returns the number of rows. A free decay excited by
+    ``"deflect"`` exists only in the simulator and is rejected."""
+    compiled = design.compile(x_K0)
+    for c in compiled:
+        if c.deflect:
+            raise ValueError(
+                f"segment {c.name} deflects the tip directly (excite='deflect'): only the "
+                "simulator can do that; use excite='pulse' for the machine"
+            )
+    v_S = np.concatenate([c.v_S for c in compiled])
+    v_K = np.concatenate([c.v_K for c in compiled])
+    seg = np.concatenate([np.full(c.v_S.size, i, dtype=np.int64) for i, c in enumerate(compiled)])
+    t = design.ts * np.arange(v_S.size)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f"# rackfeeder experiment: {len(compiled)} segments, ts = {design.ts} s, ")
+        f.write(f"cage from x_K = {x_K0} m\n")
+        f.write("t,v_S,v_K,segment\n")
+        for tk, s, k, g in zip(t.tolist(), v_S.tolist(), v_K.tolist(), seg.tolist(), strict=True):
+            f.write(f"{tk!r},{s!r},{k!r},{g}\n")
+    return int(v_S.size)
 
 
 def run(plant: Plant, design: Design) -> Log:

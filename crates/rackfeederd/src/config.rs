@@ -229,6 +229,11 @@ pub enum TrajSource {
     Waypoints,
     /// A CSV exported by the planner (`csv`).
     Csv,
+    /// Open-loop velocity commands (`csv` with columns t, v_S, v_K, e.g.
+    /// an identification experiment from `rackfeeder experiment`), played
+    /// from `start`; the controller only holds the rest position's
+    /// reference, the safety checks apply as in tracking.
+    Commands,
 }
 
 /// Dwell: one value for every gap, or one per waypoint.
@@ -264,8 +269,11 @@ pub struct TrajectorySection {
     pub dwell: Option<DwellOpt>,
     /// Kinematic limits (default: the paper's).
     pub limits: Option<LimitsSection>,
-    /// CSV path (source = "csv").
+    /// CSV path (source = "csv" or "commands").
     pub csv: Option<PathBuf>,
+    /// `[y_K, x_K]` in m where the commands start (source = "commands";
+    /// default `[0, l/2]`).
+    pub start: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
@@ -528,6 +536,8 @@ pub struct Prepared {
     pub observer_delay: usize,
     pub bind: SocketAddr,
     pub peer: SocketAddr,
+    /// The open-loop commands \[v_S, v_K\] per cycle (source = "commands").
+    pub commands: Option<Vec<[f64; 2]>>,
 }
 
 fn check_pos(key: &str, v: f64) -> Result<(), ConfigError> {
@@ -705,6 +715,14 @@ impl DaemonConfig {
                     )
                 })?
             }
+            TrajSource::Commands => {
+                let n = self.commands(params)?.len();
+                let start = t.start.unwrap_or([0.0, 0.5 * params.l]);
+                let rest = rf_traj::Dwell::from(n as f64 * ts);
+                rf_traj::plan_moves(&[start], &limits, rest, ts).map_err(|e| {
+                    ConfigError::new("trajectory.start", format!("{start:?}"), e.to_string())
+                })?
+            }
             TrajSource::Csv => {
                 let Some(p) = &t.csv else {
                     return err(
@@ -743,6 +761,88 @@ impl DaemonConfig {
             }
         }
         Ok(traj)
+    }
+
+    /// The open-loop commands of source = "commands": a CSV with a header
+    /// naming (at least) `t`, `v_S`, `v_K` (other columns ignored, `#`
+    /// comments), one row per period; every value finite, within the
+    /// controller's velocity limits, and the cage kept on the beam.
+    pub fn commands(&self, params: &Params) -> Result<Vec<[f64; 2]>, ConfigError> {
+        let t = &self.trajectory;
+        let Some(p) = &t.csv else {
+            return err(
+                "trajectory.csv",
+                "(missing)",
+                "source = \"commands\" needs a csv path",
+            );
+        };
+        let path = self.resolve(p);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| ConfigError::new("trajectory.csv", path.display(), e.to_string()))?;
+        let bad = |what: String| ConfigError::new("trajectory.csv", path.display(), what);
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let (_, header) = lines.next().ok_or_else(|| bad("empty file".into()))?;
+        let names: Vec<&str> = header.split(',').map(str::trim).collect();
+        let col = |name: &str| {
+            names
+                .iter()
+                .position(|n| *n == name)
+                .ok_or_else(|| bad(format!("no column {name:?} in the header {header:?}")))
+        };
+        let (it, is, ik) = (col("t")?, col("v_S")?, col("v_K")?);
+        let ts = self.ts();
+        let c = &self.controller;
+        let start = t.start.unwrap_or([0.0, 0.5 * params.l]);
+        let mut x_K = start[1];
+        let mut out = Vec::new();
+        let mut t0 = None;
+        for (lineno, line) in lines {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            let num = |i: usize, name: &str| -> Result<f64, ConfigError> {
+                let cell = cells.get(i).copied().unwrap_or("");
+                match cell.parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    _ => Err(bad(format!(
+                        "line {}, column {name}: not a finite number: {cell:?}",
+                        lineno + 1
+                    ))),
+                }
+            };
+            let (tk, v_S, v_K) = (num(it, "t")?, num(is, "v_S")?, num(ik, "v_K")?);
+            let t_first = *t0.get_or_insert(tk);
+            let expected = t_first + out.len() as f64 * ts;
+            if (tk - expected).abs() > 1e-6 {
+                return Err(bad(format!(
+                    "line {}: t = {tk} s, expected {expected} s (one row per period of {ts} s)",
+                    lineno + 1
+                )));
+            }
+            if v_S.abs() > c.v_S_max || v_K.abs() > c.v_K_max {
+                return Err(bad(format!(
+                    "line {}: v_S = {v_S}, v_K = {v_K} m/s exceed controller.v_S_max = {}, \
+                     controller.v_K_max = {}",
+                    lineno + 1,
+                    c.v_S_max,
+                    c.v_K_max
+                )));
+            }
+            x_K += ts * v_K;
+            if !(-1e-9..=params.l + 1e-9).contains(&x_K) {
+                return Err(bad(format!(
+                    "line {}: the commands take the cage to x_K = {x_K} m, off the beam [0, {}]",
+                    lineno + 1,
+                    params.l
+                )));
+            }
+            out.push([v_S, v_K]);
+        }
+        if out.is_empty() {
+            return Err(bad("no command rows".into()));
+        }
+        Ok(out)
     }
 
     /// Validates everything that does not need a trajectory build.
@@ -884,6 +984,10 @@ impl DaemonConfig {
         };
         let bind = self.addr("udp.bind", &self.udp.bind)?;
         let peer = self.addr("udp.peer", &self.udp.peer)?;
+        let commands = match self.trajectory.source {
+            TrajSource::Commands => Some(self.commands(&params)?),
+            _ => None,
+        };
         Ok(Prepared {
             params,
             ctrl,
@@ -892,6 +996,7 @@ impl DaemonConfig {
             observer_delay,
             bind,
             peer,
+            commands,
         })
     }
 }

@@ -145,6 +145,9 @@ impl Daemon {
             .map_err(|e| e.to_string())?;
         let full_state = p.ctrl.observer == rf_control::ObserverKind::State;
         let mut engine = Engine::new(ctrl, cfg.safety);
+        if let Some(c) = &p.commands {
+            engine.set_commands(c.clone())?;
+        }
         if cfg.run.autostart {
             engine.start();
         }

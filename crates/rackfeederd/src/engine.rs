@@ -229,6 +229,8 @@ pub struct Engine {
     reason: StopReason,
     counters: EngineCounters,
     misses: MissWindow,
+    /// Open-loop commands per sample instead of the controller's.
+    commands: Option<Vec<[f64; 2]>>,
 }
 
 /// Deadline misses counted over a sliding window of periods, in 16 buckets
@@ -321,7 +323,25 @@ impl Engine {
             reason: StopReason::None,
             counters: EngineCounters::default(),
             misses: MissWindow::new((safety.deadline_miss_window_s / cfg.ts).round() as u64),
+            commands: None,
         }
+    }
+
+    /// Plays `commands` \[v_S, v_K\] open loop, one per cycle, instead of
+    /// the controller's (an identification experiment); the run ends after
+    /// the last. Call before the run (it keeps the vector: no allocation in
+    /// the cycle). Errors if there are more commands than reference samples.
+    pub fn set_commands(&mut self, commands: Vec<[f64; 2]>) -> Result<(), String> {
+        let samples = self.ctrl.controller().samples();
+        if commands.is_empty() || commands.len() > samples {
+            return Err(format!(
+                "{} open-loop commands for a reference of {samples} samples",
+                commands.len()
+            ));
+        }
+        self.n = commands.len();
+        self.commands = Some(commands);
+        Ok(())
     }
 
     pub fn state(&self) -> RunState {
@@ -506,7 +526,13 @@ impl Engine {
             let k = self.k;
             k_out = k as i64;
             let mut good = false;
-            if let Some(m) = meas {
+            if let Some(c) = &self.commands {
+                // Open loop: the command of this sample, given a usable frame.
+                if meas.is_some() {
+                    [v_S, v_K] = c[k];
+                    good = true;
+                }
+            } else if let Some(m) = meas {
                 match self.ctrl.cycle(k, &m) {
                     Ok(c) => {
                         v_S = c.v_S;

@@ -163,3 +163,31 @@ fn udp_cycles_allocate_nothing_even_with_faults() {
     assert_eq!(rep.out_of_limit_commands, 0);
     assert_eq!(rep.non_finite_commands, 0);
 }
+
+#[test]
+fn open_loop_command_cycles_allocate_nothing() {
+    let dir = tmpdir("noalloc-commands");
+    let mut csv = String::from("t,v_S,v_K\n");
+    for k in 0..400 {
+        let v = if k < 200 { 0.1 } else { 0.0 };
+        csv.push_str(&format!("{},{v},{}\n", k as f64 * 0.003, -v / 2.0));
+    }
+    std::fs::write(dir.join("cmds.csv"), csv).unwrap();
+    let cfg = config(
+        "[trajectory]\nsource = \"commands\"\ncsv = \"cmds.csv\"\n\
+         [sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n",
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
+    let (_, allocs) = count_allocations(|| {
+        let mut t = 0u64;
+        for _ in 0..600 {
+            t += 3_000_000;
+            d.cycle(t, 1000, 0);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in 600 open-loop cycles");
+    assert_eq!(d.engine.state(), RunState::Done);
+    assert_eq!(d.engine.counters().bad_cycles, 0);
+}
