@@ -229,8 +229,10 @@ def test_daemon_telemetry_matches_rf_simulate(daemon: Path, tmp_path: Path) -> N
         ("x_K", sim.x_K), ("y_S", sim.y_S), ("v_1", sim.v_1), ("y_Kd", sim.y_Kd),
     ]:  # fmt: skip
         np.testing.assert_array_equal(tel[col][:n], ref, err_msg=col)
-    assert np.isfinite(tel["v_1_hat"][:n]).all() and np.isnan(tel["v_1_hat"][n:]).all()
-    assert np.max(np.abs(tel["y_S_hat"][:n] - tel["y_S"][:n])) < 5e-3
+    # The estimate is there in every cycle, also after the move (the estimator
+    # follows the machine outside a run).
+    assert np.isfinite(tel["v_1_hat"]).all()
+    assert np.max(np.abs(tel["y_S_hat"] - tel["y_S"])) < 5e-3
     # The identification reader takes the same file.
     log = rf.read_log(tmp_path / "telemetry.csv")
     np.testing.assert_array_equal(log.v_1_gauge, tel["v_1"])

@@ -231,6 +231,9 @@ pub struct Engine {
     misses: MissWindow,
     /// Open-loop commands per sample instead of the controller's.
     commands: Option<Vec<[f64; 2]>>,
+    /// The estimator has seen every cycle's frame and command since it
+    /// (re)started: a run may start from its estimate.
+    tracking: bool,
 }
 
 /// Deadline misses counted over a sliding window of periods, in 16 buckets
@@ -324,6 +327,7 @@ impl Engine {
             counters: EngineCounters::default(),
             misses: MissWindow::new((safety.deadline_miss_window_s / cfg.ts).round() as u64),
             commands: None,
+            tracking: true,
         }
     }
 
@@ -373,9 +377,16 @@ impl Engine {
             self.k = 0;
             self.consecutive_bad = 0;
             self.reason = StopReason::None;
-            // The estimator only runs with the controller: start it afresh
-            // (at rest, from the next frame) together with the warm start.
-            self.ctrl.reset();
+            // The estimator runs in every cycle with a usable frame; if it
+            // has seen them all it keeps its estimate (incl. the input
+            // disturbance), else it starts afresh (at rest, from the next
+            // frame). The MPC's warm start restarts either way.
+            if self.tracking {
+                self.ctrl.restart_controller();
+            } else {
+                self.ctrl.reset();
+                self.tracking = true;
+            }
             true
         } else {
             false
@@ -445,10 +456,11 @@ impl Engine {
     /// [`Engine::can_swap`] and the trajectory length matches. The new
     /// loop's estimator starts afresh from the next measurement.
     pub fn swap_controller(&mut self, new: Box<ControlLoop>) -> Box<ControlLoop> {
-        if !self.can_swap() || new.controller().samples() != self.n {
+        if !self.can_swap() || new.controller().samples() != self.ctrl.controller().samples() {
             return new;
         }
         self.counters.param_swaps += 1;
+        self.tracking = true; // a fresh estimator, started by the next frame
         self.l = new.controller().params().l;
         std::mem::replace(&mut self.ctrl, new)
     }
@@ -522,6 +534,8 @@ impl Engine {
         let (mut v_S, mut v_K) = (0.0, 0.0);
 
         let stopping = self.state == RunState::Stopping;
+        // Set when the controller ran (its cycle updates the estimator).
+        let mut estimated = false;
         if self.state == RunState::Running {
             let k = self.k;
             k_out = k as i64;
@@ -533,6 +547,7 @@ impl Engine {
                     good = true;
                 }
             } else if let Some(m) = meas {
+                estimated = true;
                 match self.ctrl.cycle(k, &m) {
                     Ok(c) => {
                         v_S = c.v_S;
@@ -547,6 +562,9 @@ impl Engine {
                         good = true;
                     }
                     Err(_) => {
+                        // The frame may have reached the estimator, the
+                        // command did not: start it afresh next run.
+                        self.tracking = false;
                         fl |= flags::CONTROL;
                         self.counters.control_errors += 1;
                     }
@@ -592,6 +610,17 @@ impl Engine {
             self.counters.limited += 1;
         }
         self.last = (s, kz);
+        // Outside the controller's cycles the estimator still follows the
+        // machine, with the command just sent.
+        if !estimated {
+            match &meas {
+                Some(m) if self.ctrl.observe(m, (s, kz)).is_ok() => {
+                    let e = self.ctrl.last_estimate();
+                    est = [e.y_S, e.v_1, e.y_S_dot, e.v_1_dot];
+                }
+                _ => self.tracking = false,
+            }
+        }
         Output {
             v_S: s,
             v_K: kz,

@@ -175,3 +175,65 @@ fn deadline_misses_count_over_a_sliding_window() {
     let whole = "[safety]\nmax_deadline_misses = 2\ndeadline_miss_window_s = 0.0\n";
     assert_eq!(first_stop(whole, 4000, spaced), Some(599));
 }
+
+/// The modal Kalman observer on an idle engine follows a beam that still
+/// oscillates (10 mm tip deflection released at rest), and a run started
+/// afterwards begins from that estimate instead of "at rest at the
+/// measurement": the first run cycle's v̇_1 estimate is close to the truth.
+#[test]
+fn the_estimator_follows_the_machine_between_runs() {
+    use rf_model::plant::Plant;
+    use rf_model::truth::{DeflectionShape, TruthConfig, TruthPlant};
+    let dir = tmpdir("tracking");
+    let cfg = config(
+        &first_move_toml(
+            "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
+             [run]\nautostart = false\n",
+        ),
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let engine = |_: ()| {
+        let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
+        Engine::new(ctrl, cfg.safety)
+    };
+    let frame = |plant: &TruthPlant| {
+        let s = plant.state();
+        Reading {
+            meas: Some(rf_control::Input::Sensors(rf_control::SensorFrame {
+                y_S: s.y_S,
+                x_K: s.x_K,
+                v_1: plant.gauge_deflection(),
+            })),
+            actual: [f64::NAN; 4],
+            flags: 0,
+        }
+    };
+    let modes = TruthConfig {
+        modes: 3,
+        ..TruthConfig::default()
+    };
+    let mut plant = TruthPlant::new(p.params, modes, 0.0, p.traj.x[0][0]).unwrap();
+    plant
+        .set_tip_deflection(0.01, DeflectionShape::StaticTipLoad)
+        .unwrap();
+    let mut tracked = engine(());
+    let mut fresh = engine(());
+    for _ in 0..400 {
+        let o = tracked.step(&frame(&plant), 0);
+        assert_eq!(tracked.state(), RunState::Idle);
+        assert_eq!((o.v_S, o.v_K), (0.0, 0.0));
+        plant.step(o.v_S, o.v_K, 0.003).unwrap();
+    }
+    let truth = plant.state().v_1_dot;
+    assert!(truth.abs() > 0.02, "the beam still moves: {truth} m/s");
+    assert!(tracked.start() && fresh.start());
+    let r = frame(&plant);
+    let est_tracked = tracked.step(&r, 0).est[3];
+    let est_fresh = fresh.step(&r, 0).est[3];
+    let (e_tracked, e_fresh) = ((est_tracked - truth).abs(), (est_fresh - truth).abs());
+    assert!(
+        e_tracked < 0.2 * truth.abs() && e_tracked < 0.2 * e_fresh,
+        "v_1_dot: truth {truth}, tracked {est_tracked}, fresh {est_fresh}"
+    );
+}

@@ -92,8 +92,11 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
         max_dev > 0.0 && max_dev < 5e-3,
         "|y_S_hat - y_S| <= {max_dev}"
     );
-    // After the move (stopping, done) the controller does not run: NaN.
-    assert!(recs[n..].iter().all(|r| r.y_S_hat.is_nan()));
+    // After the move (stopping, done) the controller does not run, the
+    // estimator still follows the machine.
+    assert!(recs[n..]
+        .iter()
+        .all(|r| (r.y_S_hat - r.y_S).abs() < 5e-3 && r.v_1_dot_hat.is_finite()));
 }
 
 #[test]

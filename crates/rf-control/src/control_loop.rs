@@ -104,9 +104,29 @@ impl ControlLoop {
         }
     }
 
-    /// One cycle at sample k.
-    pub fn cycle(&mut self, k: usize, input: &Input) -> Result<Command, ControlError> {
-        let (state, offset) = match (&mut self.est, input) {
+    /// Restarts only the MPC's warm start and keeps the estimate, for an
+    /// estimator that has been fed every cycle by [`ControlLoop::observe`].
+    pub fn restart_controller(&mut self) {
+        self.ctrl.reset();
+    }
+
+    /// The estimator alone, for cycles in which the controller does not run
+    /// (idle, stopping, open-loop commands): updates it with `input` and
+    /// records `applied`, the commands sent this cycle \[m/s\], so that a
+    /// run can start from a converged estimate. Allocation-free.
+    pub fn observe(&mut self, input: &Input, applied: (f64, f64)) -> Result<(), ControlError> {
+        let (state, _) = self.estimate(input)?;
+        self.last_estimate = state;
+        match &mut self.est {
+            Estimator::Kalman(kf) => kf.record_input(applied.0, applied.1),
+            Estimator::Modal(kf) => kf.record_input(applied.0, applied.1),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn estimate(&mut self, input: &Input) -> Result<(StateMeasurement, f64), ControlError> {
+        Ok(match (&mut self.est, input) {
             (Estimator::State, Input::State(s)) => (*s, 0.0),
             (Estimator::FiniteDifference(fd), Input::Sensors(m)) => (fd.update(m), 0.0),
             (Estimator::Kalman(kf), Input::Sensors(m)) => {
@@ -124,7 +144,12 @@ impl ControlLoop {
                     rule: "'state' needs the full state; 'none'/'kalman' need sensor frames",
                 })
             }
-        };
+        })
+    }
+
+    /// One cycle at sample k.
+    pub fn cycle(&mut self, k: usize, input: &Input) -> Result<Command, ControlError> {
+        let (state, offset) = self.estimate(input)?;
         self.last_estimate = state;
         let mut cmd = self.ctrl.cycle(k, &state)?;
         let cfg = self.ctrl.config();
