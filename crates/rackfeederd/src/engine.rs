@@ -231,8 +231,8 @@ pub struct Engine {
     misses: MissWindow,
     /// Open-loop commands per sample instead of the controller's.
     commands: Option<Vec<[f64; 2]>>,
-    /// The estimator has seen every cycle's frame and command since it
-    /// (re)started: a run may start from its estimate.
+    /// The estimator has followed every cycle (a frame, or a time update
+    /// without one) since it (re)started: a run may start from its estimate.
     tracking: bool,
 }
 
@@ -612,14 +612,17 @@ impl Engine {
         self.last = (s, kz);
         // Outside the controller's cycles the estimator still follows the
         // machine, with the command just sent.
+        // A cycle without a usable frame only advances the estimator.
         if !estimated {
-            match &meas {
-                Some(m) if self.ctrl.observe(m, (s, kz)).is_ok() => {
-                    let e = self.ctrl.last_estimate();
-                    est = [e.y_S, e.v_1, e.y_S_dot, e.v_1_dot];
-                }
-                _ => self.tracking = false,
+            let kept = match &meas {
+                Some(m) => self.ctrl.observe(m, (s, kz)).is_ok(),
+                None => matches!(self.ctrl.coast((s, kz)), Ok(true)),
+            };
+            if kept && meas.is_some() {
+                let e = self.ctrl.last_estimate();
+                est = [e.y_S, e.v_1, e.y_S_dot, e.v_1_dot];
             }
+            self.tracking &= kept;
         }
         Output {
             v_S: s,

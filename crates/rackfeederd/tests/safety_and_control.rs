@@ -237,3 +237,75 @@ fn the_estimator_follows_the_machine_between_runs() {
         "v_1_dot: truth {truth}, tracked {est_tracked}, fresh {est_fresh}"
     );
 }
+
+/// Dropped frames within the budget: the estimator coasts through them
+/// (time update with the held command) and stays in step with the machine.
+/// The first paper move on the truth plant with every 4th frame lost: the
+/// velocity estimates stay as close to the truth as without losses, and the
+/// tracking error too.
+#[test]
+fn the_estimator_coasts_through_dropped_frames() {
+    // The modal filter on the N = 3 plant, the one-mode filter on N = 1.
+    coast_through_dropped_frames("kalman_modal", 3);
+    coast_through_dropped_frames("kalman", 1);
+}
+
+fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
+    use rf_model::plant::Plant;
+    use rf_model::truth::{TruthConfig, TruthPlant};
+    let dir = tmpdir(&format!("coast-{observer}"));
+    let cfg = config(
+        &first_move_toml(&format!(
+            "[controller]\nobserver = \"{observer}\"\ncage_inertia = \"energy\"\n\
+             horizon = 50\neta = 0.5\n[safety]\nmax_bad_cycles = 3\n"
+        )),
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let run_with = |drop_every: usize| {
+        let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
+        let mut e = Engine::new(ctrl, cfg.safety);
+        e.start();
+        let modes = TruthConfig {
+            modes: n_modes,
+            ..TruthConfig::default()
+        };
+        let mut plant = TruthPlant::new(p.params, modes, 0.0, p.traj.x[0][0]).unwrap();
+        let (mut worst_speed_err, mut worst_e_y) = (0.0f64, 0.0f64);
+        for i in 0..p.traj.len() {
+            let s = plant.state();
+            let lost = drop_every > 0 && i % drop_every == drop_every - 1;
+            let r = Reading {
+                meas: (!lost).then_some(rf_control::Input::Sensors(rf_control::SensorFrame {
+                    y_S: s.y_S,
+                    x_K: s.x_K,
+                    v_1: plant.gauge_deflection(),
+                })),
+                actual: [f64::NAN; 4],
+                flags: 0,
+            };
+            let o = e.step(&r, 0);
+            if !lost {
+                worst_speed_err = worst_speed_err.max((o.est[2] - s.y_S_dot).abs());
+            }
+            worst_e_y = worst_e_y.max((p.traj.y[i][0] - s.y_K).abs());
+            plant.step(o.v_S, o.v_K, 0.003).unwrap();
+        }
+        assert_eq!(
+            e.state(),
+            RunState::Stopping,
+            "{:?} {:?}",
+            e.stop_reason(),
+            e.counters()
+        );
+        (worst_speed_err, worst_e_y)
+    };
+    let (speed_clean, e_y_clean) = run_with(0);
+    let (speed_lossy, e_y_lossy) = run_with(4);
+    eprintln!(
+        "{observer}: max |y_S_dot_hat - y_S_dot|: {speed_clean:.2e} clean, {speed_lossy:.2e} with losses; \
+         max |e_y| {e_y_clean:.2e} / {e_y_lossy:.2e} m"
+    );
+    assert!(speed_lossy < 2.0 * speed_clean + 1e-3);
+    assert!(e_y_lossy < 1.5 * e_y_clean);
+}

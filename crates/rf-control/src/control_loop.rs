@@ -125,6 +125,28 @@ impl ControlLoop {
         Ok(())
     }
 
+    /// A cycle without a usable frame: the Kalman observers' time update
+    /// alone, with `applied`, the commands sent this cycle, recorded, so the
+    /// estimate stays in step with the machine (a skipped cycle would
+    /// otherwise leave it one sample behind for good). Returns `false` for
+    /// the finite-difference estimator, which cannot bridge a gap (it then
+    /// differences over two samples once). Allocation-free.
+    pub fn coast(&mut self, applied: (f64, f64)) -> Result<bool, ControlError> {
+        match &mut self.est {
+            Estimator::Kalman(kf) => {
+                kf.coast()?;
+                kf.record_input(applied.0, applied.1);
+            }
+            Estimator::Modal(kf) => {
+                kf.coast();
+                kf.record_input(applied.0, applied.1);
+            }
+            Estimator::State => {}
+            Estimator::FiniteDifference(_) => return Ok(false),
+        }
+        Ok(true)
+    }
+
     fn estimate(&mut self, input: &Input) -> Result<(StateMeasurement, f64), ControlError> {
         Ok(match (&mut self.est, input) {
             (Estimator::State, Input::State(s)) => (*s, 0.0),

@@ -209,6 +209,31 @@ impl ModalKalmanObserver {
         self.inputs.record(v_S, v_K);
     }
 
+    /// Predicts z from k−D−1 to k−D with the input applied at k−D−1.
+    fn time_update(&mut self) {
+        let (t, n) = (&self.tuning, OBS_MODES);
+        let (u_S, _) = self.inputs.get(self.delay);
+        let m = self.model(self.vertical.x_K());
+        self.z = m.f * self.z + m.g * u_S;
+        let mut q = Z::zeros();
+        q[n + 1] = (t.q_y_S_ddot * self.ts).powi(2);
+        q[n + 2] = (t.q_v_1_ddot * self.ts).powi(2);
+        for i in 1..n {
+            q[n + 2 + i] = (t.q_higher_modes * self.ts).powi(2);
+        }
+        q[NP] = t.q_d.powi(2) * self.ts;
+        self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);
+    }
+
+    /// A cycle without a measurement: the time update alone (see
+    /// [`KalmanObserver::coast`](crate::KalmanObserver::coast)).
+    pub fn coast(&mut self) {
+        if self.started {
+            self.time_update();
+            self.vertical.coast(self.inputs.get(self.delay).1);
+        }
+    }
+
     /// One cycle: `meas` was taken `delay` samples ago; returns the present
     /// state with the first mode only.
     pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
@@ -228,17 +253,7 @@ impl ModalKalmanObserver {
             self.cov = PZ::from_diagonal(&d);
             self.started = true;
         } else {
-            let (u_S, _) = self.inputs.get(self.delay);
-            let m = self.model(self.vertical.x_K());
-            self.z = m.f * self.z + m.g * u_S;
-            let mut q = Z::zeros();
-            q[n + 1] = (t.q_y_S_ddot * self.ts).powi(2);
-            q[n + 2] = (t.q_v_1_ddot * self.ts).powi(2);
-            for i in 1..n {
-                q[n + 2 + i] = (t.q_higher_modes * self.ts).powi(2);
-            }
-            q[NP] = t.q_d.powi(2) * self.ts;
-            self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);
+            self.time_update();
         }
         self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
         let mut h = SMatrix::<f64, 2, NZ>::zeros();

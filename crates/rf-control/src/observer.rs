@@ -279,13 +279,41 @@ impl KalmanObserver {
         Ok((f, g))
     }
 
+    /// Predicts z from k−D−1 to k−D with the input applied at k−D−1.
+    fn time_update(&mut self) -> Result<(), ControlError> {
+        let (t, ts) = (&self.tuning, self.ts);
+        let (u_S, _) = self.inputs.get(self.delay);
+        let (f, g) = self.models(self.vertical.x_K())?;
+        self.z = f * self.z + g * u_S;
+        let q = P5::from_diagonal(&Z::new(
+            0.0,
+            0.0,
+            (t.q_y_S_ddot * ts).powi(2),
+            (t.q_v_1_ddot * ts).powi(2),
+            t.q_d.powi(2) * ts,
+        ));
+        self.cov = f * self.cov * f.transpose() + q;
+        Ok(())
+    }
+
+    /// A cycle without a measurement (a dropped or rejected frame): the time
+    /// update alone, so that the filter stays in step with the machine.
+    /// Call [`record_input`](Self::record_input) with the commands applied.
+    /// No effect before the first measurement.
+    pub fn coast(&mut self) -> Result<(), ControlError> {
+        if self.started {
+            self.time_update()?;
+            self.vertical.coast(self.inputs.get(self.delay).1);
+        }
+        Ok(())
+    }
+
     /// One cycle: `meas` was taken `delay` samples ago; returns the estimate
     /// of the present state. Call [`record_input`](Self::record_input) with
     /// the commands applied after the cycle.
     pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
         meas.check()?;
-        let t = &self.tuning;
-        let ts = self.ts;
+        let t = self.tuning;
         if !self.started {
             // Start at rest at the first measurement, with the measurement
             // uncertainty on the positions and a generous one elsewhere.
@@ -294,18 +322,7 @@ impl KalmanObserver {
                 P5::from_diagonal(&Z::new(t.r_y_S.powi(2), t.r_v_1.powi(2), 1e-4, 1e-4, 1e-4));
             self.started = true;
         } else {
-            // Predict from k−D−1 to k−D with the input applied at k−D−1.
-            let (u_S, _) = self.inputs.get(self.delay);
-            let (f, g) = self.models(self.vertical.x_K())?;
-            self.z = f * self.z + g * u_S;
-            let q = P5::from_diagonal(&Z::new(
-                0.0,
-                0.0,
-                (t.q_y_S_ddot * ts).powi(2),
-                (t.q_v_1_ddot * ts).powi(2),
-                t.q_d.powi(2) * ts,
-            ));
-            self.cov = f * self.cov * f.transpose() + q;
+            self.time_update()?;
         }
         self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
         // Update with y = [y_S, v_1] (rows 0 and 1 of z).
@@ -406,13 +423,22 @@ impl VerticalKalman {
         self.a * x + self.b * u
     }
 
-    /// Predicts with the previously applied command `u_prev` (not on the
-    /// first call, which initialises at rest) and updates with `x_K`.
-    pub fn step(&mut self, x_K: f64, u_prev: f64) {
+    /// The time update alone (a cycle without a measurement): predicts
+    /// with the previously applied command `u_prev`. No effect before the
+    /// first measurement.
+    pub fn coast(&mut self, u_prev: f64) {
         if self.started {
             self.x = self.a * self.x + self.b * u_prev;
             self.cov = self.a * self.cov * self.a.transpose()
                 + Matrix2::from_diagonal(&Vector2::new(0.0, self.q));
+        }
+    }
+
+    /// Predicts with the previously applied command `u_prev` (not on the
+    /// first call, which initialises at rest) and updates with `x_K`.
+    pub fn step(&mut self, x_K: f64, u_prev: f64) {
+        if self.started {
+            self.coast(u_prev);
         } else {
             self.x = Vector2::new(x_K, 0.0);
             self.cov = Matrix2::from_diagonal(&Vector2::new(self.r, 1e-4));
