@@ -666,8 +666,14 @@ impl DaemonConfig {
         Ok(cfg)
     }
 
-    /// The trajectory sampled at t_s.
-    pub fn trajectory(&self, params: &Params) -> Result<Trajectory, ConfigError> {
+    /// The trajectory sampled at t_s. For source = "commands" it rests at
+    /// `start` for as many samples as there are `commands` (read from the
+    /// file if not given).
+    pub fn trajectory(
+        &self,
+        params: &Params,
+        commands: Option<&[[f64; 2]]>,
+    ) -> Result<Trajectory, ConfigError> {
         let t = &self.trajectory;
         let ts = self.ts();
         let limits = match t.limits {
@@ -716,7 +722,10 @@ impl DaemonConfig {
                 })?
             }
             TrajSource::Commands => {
-                let n = self.commands(params)?.len();
+                let n = match commands {
+                    Some(c) => c.len(),
+                    None => self.commands(params)?.len(),
+                };
                 let start = t.start.unwrap_or([0.0, 0.5 * params.l]);
                 let rest = rf_traj::Dwell::from(n as f64 * ts);
                 rf_traj::plan_moves(&[start], &limits, rest, ts).map_err(|e| {
@@ -952,7 +961,11 @@ impl DaemonConfig {
         self.validate_scalars()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
-        let traj = self.trajectory(&params)?;
+        let commands = match self.trajectory.source {
+            TrajSource::Commands => Some(self.commands(&params)?),
+            _ => None,
+        };
+        let traj = self.trajectory(&params, commands.as_deref())?;
         let plant_params = match &self.sim.plant_params {
             None => None,
             Some(t) => Some(params_from_table(t, &self.base_dir).map_err(|mut e| {
@@ -984,10 +997,6 @@ impl DaemonConfig {
         };
         let bind = self.addr("udp.bind", &self.udp.bind)?;
         let peer = self.addr("udp.peer", &self.udp.peer)?;
-        let commands = match self.trajectory.source {
-            TrajSource::Commands => Some(self.commands(&params)?),
-            _ => None,
-        };
         Ok(Prepared {
             params,
             ctrl,
