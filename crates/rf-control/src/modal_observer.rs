@@ -21,7 +21,7 @@
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::observer::{
-    measurement_update, InputHistory, KalmanTuning, SensorFrame, VerticalKalman, MAX_DELAY,
+    check_settings, measurement_update, InputHistory, KalmanTuning, SensorFrame, VerticalKalman,
 };
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
@@ -141,14 +141,7 @@ impl ModalKalmanObserver {
         tuning: KalmanTuning,
         delay: usize,
     ) -> Result<Self, ControlError> {
-        tuning.validate()?;
-        if delay > MAX_DELAY {
-            return Err(ControlError::InvalidConfig {
-                field: "delay_steps",
-                value: delay as f64,
-                rule: "<= 16 samples for the observer's delay compensation",
-            });
-        }
+        check_settings(&tuning, delay)?;
         let vertical = VerticalKalman::new(&p, ts, &tuning)?;
         let plant = TruthPlant::new(
             p,

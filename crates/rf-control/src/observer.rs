@@ -224,6 +224,20 @@ pub struct KalmanObserver {
     started: bool,
 }
 
+/// The checks both Kalman observers make at construction: every noise level
+/// finite and > 0, the delay within [`MAX_DELAY`].
+pub(crate) fn check_settings(tuning: &KalmanTuning, delay: usize) -> Result<(), ControlError> {
+    tuning.validate()?;
+    if delay > MAX_DELAY {
+        return Err(ControlError::InvalidConfig {
+            field: "delay_steps",
+            value: delay as f64,
+            rule: "<= 16 samples for the observer's delay compensation",
+        });
+    }
+    Ok(())
+}
+
 impl KalmanObserver {
     /// A filter for the design parameters `p`, sampling time `ts` and a
     /// measurement delay of `delay` samples (<= [`MAX_DELAY`]).
@@ -235,14 +249,7 @@ impl KalmanObserver {
         tuning: KalmanTuning,
         delay: usize,
     ) -> Result<Self, ControlError> {
-        tuning.validate()?;
-        if delay > MAX_DELAY {
-            return Err(ControlError::InvalidConfig {
-                field: "delay_steps",
-                value: delay as f64,
-                rule: "<= 16 samples for the observer's delay compensation",
-            });
-        }
+        check_settings(&tuning, delay)?;
         Ok(KalmanObserver {
             p,
             ts,
