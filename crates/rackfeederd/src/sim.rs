@@ -21,7 +21,7 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 use rf_control::{Input, ObserverKind, PlantKind, SensorConfig, SensorFrame, StateMeasurement};
 use rf_model::plant::{DesignPlant, Plant, PlantState};
-use rf_model::sensors::{SensorConfig as RigSensorConfig, SensorInput, Sensors as RigSensors};
+use rf_model::sensors::{SensorInput, Sensors as RigSensors};
 use rf_model::truth::TruthPlant;
 use rf_model::Params;
 
@@ -179,15 +179,9 @@ impl SimPlant {
                 delay: sim.delay_steps,
             }
         } else {
-            let mut cfg = if sim.rig_noise {
-                RigSensorConfig::default()
-            } else {
-                RigSensorConfig::ideal(sim.delay_steps)
-            };
-            cfg.delay_steps = sim.delay_steps;
-            cfg.seed = sim.seed;
             SensorPath::Rig(
-                RigSensors::new(cfg, &plant.rig_input(), t0).map_err(|e| e.to_string())?,
+                RigSensors::new(sim.rig_sensor_config(), &plant.rig_input(), t0)
+                    .map_err(|e| e.to_string())?,
             )
         };
         Ok(SimPlant {

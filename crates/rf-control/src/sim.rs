@@ -140,6 +140,22 @@ impl Default for SimConfig {
     }
 }
 
+impl SimConfig {
+    /// The rig sensors of this run (the Kalman and finite-difference
+    /// observers): the documented noise with `rig_noise`, else ideal, with
+    /// this run's delay and seed.
+    pub fn rig_sensor_config(&self) -> RigSensorConfig {
+        let mut cfg = if self.rig_noise {
+            RigSensorConfig::default()
+        } else {
+            RigSensorConfig::ideal(self.delay_steps)
+        };
+        cfg.delay_steps = self.delay_steps;
+        cfg.seed = self.seed;
+        cfg
+    }
+}
+
 /// Recorded signals of a run (one entry per sample) and its metrics.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Default)]
@@ -310,14 +326,11 @@ fn run<P: Plant>(
             delay_steps: sim.delay_steps,
         }
     } else {
-        let mut cfg = if sim.rig_noise {
-            RigSensorConfig::default()
-        } else {
-            RigSensorConfig::ideal(sim.delay_steps)
-        };
-        cfg.delay_steps = sim.delay_steps;
-        cfg.seed = sim.seed;
-        SensorPath::Rig(RigSensors::new(cfg, &rig_input(plant), traj.t[0])?)
+        SensorPath::Rig(RigSensors::new(
+            sim.rig_sensor_config(),
+            &rig_input(plant),
+            traj.t[0],
+        )?)
     };
     let mut r = SimResult {
         t: Vec::with_capacity(n),
