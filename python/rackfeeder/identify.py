@@ -252,12 +252,7 @@ def _least_squares(
     with absolute step ``step`` (parametrise x to be O(1)). Returns (x, r, J)."""
 
     def jac(x: FloatArray) -> FloatArray:
-        cols = []
-        for i in range(x.size):
-            e = np.zeros_like(x)
-            e[i] = step
-            cols.append((fun(x + e) - fun(x - e)) / (2 * step))
-        return np.column_stack(cols)
+        return _jacobian(fun, x, step)
 
     x = np.asarray(x0, dtype=np.float64).copy()
     r = fun(x)
