@@ -2,6 +2,9 @@
 
 // ---- mpc-core: fixtures and flop counts of the MPC-step benchmarks ----
 
+#[path = "../crates/mpc-core/tests/common/two_mass.rs"]
+mod two_mass;
+
 pub mod mpc {
     //! Fixtures of `benches/mpc_step.rs` and `benches/latency_budget.rs`:
     //! an n = 4 prediction model (a velocity-driven carriage with one elastic
@@ -20,22 +23,9 @@ pub mod mpc {
     /// sees new matrices).
     pub const VARIANTS: usize = 8;
 
-    /// Euler discretisation (42) of the κ-scheduled test plant.
-    pub fn plant(kappa: f64, ts: f64) -> (Matrix4<f64>, Vector4<f64>) {
-        let t1 = 0.05;
-        let w = 2.0 * std::f64::consts::PI * (3.0 - kappa);
-        let zeta = 0.02;
-        let alpha = 0.5 + 0.5 * kappa;
-        #[rustfmt::skip]
-        let ac = Matrix4::new(
-            0.0, 0.0, 1.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-            0.0, 0.0, -1.0 / t1, 0.0,
-            0.0, -w * w, alpha / t1, -2.0 * zeta * w,
-        );
-        let bc = Vector4::new(0.0, 0.0, 1.0 / t1, -alpha / t1);
-        (Matrix4::identity() + ac * ts, bc * ts)
-    }
+    /// Euler discretisation (42) of the κ-scheduled test plant (mpc-core's
+    /// test fixture, the same file).
+    pub use super::two_mass::two_mass as plant;
 
     /// One benchmark case.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
