@@ -17,6 +17,34 @@ fn short_move_toml(port: u16, extra: &str) -> String {
     )
 }
 
+/// Runs the daemon (real time, no SCHED_FIFO) against the plant-simulator
+/// peer serving `plant` with `faults` injected, until both are done.
+fn with_peer(
+    cfg: &rackfeederd::DaemonConfig,
+    p: &rackfeederd::config::Prepared,
+    plant: SimPlant,
+    faults: Vec<Fault>,
+) -> (Summary, PeerReport) {
+    let (bind, daemon) = (p.peer, p.bind);
+    let peer = std::thread::spawn(move || {
+        rackfeederd::peer::run(PeerConfig {
+            bind,
+            daemon,
+            plant,
+            ts: 0.003,
+            v_S_max: 3.0,
+            v_K_max: 2.5,
+            faults,
+            idle_timeout: Duration::from_millis(400),
+            max_duration: Duration::from_secs(30),
+        })
+        .unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(20));
+    let s = run(cfg, &no_rt()).unwrap();
+    (s, peer.join().unwrap())
+}
+
 fn hil(
     name: &str,
     port: u16,
@@ -42,24 +70,7 @@ fn hil(
         p.ctrl.ts,
     )
     .unwrap();
-    let (bind, daemon) = (p.peer, p.bind);
-    let peer = std::thread::spawn(move || {
-        rackfeederd::peer::run(PeerConfig {
-            bind,
-            daemon,
-            plant,
-            ts: 0.003,
-            v_S_max: 3.0,
-            v_K_max: 2.5,
-            faults,
-            idle_timeout: Duration::from_millis(400),
-            max_duration: Duration::from_secs(30),
-        })
-        .unwrap()
-    });
-    std::thread::sleep(Duration::from_millis(20));
-    let s = run(&cfg, &no_rt()).unwrap();
-    let rep = peer.join().unwrap();
+    let (s, rep) = with_peer(&cfg, &p, plant, faults);
     // Whatever happened: every command finite and within the limits.
     assert!(s.all_commands_finite);
     assert!(s.max_abs_v_S <= 3.0 && s.max_abs_v_K <= 2.5);
@@ -132,24 +143,7 @@ fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
     )
     .unwrap();
     assert!(!plant.full_state());
-    let (bind, daemon) = (p.peer, p.bind);
-    let peer = std::thread::spawn(move || {
-        rackfeederd::peer::run(PeerConfig {
-            bind,
-            daemon,
-            plant,
-            ts: 0.003,
-            v_S_max: 3.0,
-            v_K_max: 2.5,
-            faults: vec![],
-            idle_timeout: Duration::from_millis(400),
-            max_duration: Duration::from_secs(30),
-        })
-        .unwrap()
-    });
-    std::thread::sleep(Duration::from_millis(20));
-    let s = run(&cfg, &no_rt()).unwrap();
-    let rep = peer.join().unwrap();
+    let (s, rep) = with_peer(&cfg, &p, plant, vec![]);
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
     assert_eq!(
