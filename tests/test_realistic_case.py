@@ -8,7 +8,15 @@ import pytest
 import rackfeeder as rf
 
 P = rf.Params.lab_rig()
-MISMATCH = P.replace(m_K=1.25 * P.m_K, T_1y=1.1 * P.T_1y, E=0.95 * P.E, T_1x=1.1 * P.T_1x)
+
+
+def _corner(m_K: float, E: float, T_1y: float) -> rf.Params:
+    """lab_rig with m_K, E, T_1y scaled by these factors and T_1x +10 %."""
+    return P.replace(m_K=m_K * P.m_K, E=E * P.E, T_1y=T_1y * P.T_1y, T_1x=1.1 * P.T_1x)
+
+
+#: The issue's plant: m_K +25 %, E -5 %, T_1y +10 %, T_1x +10 %.
+MISMATCH = _corner(1.25, 0.95, 1.1)
 PLANT = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
 
 
@@ -80,10 +88,6 @@ def test_the_papers_tuning_is_not_robust_to_the_mismatch(paper):
 
 #: A tuning robust over the whole mismatch box (longer horizon, more regularisation).
 ROBUST = modal(50, 0.5, mu=1e-5, reference="blended")
-
-
-def _corner(m_K: float, E: float, T_1y: float) -> rf.Params:
-    return P.replace(m_K=m_K * P.m_K, E=E * P.E, T_1y=T_1y * P.T_1y, T_1x=1.1 * P.T_1x)
 
 
 def test_the_robust_tuning_stays_bounded_over_the_mismatch_box(paper):
