@@ -148,6 +148,17 @@ impl PyPlant {
     fn kappa_or_present(&self, kappa: Option<f64>) -> f64 {
         kappa.unwrap_or_else(|| self.truth().state().x_K / self.truth().length())
     }
+
+    /// `which` frequencies of the truth plant at `kappa` as a numpy array.
+    fn frequency_array<'py>(
+        &self,
+        py: Python<'py>,
+        kappa: Option<f64>,
+        which: fn(&TruthPlant, f64) -> Result<Vec<f64>, rf_model::ModelError>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = which(self.truth(), self.kappa_or_present(kappa)).map_err(model_err)?;
+        Ok(PyArray1::from_vec(py, f))
+    }
 }
 
 #[pymethods]
@@ -302,11 +313,7 @@ impl PyPlant {
         py: Python<'py>,
         kappa: Option<f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self
-            .truth()
-            .frequencies(self.kappa_or_present(kappa))
-            .map_err(model_err)?;
-        Ok(PyArray1::from_vec(py, f))
+        self.frequency_array(py, kappa, TruthPlant::frequencies)
     }
 
     /// The first `modes` bending frequencies [Hz] with a free carriage.
@@ -316,11 +323,7 @@ impl PyPlant {
         py: Python<'py>,
         kappa: Option<f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self
-            .truth()
-            .frequencies_free(self.kappa_or_present(kappa))
-            .map_err(model_err)?;
-        Ok(PyArray1::from_vec(py, f))
+        self.frequency_array(py, kappa, TruthPlant::frequencies_free)
     }
 
     /// The assembled beam matrices at `kappa`: a dict with M_yy (float),
