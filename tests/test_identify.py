@@ -296,6 +296,9 @@ def test_designs_respect_the_limits_and_the_beam() -> None:
     assert 40 < d.duration() < 90
     with pytest.raises(ValueError, match="off the beam"):
         ex.Design((ex.Steps("x", amplitude=0.5, hold=4.0),), nominal=NOMINAL).compile(0.1)
+    for bad in (math.nan, -0.1, NOMINAL.l + 0.1):
+        with pytest.raises(ValueError, match="x_K0"):
+            ex.standard_design(NOMINAL).compile(bad)
 
 
 def test_concatenated_runs_and_an_unmodelled_drive_is_flagged() -> None:

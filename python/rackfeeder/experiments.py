@@ -133,6 +133,10 @@ class Design:
         p, lim, ts = self.nominal, self.limits, self.ts
         out: list[Compiled] = []
         x = float(x_K0)
+        if not (math.isfinite(x) and 0.0 <= x <= p.l):
+            raise ValueError(
+                f"x_K0 = {x_K0} m: the starting cage height must lie on the beam [0, {p.l}]"
+            )
         for i, seg in enumerate(self.segments):
             c = _compile(seg, p, lim, ts, x)
             x_path = x + ts * np.cumsum(c.v_K)
