@@ -7,7 +7,7 @@
 //! takes no lock and never blocks.
 
 use crate::config::SafetySection;
-use rf_control::{ControlLoop, Input, SensorFrame, StateMeasurement};
+use rf_control::{ControlLoop, Input, Measurement, StateMeasurement};
 
 /// Fault / event bits of one cycle (the telemetry's `flags` column).
 pub mod flags {
@@ -176,22 +176,23 @@ impl Reading {
         match self.meas {
             None => [f64::NAN; 6],
             Some(Input::State(m)) => m.to_array(),
-            Some(Input::Sensors(f)) => [f.y_S, f.v_1, f64::NAN, f64::NAN, f.x_K, f64::NAN],
+            Some(Input::Sensors(f)) => [f.y_S, f.v_1_gauge, f64::NAN, f64::NAN, f.x_K, f64::NAN],
         }
     }
 }
 
 /// The controller's input from the six values of a sensor frame
 /// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\]: the full state, or (`full_state` false)
-/// the rig's sensors y_S, x_K and the gauge in the v_1 field.
-pub fn input_from_values(v: [f64; 6], full_state: bool) -> Input {
+/// the rig's sensors y_S, x_K and the gauge in the v_1 field, taken at `t` \[s\].
+pub fn input_from_values(v: [f64; 6], t: f64, full_state: bool) -> Input {
     if full_state {
         Input::State(StateMeasurement::from_array(v))
     } else {
-        Input::Sensors(SensorFrame {
+        Input::Sensors(Measurement {
             y_S: v[0],
             x_K: v[4],
-            v_1: v[1],
+            v_1_gauge: v[1],
+            t,
         })
     }
 }
@@ -478,10 +479,10 @@ impl Engine {
                     && m.v_1_dot.abs() <= s.max_deflection_rate,
             ),
             Input::Sensors(f) => (
-                f.y_S.is_finite() && f.x_K.is_finite() && f.v_1.is_finite(),
+                f.y_S.is_finite() && f.x_K.is_finite() && f.v_1_gauge.is_finite(),
                 (0.0..=self.l).contains(&f.x_K)
                     && (s.y_min..=s.y_max).contains(&f.y_S)
-                    && f.v_1.abs() <= s.max_deflection,
+                    && f.v_1_gauge.abs() <= s.max_deflection,
             ),
         };
         if !finite {

@@ -140,7 +140,9 @@ impl UdpBackend {
                     let (y_S, v_1, x_K) = (v[0], v[1], v[4]);
                     let c2 = rf_model::matrices::ritz_at_cage((x_K / self.l).clamp(0.0, 1.0));
                     actual = [y_S, v_1, y_S + c2 * v_1, x_K];
-                    meas = Some(input_from_values(v, self.full_state));
+                    // The peer's time stamp is its plant time.
+                    let t = f.timestamp_ns as f64 * 1e-9;
+                    meas = Some(input_from_values(v, t, self.full_state));
                 }
             }
         }

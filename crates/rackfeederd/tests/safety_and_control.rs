@@ -200,10 +200,11 @@ fn the_estimator_follows_the_machine_between_runs() {
     let frame = |plant: &TruthPlant| {
         let s = plant.state();
         Reading {
-            meas: Some(rf_control::Input::Sensors(rf_control::SensorFrame {
+            meas: Some(rf_control::Input::Sensors(rf_control::Measurement {
                 y_S: s.y_S,
                 x_K: s.x_K,
-                v_1: plant.gauge_deflection(),
+                v_1_gauge: plant.gauge_deflection(),
+                t: 0.0,
             })),
             actual: [f64::NAN; 4],
             flags: 0,
@@ -276,10 +277,11 @@ fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
             let s = plant.state();
             let lost = drop_every > 0 && i % drop_every == drop_every - 1;
             let r = Reading {
-                meas: (!lost).then_some(rf_control::Input::Sensors(rf_control::SensorFrame {
+                meas: (!lost).then_some(rf_control::Input::Sensors(rf_control::Measurement {
                     y_S: s.y_S,
                     x_K: s.x_K,
-                    v_1: plant.gauge_deflection(),
+                    v_1_gauge: plant.gauge_deflection(),
+                    t: 0.0,
                 })),
                 actual: [f64::NAN; 4],
                 flags: 0,

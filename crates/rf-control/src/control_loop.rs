@@ -6,7 +6,7 @@ use crate::config::ControllerConfig;
 use crate::controller::{Command, Controller, StateMeasurement};
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
-use crate::observer::{FiniteDifference, KalmanObserver, ObserverKind, SensorFrame};
+use crate::observer::{FiniteDifference, KalmanObserver, Measurement, ObserverKind};
 use rf_model::Params;
 use rf_traj::Trajectory;
 
@@ -24,7 +24,7 @@ pub enum Input {
     /// The full state (only with [`ObserverKind::State`]).
     State(StateMeasurement),
     /// The rig's sensors (positions and gauge deflection).
-    Sensors(SensorFrame),
+    Sensors(Measurement),
 }
 
 /// Controller plus estimator for one trajectory.

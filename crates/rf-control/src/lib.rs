@@ -13,6 +13,8 @@
 //! - [`control_loop`]: estimator + controller, the cycle the daemon runs.
 //! - [`sim`]: closed-loop simulation against a plant, with sensors, delay
 //!   and the Fig. 8 disturbance.
+//! - [`sim_io`]: the plant side of a simulated loop (plant, sensor chain,
+//!   payload change, sample and hold), shared with the daemon's sim backend.
 //! - [`metrics`]: the figures of a run.
 
 #![allow(non_snake_case)]
@@ -26,14 +28,16 @@ pub mod modal_observer;
 pub mod observer;
 pub mod reference;
 pub mod sim;
+pub mod sim_io;
 
 pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
 pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
 pub use metrics::Metrics;
-pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
+pub use observer::{KalmanObserver, KalmanTuning, Measurement, ObserverKind};
 pub use sim::{
     simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
     SimResult,
 };
+pub use sim_io::{PayloadSchedule, Sample, SimIo, SimModel};

@@ -21,10 +21,12 @@
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::observer::{
-    check_settings, measurement_update, InputHistory, KalmanTuning, SensorFrame, VerticalKalman,
+    check_measurement, check_settings, measurement_update, InputHistory, KalmanTuning,
+    VerticalKalman,
 };
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
+use rf_model::sensors::Measurement;
 use rf_model::truth::{TruthConfig, TruthPlant};
 use rf_model::Params;
 
@@ -229,14 +231,14 @@ impl ModalKalmanObserver {
 
     /// One cycle: `meas` was taken `delay` samples ago; returns the present
     /// state with the first mode only.
-    pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
-        meas.check()?;
+    pub fn update(&mut self, meas: &Measurement) -> Result<StateMeasurement, ControlError> {
+        check_measurement(meas)?;
         let t = self.tuning;
         let n = OBS_MODES;
         if !self.started {
             self.z = Z::zeros();
             self.z[0] = meas.y_S;
-            self.z[1] = meas.v_1;
+            self.z[1] = meas.v_1_gauge;
             let mut d = Z::repeat(1e-4);
             d[0] = t.r_y_S.powi(2);
             d[1] = t.r_v_1.powi(2);
@@ -258,7 +260,7 @@ impl ModalKalmanObserver {
             t.r_y_S.powi(2),
             t.r_v_1.powi(2),
         ));
-        let y = nalgebra::Vector2::new(meas.y_S, meas.v_1);
+        let y = nalgebra::Vector2::new(meas.y_S, meas.v_1_gauge);
         measurement_update(&mut self.z, &mut self.cov, &h, &r, &y)?;
 
         // Delay compensation over the inputs applied at k−D … k−1.

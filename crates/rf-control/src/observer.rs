@@ -34,6 +34,7 @@ use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::reference::discrete_model;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+pub use rf_model::sensors::Measurement;
 use rf_model::Params;
 
 /// The largest measurement delay that can be compensated \[samples\].
@@ -157,28 +158,14 @@ impl KalmanTuning {
     }
 }
 
-/// One measurement of the rig's sensors.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SensorFrame {
-    /// Carriage position \[m\].
-    pub y_S: f64,
-    /// Cage height \[m\].
-    pub x_K: f64,
-    /// Strain-gauge deflection (equivalent tip deflection of φ₁) \[m\].
-    pub v_1: f64,
-}
-
-impl SensorFrame {
-    /// Checks that every value is finite.
-    pub fn check(&self) -> Result<(), ControlError> {
-        for (field, value) in [("y_S", self.y_S), ("x_K", self.x_K), ("v_1", self.v_1)] {
-            if !value.is_finite() {
-                return Err(ControlError::NonFiniteMeasurement { field, value });
-            }
+/// Checks that every value of a rig measurement is finite.
+pub(crate) fn check_measurement(m: &Measurement) -> Result<(), ControlError> {
+    for (field, value) in [("y_S", m.y_S), ("x_K", m.x_K), ("v_1_gauge", m.v_1_gauge)] {
+        if !value.is_finite() {
+            return Err(ControlError::NonFiniteMeasurement { field, value });
         }
-        Ok(())
     }
+    Ok(())
 }
 
 /// The Kalman measurement update of `z`, `cov` with two measurements `y`
@@ -318,13 +305,13 @@ impl KalmanObserver {
     /// One cycle: `meas` was taken `delay` samples ago; returns the estimate
     /// of the present state. Call [`record_input`](Self::record_input) with
     /// the commands applied after the cycle.
-    pub fn update(&mut self, meas: &SensorFrame) -> Result<StateMeasurement, ControlError> {
-        meas.check()?;
+    pub fn update(&mut self, meas: &Measurement) -> Result<StateMeasurement, ControlError> {
+        check_measurement(meas)?;
         let t = self.tuning;
         if !self.started {
             // Start at rest at the first measurement, with the measurement
             // uncertainty on the positions and a generous one elsewhere.
-            self.z = Z::new(meas.y_S, meas.v_1, 0.0, 0.0, 0.0);
+            self.z = Z::new(meas.y_S, meas.v_1_gauge, 0.0, 0.0, 0.0);
             self.cov =
                 P5::from_diagonal(&Z::new(t.r_y_S.powi(2), t.r_v_1.powi(2), 1e-4, 1e-4, 1e-4));
             self.started = true;
@@ -340,7 +327,7 @@ impl KalmanObserver {
             &mut self.cov,
             &h,
             &r,
-            &Vector2::new(meas.y_S, meas.v_1),
+            &Vector2::new(meas.y_S, meas.v_1_gauge),
         )?;
 
         // Delay compensation: predict over the inputs applied at k−D … k−1.
@@ -462,7 +449,7 @@ impl VerticalKalman {
 /// Backward finite differences of measured positions (no delay compensation).
 #[derive(Debug, Clone, Default)]
 pub struct FiniteDifference {
-    last: Option<SensorFrame>,
+    last: Option<Measurement>,
     ts: f64,
 }
 
@@ -478,14 +465,14 @@ impl FiniteDifference {
     }
 
     /// The state from this and the previous measurement.
-    pub fn update(&mut self, m: &SensorFrame) -> StateMeasurement {
+    pub fn update(&mut self, m: &Measurement) -> StateMeasurement {
         let prev = self.last.unwrap_or(*m);
         self.last = Some(*m);
         StateMeasurement {
             y_S: m.y_S,
-            v_1: m.v_1,
+            v_1: m.v_1_gauge,
             y_S_dot: (m.y_S - prev.y_S) / self.ts,
-            v_1_dot: (m.v_1 - prev.v_1) / self.ts,
+            v_1_dot: (m.v_1_gauge - prev.v_1_gauge) / self.ts,
             x_K: m.x_K,
             x_K_dot: (m.x_K - prev.x_K) / self.ts,
         }

@@ -6,7 +6,7 @@ use alloc_counter::{count_allocations, CountingAlloc};
 use rf_control::modal_observer::ModalKalmanObserver;
 use rf_control::{
     ControlLoop, ControllerConfig, Discretization, Input, KalmanObserver, KalmanTuning,
-    ObserverKind, SensorFrame,
+    Measurement, ObserverKind,
 };
 use rf_model::plant::{DesignPlant, Plant};
 use rf_model::truth::{TruthConfig, TruthPlant};
@@ -40,14 +40,15 @@ fn kalman_tracks_the_present_state_through_a_delay() {
             delay,
         )
         .unwrap();
-        let mut line: VecDeque<SensorFrame> = VecDeque::new();
+        let mut line: VecDeque<Measurement> = VecDeque::new();
         let mut worst = [0.0f64; 4];
         for k in 0..2000 {
             let s = plant.state();
-            line.push_back(SensorFrame {
+            line.push_back(Measurement {
                 y_S: s.y_S,
                 x_K: s.x_K,
-                v_1: s.v_1,
+                v_1_gauge: s.v_1,
+                t: 0.0,
             });
             let seen = if line.len() > delay {
                 line.pop_front().unwrap()
@@ -96,10 +97,11 @@ fn modal_kalman_separates_the_first_mode_on_the_truth_plant() {
         let gauge = plant.gauge_deflection();
         let s = plant.state();
         let est = obs
-            .update(&SensorFrame {
+            .update(&Measurement {
                 y_S: s.y_S,
                 x_K: s.x_K,
-                v_1: gauge,
+                v_1_gauge: gauge,
+                t: 0.0,
             })
             .unwrap();
         if k > 300 {
@@ -139,10 +141,11 @@ fn control_loop_cycles_allocate_nothing_with_every_observer() {
                 let input = if observer == ObserverKind::State {
                     Input::State(rf_control::StateMeasurement::from_plant(&s))
                 } else {
-                    Input::Sensors(SensorFrame {
+                    Input::Sensors(Measurement {
                         y_S: s.y_S,
                         x_K: s.x_K,
-                        v_1: s.v_1,
+                        v_1_gauge: s.v_1,
+                        t: 0.0,
                     })
                 };
                 let c = lp.cycle(k, &input).unwrap();
@@ -189,10 +192,11 @@ fn observer_rejects_bad_input() {
     )
     .unwrap();
     let e = kf
-        .update(&SensorFrame {
+        .update(&Measurement {
             y_S: f64::NAN,
             x_K: 0.5,
-            v_1: 0.0,
+            v_1_gauge: 0.0,
+            t: 0.0,
         })
         .unwrap_err();
     assert!(e.to_string().contains("y_S"));
@@ -215,10 +219,11 @@ fn reset_makes_a_restarted_loop_behave_like_a_new_one() {
                 let c = lp
                     .cycle(
                         k,
-                        &Input::Sensors(SensorFrame {
+                        &Input::Sensors(Measurement {
                             y_S: s.y_S,
                             x_K: s.x_K,
-                            v_1: s.v_1,
+                            v_1_gauge: s.v_1,
+                            t: 0.0,
                         }),
                     )
                     .unwrap();

@@ -1,5 +1,9 @@
-//! The rig's sensors, with documented, configurable noise and delay, and
-//! [`SensedPlant`]: a [`TruthPlant`] sampled by them at a fixed t_s.
+//! The sensor chain: noise, quantisation and a measurement delay, in one
+//! implementation used by every simulation (`rf_control::simulate`, the
+//! daemon's sim backend, [`SensedPlant`] behind `rf.Plant`).
+//!
+//! Two sets of channels share it:
+//! - [`Sensors`], the rig's sensors:
 //!
 //! | channel | what | default noise σ | default quantum |
 //! |---|---|---|---|
@@ -7,20 +11,25 @@
 //! | `x_K` | cage height (motor encoder) | 5 µm | 10 µm |
 //! | `v_1_gauge` | strain gauges at the beam foot, as the equivalent tip deflection of φ₁: v″(0)/φ₁″(0) | 20 µm | none |
 //!
-//! A sample is `quantise(true + σ·n)`, n ~ N(0, 1) from a seeded Pcg64
-//! (deterministic for a seed), quantise(u) = q·round(u/q) (q = 0: none).
-//! Switching the noise off leaves the quantisation (set the quanta to 0 for
+//! - [`StateSensors`], the full state \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\] as
+//!   six channels (a controller fed the measured state).
+//!
+//! A sample of a channel is `quantise(true + σ·n)`, n ~ N(0, 1) from a
+//! seeded Pcg64 (deterministic for a seed; one draw per channel with σ > 0,
+//! in channel order), quantise(u) = q·round(u/q) (q = 0: none). Switching
+//! the rig's noise off leaves the quantisation (set the quanta to 0 for
 //! ideal sensors). The quantisation adds q²/12 to the error variance
 //! (10 µm: 2.9 µm rms), so the carriage channel's total error is
-//! √(5² + 2.9²) ≈ 5.8 µm rms. Velocities are not measured.
+//! √(5² + 2.9²) ≈ 5.8 µm rms. The rig measures no velocities.
 //!
-//! Delay: the measurement returned at sample k was taken at sample
-//! k − `delay_steps` (a preallocated ring buffer; `t` in the
-//! [`Measurement`] is the time it was taken). Before `delay_steps` samples
-//! exist the oldest sample (the one taken at reset) is returned.
+//! Delay ([`DelayLine`]): the measurement returned at sample k was taken at
+//! sample k − `delay_steps` (a ring buffer allocated once). Before
+//! `delay_steps` samples exist the oldest one is returned: for [`Sensors`]
+//! the sample taken at reset (`t` in the [`Measurement`] is the time it was
+//! taken), for [`StateSensors`] the first sample.
 
 use crate::error::ModelError;
-use crate::plant::Plant;
+use crate::plant::{Plant, PlantState};
 use crate::truth::TruthPlant;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -121,7 +130,7 @@ impl SensorConfig {
     }
 }
 
-/// The true values the sensors look at.
+/// The true values the rig's sensors look at.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorInput {
     /// Carriage position y_S \[m\].
@@ -133,17 +142,24 @@ pub struct SensorInput {
 }
 
 impl SensorInput {
+    /// What the rig's sensors look at on a plant in state `s` whose strain
+    /// gauge reads `v_1_gauge` (the design plant: its v_1; the truth plant:
+    /// [`TruthPlant::gauge_deflection`]).
+    pub fn new(s: &PlantState, v_1_gauge: f64) -> Self {
+        SensorInput {
+            y_S: s.y_S,
+            x_K: s.x_K,
+            v_1_gauge,
+        }
+    }
+
     /// What the sensors of the rig look at on a truth plant.
     pub fn from_truth(plant: &TruthPlant) -> Self {
-        SensorInput {
-            y_S: plant.state().y_S,
-            x_K: plant.state().x_K,
-            v_1_gauge: plant.gauge_deflection(),
-        }
+        Self::new(&plant.state(), plant.gauge_deflection())
     }
 }
 
-/// One (noisy, quantised, delayed) measurement.
+/// One (noisy, quantised, delayed) measurement of the rig's sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Measurement {
     /// Carriage position \[m\].
@@ -156,21 +172,103 @@ pub struct Measurement {
     pub t: f64,
 }
 
-/// The sensors: noise, quantisation and a delay ring buffer (allocated once).
+/// Seeded Gaussian noise and quantisation, channel by channel.
+#[derive(Debug, Clone)]
+struct Noise {
+    rng: Pcg64,
+    seed: u64,
+    on: bool,
+}
+
+impl Noise {
+    fn new(seed: u64, on: bool) -> Self {
+        Noise {
+            rng: Pcg64::seed_from_u64(seed),
+            seed,
+            on,
+        }
+    }
+
+    fn reseed(&mut self) {
+        self.rng = Pcg64::seed_from_u64(self.seed);
+    }
+
+    /// quantise(v + σ·n): one draw if the noise is on and σ > 0.
+    fn channel(&mut self, v: f64, c: ChannelNoise) -> f64 {
+        let mut u = v;
+        if self.on && c.sigma > 0.0 {
+            let n: f64 = StandardNormal.sample(&mut self.rng);
+            u += c.sigma * n;
+        }
+        if c.quantum > 0.0 {
+            (u / c.quantum).round() * c.quantum
+        } else {
+            u
+        }
+    }
+}
+
+/// A measurement delay of `delay_steps` samples: a ring of
+/// `delay_steps + 1` slots, allocated once. Until it is filled (by
+/// [`DelayLine::fill`], else by the first [`DelayLine::push`]) every slot
+/// holds the same sample.
+#[derive(Debug, Clone)]
+pub struct DelayLine<T: Copy> {
+    ring: Vec<T>,
+    head: usize,
+    filled: bool,
+}
+
+impl<T: Copy + Default> DelayLine<T> {
+    /// An empty line delaying by `delay_steps` samples.
+    pub fn new(delay_steps: usize) -> Self {
+        DelayLine {
+            ring: vec![T::default(); delay_steps + 1],
+            head: 0,
+            filled: false,
+        }
+    }
+}
+
+impl<T: Copy> DelayLine<T> {
+    /// The delay in samples.
+    pub fn delay_steps(&self) -> usize {
+        self.ring.len() - 1
+    }
+
+    /// Every slot holds `m` (the oldest sample is `m`).
+    pub fn fill(&mut self, m: T) {
+        for slot in self.ring.iter_mut() {
+            *slot = m;
+        }
+        self.head = 0;
+        self.filled = true;
+    }
+
+    /// Stores `m` (taken now) and returns the sample taken `delay_steps`
+    /// pushes ago (the oldest one while fewer exist). Allocation-free.
+    pub fn push(&mut self, m: T) -> T {
+        if !self.filled {
+            self.fill(m);
+        }
+        let cap = self.ring.len();
+        self.head = (self.head + 1) % cap;
+        self.ring[self.head] = m;
+        self.oldest()
+    }
+
+    /// The sample due now (without storing a new one).
+    pub fn oldest(&self) -> T {
+        self.ring[(self.head + 1) % self.ring.len()]
+    }
+}
+
+/// The rig's sensors: noise, quantisation and a delay line.
 #[derive(Debug, Clone)]
 pub struct Sensors {
     cfg: SensorConfig,
-    rng: Pcg64,
-    ring: Vec<Measurement>,
-    head: usize,
-}
-
-fn quantise(u: f64, q: f64) -> f64 {
-    if q > 0.0 {
-        (u / q).round() * q
-    } else {
-        u
-    }
+    noise: Noise,
+    line: DelayLine<Measurement>,
 }
 
 impl Sensors {
@@ -179,9 +277,8 @@ impl Sensors {
         cfg.validate()?;
         let mut s = Sensors {
             cfg,
-            rng: Pcg64::seed_from_u64(cfg.seed),
-            ring: vec![Measurement::default(); cfg.delay_steps + 1],
-            head: 0,
+            noise: Noise::new(cfg.seed, cfg.noise),
+            line: DelayLine::new(cfg.delay_steps),
         };
         s.reset(first, t);
         Ok(s)
@@ -195,29 +292,16 @@ impl Sensors {
     /// Re-seeds the noise and fills the whole delay line with one sample of
     /// `input` taken at `t`.
     pub fn reset(&mut self, input: &SensorInput, t: f64) {
-        self.rng = Pcg64::seed_from_u64(self.cfg.seed);
+        self.noise.reseed();
         let m = self.take(input, t);
-        for slot in self.ring.iter_mut() {
-            *slot = m;
-        }
-        self.head = 0;
-    }
-
-    fn channel(&mut self, v: f64, c: ChannelNoise) -> f64 {
-        let noise = if self.cfg.noise && c.sigma > 0.0 {
-            let n: f64 = StandardNormal.sample(&mut self.rng);
-            c.sigma * n
-        } else {
-            0.0
-        };
-        quantise(v + noise, c.quantum)
+        self.line.fill(m);
     }
 
     fn take(&mut self, input: &SensorInput, t: f64) -> Measurement {
         Measurement {
-            y_S: self.channel(input.y_S, self.cfg.carriage),
-            x_K: self.channel(input.x_K, self.cfg.cage),
-            v_1_gauge: self.channel(input.v_1_gauge, self.cfg.gauge),
+            y_S: self.noise.channel(input.y_S, self.cfg.carriage),
+            x_K: self.noise.channel(input.x_K, self.cfg.cage),
+            v_1_gauge: self.noise.channel(input.v_1_gauge, self.cfg.gauge),
             t,
         }
     }
@@ -226,16 +310,46 @@ impl Sensors {
     /// available now: the one taken `delay_steps` samples ago.
     pub fn sample(&mut self, input: &SensorInput, t: f64) -> Measurement {
         let m = self.take(input, t);
-        let cap = self.ring.len();
-        self.head = (self.head + 1) % cap;
-        self.ring[self.head] = m;
-        self.latest()
+        self.line.push(m)
     }
 
     /// The measurement available now (without taking a new sample).
     pub fn latest(&self) -> Measurement {
-        let cap = self.ring.len();
-        self.ring[(self.head + 1) % cap]
+        self.line.oldest()
+    }
+}
+
+/// The full state measured as six channels \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\]
+/// (the field order of [`PlantState`] without y_K), each with its own noise
+/// and quantum, then delayed. The noise is always on (σ = 0 switches a
+/// channel's off).
+#[derive(Debug, Clone)]
+pub struct StateSensors {
+    channels: [ChannelNoise; 6],
+    noise: Noise,
+    line: DelayLine<[f64; 6]>,
+}
+
+impl StateSensors {
+    /// Six channels with the given noise (validated by the caller's
+    /// settings), a delay of `delay_steps` samples and the noise seed.
+    pub fn new(channels: [ChannelNoise; 6], delay_steps: usize, seed: u64) -> Self {
+        StateSensors {
+            channels,
+            noise: Noise::new(seed, true),
+            line: DelayLine::new(delay_steps),
+        }
+    }
+
+    /// Samples the state `s` and returns the values due now, in channel
+    /// order. Allocation-free.
+    pub fn sample(&mut self, s: &PlantState) -> [f64; 6] {
+        let truth = [s.y_S, s.v_1, s.y_S_dot, s.v_1_dot, s.x_K, s.x_K_dot];
+        let mut m = [0.0; 6];
+        for ((o, v), c) in m.iter_mut().zip(truth).zip(self.channels) {
+            *o = self.noise.channel(v, c);
+        }
+        self.line.push(m)
     }
 }
 
