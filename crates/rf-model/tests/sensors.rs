@@ -186,3 +186,84 @@ fn sampling_and_stepping_allocate_nothing() {
     });
     assert_eq!(n, 0);
 }
+
+/// The full-state chain against an independent reference: per sample one
+/// N(0, σ) draw of a Pcg64 per channel with σ > 0 in channel order
+/// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\], quantisation, then a FIFO of
+/// `delay_steps` samples that repeats the first sample until it is full.
+#[test]
+fn state_sensors_match_a_fifo_of_gaussian_draws_in_channel_order() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    use rf_model::plant::PlantState;
+    use rf_model::sensors::{DelayLine, StateSensors};
+    use std::collections::VecDeque;
+
+    let sigma = [5e-6, 20e-6, 1e-3, 0.0, 5e-6, 1e-3];
+    let quantum = [10e-6, 0.0, 0.0, 1e-4, 10e-6, 0.0];
+    let channels = std::array::from_fn(|i| ChannelNoise {
+        sigma: sigma[i],
+        quantum: quantum[i],
+    });
+    for delay in [0, 1, 3] {
+        let mut chain = StateSensors::new(channels, delay, 42);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(42);
+        let mut fifo: VecDeque<[f64; 6]> = VecDeque::new();
+        for k in 0..200 {
+            let u = input(k);
+            let s = PlantState {
+                y_S: u.y_S,
+                v_1: u.v_1_gauge,
+                y_S_dot: 0.3 * (k as f64 * 1e-3).cos(),
+                v_1_dot: -1e-3 * k as f64,
+                x_K: u.x_K,
+                x_K_dot: 0.01,
+                y_K: f64::NAN,
+            };
+            let truth = [s.y_S, s.v_1, s.y_S_dot, s.v_1_dot, s.x_K, s.x_K_dot];
+            let mut want = truth;
+            for i in 0..6 {
+                if sigma[i] > 0.0 {
+                    want[i] += Normal::new(0.0, sigma[i]).unwrap().sample(&mut rng);
+                }
+                if quantum[i] > 0.0 {
+                    want[i] = (want[i] / quantum[i]).round() * quantum[i];
+                }
+            }
+            fifo.push_back(want);
+            let due = if fifo.len() > delay {
+                fifo.pop_front().unwrap()
+            } else {
+                fifo[0]
+            };
+            let got = chain.sample(&s);
+            for i in 0..6 {
+                assert_eq!(got[i].to_bits(), due[i].to_bits(), "d {delay} k {k} ch {i}");
+            }
+        }
+    }
+    // The delay line alone: d = 2 repeats the first value twice.
+    let mut line = DelayLine::<u32>::new(2);
+    let out: Vec<u32> = (1..=5).map(|v| line.push(v)).collect();
+    assert_eq!(out, [1, 1, 1, 2, 3]);
+    assert_eq!(line.delay_steps(), 2);
+}
+
+#[test]
+fn state_sensors_sample_allocation_free() {
+    use rf_model::plant::PlantState;
+    use rf_model::sensors::StateSensors;
+    let c = ChannelNoise {
+        sigma: 1e-5,
+        quantum: 1e-5,
+    };
+    let mut chain = StateSensors::new([c; 6], 4, 1);
+    let s = PlantState::default();
+    chain.sample(&s);
+    let (_, n) = count_allocations(|| {
+        for _ in 0..100 {
+            let _ = chain.sample(&s);
+        }
+    });
+    assert_eq!(n, 0);
+}
