@@ -11,8 +11,8 @@
 //! Everything here runs on a non-real-time thread; it talks to the cycle
 //! only through lock-free rings and atomics.
 
-use crate::daemon::{Request, Shared};
-use crate::engine::{RunState, StopReason};
+use crate::shared::{Request, Shared};
+use crate::state::{RunState, StopReason};
 use rf_control::{ControlLoop, ControllerConfig};
 use rf_traj::Trajectory;
 use serde_json::{json, Value};

@@ -4,12 +4,12 @@
 use crate::config::{BackendKind, DaemonConfig, Prepared};
 use crate::engine::{Engine, EngineCounters, Output, Reading, RunState, StopReason};
 use crate::rt;
+pub use crate::shared::{Request, Shared};
 use crate::sim::SimPlant;
-use crate::stats::Histogram;
 use crate::telemetry::{self, Record};
 use crate::udp::{UdpBackend, UdpCounters};
 use rf_control::ControlLoop;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering::Relaxed};
+use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -45,77 +45,6 @@ impl Backend {
             Backend::Sim(_) => None,
             Backend::Udp(u) => u.local_addr().ok(),
         }
-    }
-}
-
-/// Requests to the real-time thread (from the control socket).
-pub enum Request {
-    Start,
-    Stop,
-    Reset,
-    /// A control loop prepared off the real-time thread with new parameters.
-    Swap(Box<ControlLoop>),
-}
-
-/// Status shared lock-free with other threads (atomics only).
-pub struct Shared {
-    pub state: AtomicU8,
-    pub reason: AtomicU8,
-    pub cycles: AtomicU64,
-    pub k: AtomicU64,
-    pub bad_cycles: AtomicU64,
-    pub non_finite: AtomicU64,
-    pub implausible: AtomicU64,
-    pub control_errors: AtomicU64,
-    pub deadline_misses: AtomicU64,
-    pub limited: AtomicU64,
-    pub telemetry_dropped: AtomicU64,
-    pub param_swaps: AtomicU64,
-    pub params_pending: AtomicU64,
-    pub udp_missing: AtomicU64,
-    pub udp_late: AtomicU64,
-    pub udp_bad_crc: AtomicU64,
-    pub udp_bad_format: AtomicU64,
-    pub udp_out_of_sequence: AtomicU64,
-    pub udp_superseded: AtomicU64,
-    pub udp_foreign: AtomicU64,
-    pub lateness: Histogram,
-    pub compute: Histogram,
-}
-
-impl Shared {
-    pub fn new() -> Self {
-        let z = || AtomicU64::new(0);
-        Shared {
-            state: AtomicU8::new(0),
-            reason: AtomicU8::new(0),
-            cycles: z(),
-            k: z(),
-            bad_cycles: z(),
-            non_finite: z(),
-            implausible: z(),
-            control_errors: z(),
-            deadline_misses: z(),
-            limited: z(),
-            telemetry_dropped: z(),
-            param_swaps: z(),
-            params_pending: z(),
-            udp_missing: z(),
-            udp_late: z(),
-            udp_bad_crc: z(),
-            udp_bad_format: z(),
-            udp_out_of_sequence: z(),
-            udp_superseded: z(),
-            udp_foreign: z(),
-            lateness: Histogram::new(),
-            compute: Histogram::new(),
-        }
-    }
-}
-
-impl Default for Shared {
-    fn default() -> Self {
-        Self::new()
     }
 }
 

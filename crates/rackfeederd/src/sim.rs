@@ -10,7 +10,7 @@
 //! The sensors are the full state with observer "state", the rig's (y_S,
 //! x_K and the strain gauge) with the other observers.
 
-use crate::engine::{flags, Reading};
+use crate::cycle::{flags, Reading};
 use rf_control::{ObserverKind, SensorConfig, SimIo, SimModel};
 use rf_model::plant::{Plant, PlantState};
 use rf_model::Params;

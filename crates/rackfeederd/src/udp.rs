@@ -4,8 +4,7 @@
 //! [`MAX_DATAGRAMS_PER_CYCLE`]), rejects and counts bad frames, keeps the
 //! newest valid one, and sends one command frame. No allocation, no lock.
 
-use crate::engine::input_from_values;
-use crate::engine::{flags, Reading};
+use crate::cycle::{flags, input_from_values, Reading};
 use crate::protocol::{CommandFrame, FrameError, SensorFrame};
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
