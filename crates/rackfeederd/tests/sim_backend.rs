@@ -1,6 +1,8 @@
-//! The sim backend reproduces rf_control::simulate bit for bit: the design
-//! plant with the full-state path, and the truth plant with the rig sensors
-//! and the modal Kalman observer.
+//! The sim backend reproduces rf_control::simulate bit for bit (both run
+//! the plant side `rf_control::SimIo`; the daemon's engine wraps the same
+//! control cycle): the design plant with the full-state path (ideal, noisy
+//! and delayed) and with the rig sensors and the Kalman observer, and the
+//! truth plant with the rig sensors and the modal Kalman observer.
 
 mod common;
 use common::*;
@@ -192,4 +194,20 @@ fn cycle_limit_makes_a_controlled_stop() {
     assert_eq!(recs.last().unwrap().v_S, 0.0);
     assert_eq!(recs.last().unwrap().v_K, 0.0);
     let _ = Duration::ZERO;
+}
+
+#[test]
+fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
+    // The rig's sensors on the design plant (its gauge reads v_1) with
+    // noise and a delay of two samples, the one-mode Kalman observer.
+    let dir = tmpdir("fast-design-kalman");
+    let extra = "[controller]\nobserver = \"kalman\"\n\n[sim]\nrig_noise = true\ndelay_steps = 2\nseed = 5\n";
+    let cfg = config(&first_move_toml(extra), &dir);
+    let p = cfg.prepare().unwrap();
+    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::Kalman);
+    assert!(p.sim.rig_noise && p.sim.delay_steps == 2);
+    let s = run(&cfg, &fast()).unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    compare_with_simulate(&dir, &cfg);
 }
