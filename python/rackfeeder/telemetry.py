@@ -66,7 +66,7 @@ FLAGS = {
     "missing": 1, "late": 2, "bad_crc": 4, "bad_format": 8, "out_of_sequence": 16,
     "non_finite": 32, "implausible": 64, "controller_error": 128, "deadline_miss": 256,
     "saturated": 512, "backend_error": 1024, "limited": 2048, "burst": 4096,
-    "foreign": 8192, "params_swapped": 16384,
+    "foreign": 8192, "params_swapped": 16384, "sequence_reset": 32768,
 }  # fmt: skip
 
 Array = npt.NDArray[Any]

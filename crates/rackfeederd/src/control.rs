@@ -75,17 +75,22 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
     let thread = std::thread::Builder::new()
         .name("rf-control".into())
         .spawn(move || {
-            let mut clients: Vec<(BufReader<UnixStream>, UnixStream)> = Vec::new();
+            let mut clients: Vec<Client> = Vec::new();
             while !stop2.load(Relaxed) {
                 // Drop controllers the cycle has replaced.
                 while ctx.retired.pop().is_ok() {}
                 while let Ok((s, _)) = listener.accept() {
                     let _ = s.set_nonblocking(true);
                     if let Ok(w) = s.try_clone() {
-                        clients.push((BufReader::new(s), w));
+                        clients.push(Client {
+                            r: BufReader::new(s),
+                            w,
+                            line: Vec::new(),
+                            skipping: false,
+                        });
                     }
                 }
-                clients.retain_mut(|(r, w)| serve(r, w, &mut ctx));
+                clients.retain_mut(|c| serve(c, &mut ctx));
                 std::thread::sleep(Duration::from_millis(10));
             }
         })?;
@@ -96,22 +101,59 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
     })
 }
 
-/// Serves the complete lines available; false when the client is gone.
-fn serve(r: &mut BufReader<UnixStream>, w: &mut UnixStream, ctx: &mut ControlContext) -> bool {
+/// Longest request line accepted \[bytes\].
+const MAX_REQUEST_LEN: usize = 64 * 1024;
+
+/// One connected client and the part of a request line read so far.
+struct Client {
+    r: BufReader<UnixStream>,
+    w: UnixStream,
+    line: Vec<u8>,
+    /// The rest of an over-long line is being discarded.
+    skipping: bool,
+}
+
+/// Serves the complete lines available (a line cut by end of input counts
+/// as complete); false when the client is gone. A line that is not UTF-8 or
+/// is longer than [`MAX_REQUEST_LEN`] gets an error reply (the rest of an
+/// over-long line is discarded).
+fn serve(c: &mut Client, ctx: &mut ControlContext) -> bool {
     loop {
-        let mut line = String::new();
-        match r.read_line(&mut line) {
+        match c.r.read_until(b'\n', &mut c.line) {
             Ok(0) => return false,
+            Ok(_) if c.skipping => {
+                c.skipping = false;
+                c.line.clear();
+            }
             Ok(_) => {
-                if !line.ends_with('\n') {
-                    // Partial line: keep it simple, treat as a full request.
-                }
-                let reply = handle(line.trim(), ctx);
-                if writeln!(w, "{reply}").is_err() {
+                let reply = match std::str::from_utf8(&c.line) {
+                    Ok(text) => handle(text.trim(), ctx),
+                    Err(e) => json!({
+                        "ok": false,
+                        "error": format!("request is not UTF-8 (invalid byte at offset {})", e.valid_up_to()),
+                    }),
+                };
+                c.line.clear();
+                if writeln!(c.w, "{reply}").is_err() {
                     return false;
                 }
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return true,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                // Part of a line may have arrived: keep it for the next round.
+                if c.skipping {
+                    c.line.clear();
+                } else if c.line.len() > MAX_REQUEST_LEN {
+                    c.line.clear();
+                    c.skipping = true;
+                    let reply = json!({
+                        "ok": false,
+                        "error": format!("request longer than {MAX_REQUEST_LEN} bytes"),
+                    });
+                    return writeln!(c.w, "{reply}").is_ok();
+                }
+                return true;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(_) => return false,
         }
     }
@@ -149,6 +191,8 @@ pub fn status(s: &Shared) -> Value {
             "udp_bad_crc": s.udp_bad_crc.load(Relaxed),
             "udp_bad_format": s.udp_bad_format.load(Relaxed),
             "udp_out_of_sequence": s.udp_out_of_sequence.load(Relaxed),
+            "udp_peer_restarts": s.udp_restarts.load(Relaxed),
+            "udp_sequence_resyncs": s.udp_resyncs.load(Relaxed),
             "udp_burst_superseded": s.udp_superseded.load(Relaxed),
             "udp_foreign": s.udp_foreign.load(Relaxed),
         },

@@ -36,6 +36,9 @@ pub mod flags {
     pub const FOREIGN: u32 = 1 << 13;
     /// A new controller (parameter set) was swapped in this cycle.
     pub const PARAMS_SWAPPED: u32 = 1 << 14;
+    /// The peer's sequence was taken afresh (a restart frame, or a resync
+    /// after frames that were all out of sequence).
+    pub const SEQUENCE_RESET: u32 = 1 << 15;
 
     /// Bits that make a cycle "bad" (no usable measurement).
     pub const BAD: u32 = MISSING | NON_FINITE | IMPLAUSIBLE | CONTROL;

@@ -267,6 +267,8 @@ impl Daemon {
             s.udp_bad_crc.store(uc.bad_crc, Relaxed);
             s.udp_bad_format.store(uc.bad_format, Relaxed);
             s.udp_out_of_sequence.store(uc.out_of_sequence, Relaxed);
+            s.udp_restarts.store(uc.restarts, Relaxed);
+            s.udp_resyncs.store(uc.resyncs, Relaxed);
             s.udp_superseded.store(uc.superseded, Relaxed);
             s.udp_foreign.store(uc.foreign, Relaxed);
         }
@@ -326,7 +328,7 @@ impl Summary {
              compute time     [us]: p50 {:.1}  p99 {:.1}  max {:.1}\n\
              deadline misses: {}\n\
              faults: bad cycles {} (max consecutive {}), non-finite {}, implausible {}, controller errors {}, limited commands {}\n\
-             udp: missing {}, late {}, bad crc {}, bad format/version {}, out of sequence {}, burst-superseded {}, foreign {}\n\
+             udp: missing {}, late {}, bad crc {}, bad format/version {}, out of sequence {}, peer restarts {}, sequence resyncs {}, burst-superseded {}, foreign {}\n\
              telemetry: {} records written, {} dropped; parameter swaps {}\n\
              commands: max |v_S| {:.4} m/s, max |v_K| {:.4} m/s, all finite: {}",
             self.cycles,
@@ -351,6 +353,8 @@ impl Summary {
             u.bad_crc,
             u.bad_format,
             u.out_of_sequence,
+            u.restarts,
+            u.resyncs,
             u.superseded,
             u.foreign,
             self.telemetry_written,

@@ -3,13 +3,14 @@
 //! protocol, with fault injection.
 //!
 //! Until the first command arrives it sends a sensor frame of the initial
-//! state every period; then, for every valid command frame, it holds the
+//! state every period (flagged `FRAME_RESTART`: a peer that has applied no
+//! command announces the start of its sequence); then, for every valid command frame, it holds the
 //! commands over t_s, and answers with one sensor frame (`ack` = the
 //! command's sequence number) — lockstep with the daemon. It checks every
 //! command it receives (finite, within the limits) and stops by itself
 //! after `idle_timeout` without commands (or `max_duration`).
 
-use crate::protocol::{CommandFrame, SensorFrame};
+use crate::protocol::{CommandFrame, SensorFrame, FRAME_RESTART};
 use crate::sim::SimPlant;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -39,11 +40,21 @@ pub enum FaultKind {
     Burst(u32),
     /// An impossible cage height (x_K = 100 m).
     Impossible,
+    /// This frame's sequence number is 2^64 − 1 (the next ones continue
+    /// the peer's own count).
+    MaxSeq,
+    /// The peer restarts: its sequence starts again at 1 with a restart
+    /// announcement (`FRAME_RESTART`, `ack = 0`) instead of this reply.
+    Restart,
+    /// The peer restarts without announcing it: its sequence starts again
+    /// at 1 with ordinary replies.
+    SilentRestart,
 }
 
 impl Fault {
     /// Parses `KIND@AT[xCOUNT]`, KIND one of drop, nan, crc, version,
-    /// replay, burstN, impossible; e.g. `drop@100x3`, `burst5@300`.
+    /// replay, burstN, impossible, maxseq, restart, silent-restart; e.g.
+    /// `drop@100x3`, `burst5@300`.
     pub fn parse(s: &str) -> Result<Fault, String> {
         let (kind, rest) = s
             .split_once('@')
@@ -63,6 +74,9 @@ impl Fault {
             "version" => FaultKind::Version,
             "replay" => FaultKind::Replay,
             "impossible" => FaultKind::Impossible,
+            "maxseq" => FaultKind::MaxSeq,
+            "restart" => FaultKind::Restart,
+            "silent-restart" => FaultKind::SilentRestart,
             k if k.starts_with("burst") => {
                 let n = k[5..].parse().unwrap_or(4);
                 FaultKind::Burst(n)
@@ -178,6 +192,12 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                     Some(FaultKind::Nan) => f.values[0] = f64::NAN,
                     Some(FaultKind::Impossible) => f.values[4] = 100.0,
                     Some(FaultKind::Burst(n)) => frames = n.max(1),
+                    Some(FaultKind::Restart) => {
+                        seq = 0;
+                        f.ack = 0;
+                        f.flags = FRAME_RESTART;
+                    }
+                    Some(FaultKind::SilentRestart) => seq = 0,
                     Some(FaultKind::Replay) => {
                         if let Some(p) = prev_frame {
                             sock.send_to(&p, cfg.daemon)?;
@@ -189,7 +209,11 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                 }
                 for _ in 0..frames {
                     seq += 1;
-                    f.seq = seq;
+                    f.seq = if fault == Some(FaultKind::MaxSeq) {
+                        u64::MAX
+                    } else {
+                        seq
+                    };
                     let mut b = f.encode();
                     prev_frame = Some(b);
                     match fault {
@@ -214,7 +238,7 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                         timestamp_ns: now_ns(&started),
                         ack: 0,
                         values: s,
-                        flags: 0,
+                        flags: FRAME_RESTART,
                     };
                     let b = f.encode();
                     prev_frame = Some(b);

@@ -16,6 +16,10 @@ pub const KIND_COMMAND: u16 = 2;
 pub const SENSOR_FRAME_LEN: usize = 88;
 /// Size of a command frame in bytes.
 pub const COMMAND_FRAME_LEN: usize = 64;
+/// Sensor-frame flag bit: the sender has (re)started its sequence and has
+/// not applied a command yet (set with `ack = 0`); the receiver takes the
+/// frame's `seq` as the new start of the sequence.
+pub const FRAME_RESTART: u32 = 1;
 
 /// Why a received datagram was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,7 +47,7 @@ pub struct SensorFrame {
     pub ack: u64,
     /// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\], SI units.
     pub values: [f64; 6],
-    /// Sender status bits (0 = ok; reserved).
+    /// Sender status bits: [`FRAME_RESTART`]; the others reserved (0).
     pub flags: u32,
 }
 

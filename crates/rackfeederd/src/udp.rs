@@ -3,14 +3,27 @@
 //! The socket is non-blocking. Each cycle drains what has arrived (at most
 //! [`MAX_DATAGRAMS_PER_CYCLE`]), rejects and counts bad frames, keeps the
 //! newest valid one, and sends one command frame. No allocation, no lock.
+//!
+//! A peer that restarts (its sequence starting again at 1) or a frame with a
+//! sequence number far ahead (up to 2^64 − 1) would lock every later frame
+//! out as out of sequence; two rules take the peer's sequence afresh,
+//! counted and flagged: a frame with [`FRAME_RESTART`] and `ack = 0` (a
+//! restarted peer announcing itself), and, for a peer that does not flag its
+//! restart, [`RESYNC_AFTER_CYCLES`] cycles in a row in which every
+//! well-formed frame was out of sequence.
 
 use crate::cycle::{flags, input_from_values, Reading};
-use crate::protocol::{CommandFrame, FrameError, SensorFrame};
+use crate::protocol::{CommandFrame, FrameError, SensorFrame, FRAME_RESTART};
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
 
 /// Bound on the datagrams read per cycle.
 pub const MAX_DATAGRAMS_PER_CYCLE: usize = 64;
+
+/// Cycles in a row with frames that were all out of sequence after which
+/// the newest of them starts the peer's sequence afresh (fewer than the
+/// default `safety.max_bad_cycles`, so a run survives a resync).
+pub const RESYNC_AFTER_CYCLES: u32 = 3;
 
 /// Frame counters of the UDP backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -26,6 +39,11 @@ pub struct UdpCounters {
     pub bad_format: u64,
     /// Replayed or out-of-order sequence numbers.
     pub out_of_sequence: u64,
+    /// Peer restarts announced by [`FRAME_RESTART`] (sequence taken afresh).
+    pub restarts: u64,
+    /// Sequences taken afresh after [`RESYNC_AFTER_CYCLES`] cycles of
+    /// frames that were all out of sequence.
+    pub resyncs: u64,
     /// Datagrams from a sender other than the peer.
     pub foreign: u64,
     /// Valid frames superseded by a newer one in the same cycle.
@@ -46,6 +64,8 @@ pub struct UdpBackend {
     last_seq: u64,
     used_seq: u64,
     cmd_seq: u64,
+    /// Cycles in a row whose well-formed frames were all out of sequence.
+    stale_cycles: u32,
     counters: UdpCounters,
 }
 
@@ -71,6 +91,7 @@ impl UdpBackend {
             last_seq: 0,
             used_seq: 0,
             cmd_seq: 0,
+            stale_cycles: 0,
             counters: UdpCounters::default(),
         })
     }
@@ -88,6 +109,8 @@ impl UdpBackend {
         let mut buf = [0u8; 256];
         let mut fl = 0u32;
         let mut best: Option<SensorFrame> = None;
+        // The newest out-of-sequence frame of this cycle (a resync candidate).
+        let mut stale: Option<SensorFrame> = None;
         for _ in 0..MAX_DATAGRAMS_PER_CYCLE {
             let (n, from) = match self.sock.recv_from(&mut buf) {
                 Ok(x) => x,
@@ -113,9 +136,20 @@ impl UdpBackend {
                 }
             };
             if frame.seq <= self.last_seq {
-                self.counters.out_of_sequence += 1;
-                fl |= flags::SEQUENCE;
-                continue;
+                if frame.flags & FRAME_RESTART != 0 && frame.ack == 0 {
+                    self.counters.restarts += 1;
+                    fl |= flags::SEQUENCE_RESET;
+                    // Frames of the new sequence kept so far are older.
+                    best = None;
+                    stale = None;
+                } else {
+                    self.counters.out_of_sequence += 1;
+                    fl |= flags::SEQUENCE;
+                    if stale.is_none_or(|s| frame.seq > s.seq) {
+                        stale = Some(frame);
+                    }
+                    continue;
+                }
             }
             self.last_seq = frame.seq;
             self.counters.rx_ok += 1;
@@ -124,6 +158,21 @@ impl UdpBackend {
                 fl |= flags::BURST;
             }
             best = Some(frame);
+        }
+        match (best, stale) {
+            (Some(_), _) => self.stale_cycles = 0,
+            (None, Some(f)) => {
+                self.stale_cycles += 1;
+                if self.stale_cycles >= RESYNC_AFTER_CYCLES {
+                    self.stale_cycles = 0;
+                    self.counters.resyncs += 1;
+                    self.counters.rx_ok += 1;
+                    fl |= flags::SEQUENCE_RESET;
+                    self.last_seq = f.seq;
+                    best = Some(f);
+                }
+            }
+            (None, None) => {}
         }
         let mut meas = None;
         let mut actual = [f64::NAN; 4];

@@ -119,6 +119,24 @@ fn control_socket_status_start_params_stop() {
     assert_eq!(st["state"], "running", "{st}");
     assert!(st["lateness_us"]["p99"].as_f64().is_some());
     assert_eq!(ask(&mut s, &mut r, r#"{"cmd":"bogus"}"#)["ok"], false);
+    // A request that is not UTF-8 gets an error reply; the connection stays.
+    s.write_all(b"{\"cmd\":\"st\xffatus\"}\n").unwrap();
+    let mut out = String::new();
+    r.read_line(&mut out).unwrap();
+    let e: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(e["ok"], false, "{e}");
+    assert!(
+        e["error"]
+            .as_str()
+            .unwrap()
+            .contains("UTF-8 (invalid byte at offset 10)"),
+        "{e}"
+    );
+    // A request that arrives in two pieces is served whole.
+    s.write_all(br#"{"cmd":"sta"#).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    let st = ask(&mut s, &mut r, r#"tus"}"#);
+    assert_eq!(st["state"], "running", "{st}");
     assert_eq!(ask(&mut s, &mut r, r#"{"cmd":"stop"}"#)["ok"], true);
     let summary = h.join().unwrap();
     assert_eq!(summary.final_state, RunState::Done);

@@ -284,3 +284,43 @@ fn a_long_dropout_makes_a_controlled_stop_into_faulted() {
     assert_eq!((last.v_S, last.v_K), (0.0, 0.0));
     assert_eq!(last.state, RunState::Faulted as u8);
 }
+
+#[test]
+fn a_bogus_maximal_sequence_and_peer_restarts_do_not_lock_the_peer_out() {
+    // A frame with seq = 2^64 - 1, a restart announced by the peer
+    // (FRAME_RESTART, ack = 0, seq from 1 again) and a restart it does not
+    // announce: each would reject every later frame as out of sequence;
+    // the daemon takes the sequence afresh and the move completes.
+    let faults = ["maxseq@100", "restart@200", "silent-restart@300"]
+        .map(|f| Fault::parse(f).unwrap())
+        .to_vec();
+    let (s, rep, dir, _) = hil(
+        "udp-seq-reset",
+        47440,
+        "[safety]\nmax_deadline_misses = 1000\n",
+        faults,
+    );
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    assert_eq!(rep.faults_injected, 3);
+    let u = s.udp;
+    assert_eq!(u.restarts, 1, "{u:?}");
+    assert_eq!(u.resyncs, 2, "{u:?}");
+    // Out of sequence for RESYNC_AFTER_CYCLES cycles each (the last one's
+    // frame starts the sequence afresh), the cycles before it missing.
+    let n = u64::from(rackfeederd::udp::RESYNC_AFTER_CYCLES);
+    assert!(u.out_of_sequence >= 2 * n, "{u:?}");
+    assert!(u.missing >= 2 * (n - 1), "{u:?}");
+    assert!(s.counters.max_consecutive_bad < 5, "{:?}", s.counters);
+    let recs = read_telemetry(&dir);
+    let resets = recs
+        .iter()
+        .filter(|r| r.flags & flags::SEQUENCE_RESET != 0)
+        .count();
+    assert_eq!(resets, 3);
+    let last = recs.iter().rev().find(|r| r.y_K.is_finite()).unwrap();
+    assert!(
+        (last.y_K - 0.4).abs() < 1e-3 && (last.x_K - 0.6).abs() < 1e-3,
+        "{last:?}"
+    );
+}
