@@ -262,15 +262,19 @@ impl Daemon {
         s.telemetry_dropped.store(self.dropped, Relaxed);
         if let Backend::Udp(u) = &self.backend {
             let uc = u.counters();
-            s.udp_missing.store(uc.missing, Relaxed);
-            s.udp_late.store(uc.late, Relaxed);
-            s.udp_bad_crc.store(uc.bad_crc, Relaxed);
-            s.udp_bad_format.store(uc.bad_format, Relaxed);
-            s.udp_out_of_sequence.store(uc.out_of_sequence, Relaxed);
-            s.udp_restarts.store(uc.restarts, Relaxed);
-            s.udp_resyncs.store(uc.resyncs, Relaxed);
-            s.udp_superseded.store(uc.superseded, Relaxed);
-            s.udp_foreign.store(uc.foreign, Relaxed);
+            for (a, v) in [
+                (&s.udp_missing, uc.missing),
+                (&s.udp_late, uc.late),
+                (&s.udp_bad_crc, uc.bad_crc),
+                (&s.udp_bad_format, uc.bad_format),
+                (&s.udp_out_of_sequence, uc.out_of_sequence),
+                (&s.udp_restarts, uc.restarts),
+                (&s.udp_resyncs, uc.resyncs),
+                (&s.udp_superseded, uc.superseded),
+                (&s.udp_foreign, uc.foreign),
+            ] {
+                a.store(v, Relaxed);
+            }
         }
     }
 }

@@ -8,6 +8,8 @@ use rackfeederd::engine::{Engine, Reading, StopReason};
 use rackfeederd::{run, RunOptions, RunState};
 use rand::{RngExt, SeedableRng};
 use rf_control::StateMeasurement;
+use rf_model::plant::Plant;
+use rf_model::truth::TruthPlant;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::net::UnixStream;
@@ -65,6 +67,17 @@ fn commands_stay_finite_and_limited_for_garbage_input() {
         assert!(o.v_S.abs() <= 0.5 && o.v_K.abs() <= 0.4, "cycle {i}: {o:?}");
     }
     assert!(e.counters().non_finite > 0 && e.counters().implausible > 0);
+}
+
+/// The rig's sensors reading the truth plant exactly.
+fn rig_sensors(plant: &TruthPlant) -> rf_control::Input {
+    let s = plant.state();
+    rf_control::Input::Sensors(rf_control::Measurement {
+        y_S: s.y_S,
+        x_K: s.x_K,
+        v_1_gauge: plant.gauge_deflection(),
+        t: 0.0,
+    })
 }
 
 fn ask(s: &mut UnixStream, r: &mut BufReader<UnixStream>, line: &str) -> serde_json::Value {
@@ -200,8 +213,7 @@ fn deadline_misses_count_over_a_sliding_window() {
 /// measurement": the first run cycle's v̇_1 estimate is close to the truth.
 #[test]
 fn the_estimator_follows_the_machine_between_runs() {
-    use rf_model::plant::Plant;
-    use rf_model::truth::{DeflectionShape, TruthConfig, TruthPlant};
+    use rf_model::truth::{DeflectionShape, TruthConfig};
     let dir = tmpdir("tracking");
     let cfg = config(
         &first_move_toml(
@@ -215,18 +227,10 @@ fn the_estimator_follows_the_machine_between_runs() {
         let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
         Engine::new(ctrl, cfg.safety)
     };
-    let frame = |plant: &TruthPlant| {
-        let s = plant.state();
-        Reading {
-            meas: Some(rf_control::Input::Sensors(rf_control::Measurement {
-                y_S: s.y_S,
-                x_K: s.x_K,
-                v_1_gauge: plant.gauge_deflection(),
-                t: 0.0,
-            })),
-            actual: [f64::NAN; 4],
-            flags: 0,
-        }
+    let frame = |plant: &TruthPlant| Reading {
+        meas: Some(rig_sensors(plant)),
+        actual: [f64::NAN; 4],
+        flags: 0,
     };
     let modes = TruthConfig {
         modes: 3,
@@ -270,8 +274,7 @@ fn the_estimator_coasts_through_dropped_frames() {
 }
 
 fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
-    use rf_model::plant::Plant;
-    use rf_model::truth::{TruthConfig, TruthPlant};
+    use rf_model::truth::TruthConfig;
     let dir = tmpdir(&format!("coast-{observer}"));
     let cfg = config(
         &first_move_toml(&format!(
@@ -295,12 +298,7 @@ fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
             let s = plant.state();
             let lost = drop_every > 0 && i % drop_every == drop_every - 1;
             let r = Reading {
-                meas: (!lost).then_some(rf_control::Input::Sensors(rf_control::Measurement {
-                    y_S: s.y_S,
-                    x_K: s.x_K,
-                    v_1_gauge: plant.gauge_deflection(),
-                    t: 0.0,
-                })),
+                meas: (!lost).then(|| rig_sensors(&plant)),
                 actual: [f64::NAN; 4],
                 flags: 0,
             };

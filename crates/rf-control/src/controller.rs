@@ -24,7 +24,9 @@ use nalgebra::Vector4;
 use rf_model::Params;
 use rf_traj::Trajectory;
 
-/// The state the controller acts on (measured, or estimated by an observer).
+/// The state the controller acts on (measured, or estimated by an observer):
+/// the six values in the order of `rf_model::sensors::StateSensors`. The
+/// plant's true state is `rf_model::plant::PlantState` (with y_K (43)).
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StateMeasurement {
