@@ -79,9 +79,9 @@ pub struct Disturbance {
 /// Which plant is simulated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PlantKind {
-    /// The design model (one Ritz function, A_y(κ(t))), [`DesignPlant`].
+    /// The design model (one Ritz function, A_y(κ(t))), [`DesignPlant`](rf_model::plant::DesignPlant).
     Design,
-    /// The truth plant with N Ritz functions and the cage-motion coupling, [`TruthPlant`].
+    /// The truth plant with N Ritz functions and the cage-motion coupling, [`TruthPlant`](rf_model::truth::TruthPlant).
     Truth(TruthConfig),
 }
 
@@ -106,7 +106,7 @@ pub struct SimConfig {
     pub plant_params: Option<Params>,
     /// RK4 sub-steps per sample.
     pub substeps: usize,
-    /// Sensor model of the full-state path ([`ObserverKind::State`]).
+    /// Sensor model of the full-state path ([`ObserverKind::State`](crate::ObserverKind::State)).
     pub sensors: SensorConfig,
     /// Rig sensors (positions, gauge) with noise on/off for the other observers.
     pub rig_noise: bool,

@@ -21,7 +21,7 @@ struct Cli {
     /// The daemon's configuration (params, trajectory start, sim sensors, udp addresses).
     #[arg(long, short)]
     config: PathBuf,
-    /// Faults to inject: KIND@AT[xCOUNT] (drop, nan, crc, version, replay, burstN, impossible, maxseq, restart, silent-restart).
+    /// Faults to inject: `KIND@AT[xCOUNT]` (drop, nan, crc, version, replay, burstN, impossible, maxseq, restart, silent-restart).
     #[arg(long)]
     fault: Vec<String>,
     /// Exit after this many ms without a command.
