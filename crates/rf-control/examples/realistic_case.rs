@@ -10,17 +10,18 @@
 use mpc_core::MpcConfig;
 use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, ReferenceMethod, SimConfig};
 use rf_model::truth::TruthConfig;
-use rf_model::{CageInertia, Params};
+use rf_model::{CageInertia, Params, RawParams};
 
 fn main() {
     let p = Params::lab_rig();
-    let mismatch = Params {
+    let mismatch = Params::try_from(RawParams {
         m_K: p.m_K * 1.25,
         T_1y: p.T_1y * 1.1,
         E: p.E * 0.95,
         T_1x: p.T_1x * 1.1,
-        ..p
-    };
+        ..p.raw()
+    })
+    .expect("valid mismatch");
     let traj = rf_traj::paper_scenario(p.l, 0.003).expect("paper scenario");
     println!("| N | cage term | mismatch | noise | delay | observer | M, eta | max|e_y| motion [mm] | arrived [mm] | max|e_x| [mm] | max|u_y| [m/s] |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
@@ -104,13 +105,14 @@ fn main() {
         for f_m_K in [0.75, 1.0, 1.25] {
             for f_E in [0.95, 1.0, 1.05] {
                 for f_T_1y in [0.9, 1.1] {
-                    let plant = Params {
+                    let plant = Params::try_from(RawParams {
                         m_K: p.m_K * f_m_K,
                         E: p.E * f_E,
                         T_1y: p.T_1y * f_T_1y,
                         T_1x: p.T_1x * 1.1,
-                        ..p
-                    };
+                        ..p.raw()
+                    })
+                    .expect("valid plant");
                     let line = cells(simulate(&traj, &p, &cfg, &realistic(plant, 0)), true);
                     println!("| {label} | {f_m_K} | {f_E} | {f_T_1y} | {line} |");
                 }

@@ -397,7 +397,7 @@ pub struct VerticalKalman {
 impl VerticalKalman {
     /// For the lag T_1x of `p`, sampling time `ts` and the noise levels of `t`.
     pub fn new(p: &Params, ts: f64, t: &KalmanTuning) -> Result<Self, ControlError> {
-        let (ax, bx) = rf_model::vertical_state_space(p);
+        let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
         let (a, b) = rf_model::discretize::zoh(&ax, &bx, ts)?;
         Ok(VerticalKalman {
             a,

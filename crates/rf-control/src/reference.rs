@@ -10,9 +10,7 @@ use crate::config::{ControllerConfig, Discretization, ReferenceMethod};
 use crate::error::ControlError;
 use nalgebra::{Matrix4, Vector4};
 use rf_model::discretize::{euler, zoh};
-use rf_model::feedforward::DesiredStateMap;
-use rf_model::matrices::{state_space_with, CageInertia};
-use rf_model::Params;
+use rf_model::{CageInertia, DesignModel, Params};
 use rf_traj::Trajectory;
 
 /// Precomputed per-sample reference; index k is the sample at t_k = t_0 + k t_s.
@@ -50,7 +48,7 @@ pub fn discrete_model(
     method: Discretization,
     cage: CageInertia,
 ) -> Result<(Matrix4<f64>, Vector4<f64>), ControlError> {
-    let m = state_space_with(p, kappa, cage);
+    let m = DesignModel::new(*p, cage).state_space(kappa)?;
     Ok(match method {
         Discretization::Euler => euler(&m.a, &m.b, ts)?,
         Discretization::Zoh => zoh(&m.a, &m.b, ts)?,
@@ -114,7 +112,7 @@ impl Reference {
                     l: p.l,
                 });
             }
-            let map = DesiredStateMap::with_cage(p, kappa, cfg.cage_inertia)?;
+            let map = DesignModel::new(*p, cfg.cage_inertia).desired_state_map(kappa)?;
             let d = map.eval(&self.y[k]);
             self.kappa[k] = kappa;
             self.u_d[k] = d.u_d;
@@ -140,8 +138,8 @@ impl Reference {
     /// t_s; then y_Sd = y_Kd − c₂ v_1d, u_d = ẏ_Sd + T_1y ÿ_Sd. Requires
     /// m22 − c₂M21 > 0 (minimum phase) along the trajectory.
     fn exact_inverse(&mut self, p: &Params, cage: CageInertia) -> Result<(), ControlError> {
-        use rf_model::matrices::{d22, k22, m12, m22_with, ritz_at_cage};
-        let m22 = |p: &Params, kappa: f64| m22_with(p, kappa, cage);
+        use rf_model::coefficients::{d22, k22, m12, m22, ritz_at_cage};
+        let m22 = |p: &Params, kappa: f64| m22(p, kappa, cage);
         for k in 0..self.y.len() {
             let kappa = self.kappa[k];
             let mp = m22(p, kappa) - ritz_at_cage(kappa) * m12(p, kappa);

@@ -71,9 +71,8 @@ fn payload_update_between_moves_allocates_nothing() {
     r.unwrap();
     assert_eq!(n, 0);
     assert_eq!(ctrl.params().m_K, 12.0);
-    // An invalid update is refused and leaves the controller as it was.
-    let bad = Params { m_K: -1.0, ..p };
-    assert!(ctrl.set_params(bad).is_err());
+    // An invalid parameter set cannot be built, so it cannot reach the controller.
+    assert!(p.with("m_K", -1.0).is_err());
     assert_eq!(ctrl.params().m_K, 12.0);
 }
 

@@ -23,9 +23,9 @@
 //! the form divided by c₂, which is exact for κ > 0 and the continuous limit
 //! at κ = 0.
 
+use crate::coefficients::{check_kappa, d22, k22, m12, m22, ritz_at_cage};
 use crate::error::ModelError;
-use crate::matrices::{check_kappa, d22, k22, m12, m22_with, ritz_at_cage, CageInertia};
-use crate::params::Params;
+use crate::matrices::DesignModel;
 use nalgebra::{Matrix2, Vector2, Vector4};
 
 /// The transfer function (44): numerator b₀..b₂ and denominator a₀..a₄ in
@@ -36,34 +36,44 @@ pub struct TransferFunction {
     pub den: [f64; 5],
 }
 
-/// The transfer function (44) of the horizontal axis at κ.
-pub fn transfer_function(p: &Params, kappa: f64) -> Result<TransferFunction, ModelError> {
-    transfer_function_with(p, kappa, CageInertia::AsPrinted)
-}
+impl DesignModel {
+    /// The transfer function (44) of the horizontal axis at κ.
+    pub fn transfer_function(&self, kappa: f64) -> Result<TransferFunction, ModelError> {
+        check_kappa(kappa)?;
+        let p = self.params();
+        let m = m22(p, kappa, self.cage_inertia());
+        let (t, m21, d, k) = (p.T_1y, m12(p, kappa), d22(p), k22(p, kappa));
+        let c2 = ritz_at_cage(kappa);
+        let tau = 1.0 / t;
+        let (al1, al0) = (d / m, k / m);
+        let num = [k / (t * m), d / (t * m), (m - c2 * m21) / (t * m)];
+        let den = [0.0, tau * al0, al0 + tau * al1, al1 + tau, 1.0];
+        Ok(TransferFunction { num, den })
+    }
 
-/// [`transfer_function`] with the chosen cage term of m22.
-pub fn transfer_function_with(
-    p: &Params,
-    kappa: f64,
-    cage: CageInertia,
-) -> Result<TransferFunction, ModelError> {
-    check_kappa(kappa)?;
-    let m = m22_with(p, kappa, cage);
-    let (t, m21, d, k) = (p.T_1y, m12(p, kappa), d22(p), k22(p, kappa));
-    let c2 = ritz_at_cage(kappa);
-    let tau = 1.0 / t;
-    let (al1, al0) = (d / m, k / m);
-    let num = [k / (t * m), d / (t * m), (m - c2 * m21) / (t * m)];
-    let den = [0.0, tau * al0, al0 + tau * al1, al1 + tau, 1.0];
-    Ok(TransferFunction { num, den })
-}
+    /// Feedforward gains k_V0..k_V4 by the coefficient comparison (45)-(47):
+    /// Σ_j b_j k_V(i−j) = a_i for i = 0..4, solved forward (b₀ = K22/(T_1y m22) > 0
+    /// for a valid, non-buckling parameter set).
+    pub fn feedforward_gains(&self, kappa: f64) -> Result<[f64; 5], ModelError> {
+        Ok(gains_from_tf(&self.transfer_function(kappa)?))
+    }
 
-/// Feedforward gains k_V0..k_V4 by the coefficient comparison (45)-(47):
-/// Σ_j b_j k_V(i−j) = a_i for i = 0..4, solved forward (b₀ = K22/(T_1y m22) > 0
-/// for a valid, non-buckling parameter set).
-pub fn feedforward_gains(p: &Params, kappa: f64) -> Result<[f64; 5], ModelError> {
-    let tf = transfer_function(p, kappa)?;
-    Ok(gains_from_tf(&tf))
+    /// The precomputed desired-state map at κ, see [`DesiredStateMap`].
+    pub fn desired_state_map(&self, kappa: f64) -> Result<DesiredStateMap, ModelError> {
+        DesiredStateMap::new(self, kappa)
+    }
+
+    /// x_d (53) and u_d (48) at frozen κ from y_Kd and its derivatives 1..5.
+    pub fn desired_state(&self, kappa: f64, y: &[f64; 6]) -> Result<DesiredState, ModelError> {
+        if let Some((i, v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(ModelError::InvalidArgument {
+                name: DERIV_NAMES[i],
+                value: *v,
+                reason: "the desired output and its derivatives must be finite",
+            });
+        }
+        Ok(DesiredStateMap::new(self, kappa)?.eval(y))
+    }
 }
 
 /// The coefficient comparison (47) for a given transfer function.
@@ -109,16 +119,12 @@ pub struct DesiredStateMap {
 }
 
 impl DesiredStateMap {
-    /// Prepares the map at κ.
-    pub fn new(p: &Params, kappa: f64) -> Result<Self, ModelError> {
-        Self::with_cage(p, kappa, CageInertia::AsPrinted)
-    }
-
-    /// [`new`](Self::new) with the chosen cage term of m22.
-    pub fn with_cage(p: &Params, kappa: f64, cage: CageInertia) -> Result<Self, ModelError> {
-        let tf = transfer_function_with(p, kappa, cage)?;
+    /// Prepares the map of the design model `model` at κ.
+    pub fn new(model: &DesignModel, kappa: f64) -> Result<Self, ModelError> {
+        let tf = model.transfer_function(kappa)?;
         let k_v = gains_from_tf(&tf);
-        let m = m22_with(p, kappa, cage);
+        let p = model.params();
+        let m = m22(p, kappa, model.cage_inertia());
         let (t, m21, d, k) = (p.T_1y, m12(p, kappa), d22(p), k22(p, kappa));
         let c2 = ritz_at_cage(kappa);
         let beta = 1.0 - c2 * m21 / m;
@@ -208,18 +214,6 @@ impl DesiredStateMap {
             u_d_dot: u_dot,
         }
     }
-}
-
-/// x_d (53) and u_d (48) at frozen κ from y_Kd and its derivatives 1..5.
-pub fn desired_state(p: &Params, kappa: f64, y: &[f64; 6]) -> Result<DesiredState, ModelError> {
-    if let Some((i, v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(ModelError::InvalidArgument {
-            name: DERIV_NAMES[i],
-            value: *v,
-            reason: "the desired output and its derivatives must be finite",
-        });
-    }
-    Ok(DesiredStateMap::new(p, kappa)?.eval(y))
 }
 
 const DERIV_NAMES: [&str; 6] = ["y_Kd", "y_Kd'", "y_Kd''", "y_Kd'''", "y_Kd^(4)", "y_Kd^(5)"];

@@ -1,52 +1,44 @@
 //! Physical parameters of the rack feeder (paper section 2), with validation.
 
+use crate::coefficients::{d22, k22, m11, m12, m22, CageInertia};
 use crate::error::ModelError;
+use crate::raw_params::{RawParams, PARAM_NAMES};
 use serde::{Deserialize, Serialize};
+use std::ops::Deref;
 
 /// The physical parameters of the elastic multibody model, SI units, named
-/// after the paper's symbols.
+/// after the paper's symbols: a [`RawParams`] record that passed
+/// [`Params::validate`].
 ///
-/// A `Params` value is always valid: construct it with [`Params::new`],
-/// [`Params::lab_rig`] or [`Params::from_toml_str`], and change it with
-/// [`Params::set`] / [`Params::with`], all of which validate (see
-/// [`Params::validate`]).
-#[allow(non_snake_case)]
+/// A `Params` value is always valid. Construct it with [`Params::new`],
+/// [`Params::lab_rig`], [`Params::from_toml_str`] or `Params::try_from(raw)`,
+/// and change it with [`Params::set`] / [`Params::with`], all of which
+/// validate; deserialisation (serde) validates too. The fields are read
+/// through [`Deref`] (`p.m_K`), they cannot be assigned.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// Carriage mass m_S \[kg\].
-    pub m_S: f64,
-    /// Cage mass m_K \[kg\] (including the payload).
-    pub m_K: f64,
-    /// Cage mass moment of inertia θ_K \[kg m²\].
-    pub theta_K: f64,
-    /// End mass at the beam tip m_E \[kg\].
-    pub m_E: f64,
-    /// Beam density ρ \[kg/m³\].
-    pub rho: f64,
-    /// Beam cross-sectional area A \[m²\].
-    pub A: f64,
-    /// Young's modulus E \[Pa\].
-    pub E: f64,
-    /// Second moment of area I_zB \[m⁴\].
-    pub I_zB: f64,
-    /// Beam length l \[m\].
-    pub l: f64,
-    /// Stiffness-proportional damping coefficient k_d \[s\] (eq. 6).
-    pub k_d: f64,
-    /// Time constant of the carriage's velocity loop T_1y \[s\] (eq. 9).
-    pub T_1y: f64,
-    /// Time constant of the cage's velocity loop T_1x \[s\] (eq. 14).
-    pub T_1x: f64,
-    /// Gravitational acceleration g \[m/s²\].
-    pub g: f64,
+#[serde(try_from = "RawParams", into = "RawParams")]
+pub struct Params(RawParams);
+
+impl Deref for Params {
+    type Target = RawParams;
+    fn deref(&self) -> &RawParams {
+        &self.0
+    }
 }
 
-/// Names of the parameters in declaration order (the TOML keys and the
-/// Python attribute names).
-pub const PARAM_NAMES: [&str; 13] = [
-    "m_S", "m_K", "theta_K", "m_E", "rho", "A", "E", "I_zB", "l", "k_d", "T_1y", "T_1x", "g",
-];
+impl TryFrom<RawParams> for Params {
+    type Error = ModelError;
+    fn try_from(raw: RawParams) -> Result<Self, ModelError> {
+        check(&raw)?;
+        Ok(Params(raw))
+    }
+}
+
+impl From<Params> for RawParams {
+    fn from(p: Params) -> RawParams {
+        p.0
+    }
+}
 
 /// Which parameters must be strictly positive (the others must be >= 0).
 const STRICTLY_POSITIVE: [bool; 13] = [
@@ -60,7 +52,7 @@ impl Params {
     /// velocity-controlled horizontal axis ≈ 3.83 Hz at κ = 0, 2.98 Hz at
     /// κ = 0.5, 2.33 Hz at κ = 1, damping ratio ≈ 0.3-0.5 %).
     pub const fn lab_rig() -> Self {
-        Params {
+        Params(RawParams {
             m_S: 25.0,
             m_K: 6.0,
             theta_K: 0.08,
@@ -74,7 +66,7 @@ impl Params {
             T_1y: 0.020,
             T_1x: 0.025,
             g: 9.81,
-        }
+        })
     }
 
     /// Builds and validates a parameter set (arguments in [`PARAM_NAMES`] order).
@@ -94,7 +86,7 @@ impl Params {
         T_1x: f64,
         g: f64,
     ) -> Result<Self, ModelError> {
-        let p = Params {
+        Params::try_from(RawParams {
             m_S,
             m_K,
             theta_K,
@@ -108,35 +100,12 @@ impl Params {
             T_1y,
             T_1x,
             g,
-        };
-        p.validate()?;
-        Ok(p)
-    }
-
-    /// The values in [`PARAM_NAMES`] order.
-    pub fn to_array(&self) -> [f64; 13] {
-        [
-            self.m_S,
-            self.m_K,
-            self.theta_K,
-            self.m_E,
-            self.rho,
-            self.A,
-            self.E,
-            self.I_zB,
-            self.l,
-            self.k_d,
-            self.T_1y,
-            self.T_1x,
-            self.g,
-        ]
+        })
     }
 
     /// Builds and validates from values in [`PARAM_NAMES`] order.
     pub fn from_array(v: [f64; 13]) -> Result<Self, ModelError> {
-        Params::new(
-            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
-        )
+        Params::try_from(RawParams::from_array(v))
     }
 
     /// The value of the parameter called `name` (a [`PARAM_NAMES`] entry).
@@ -168,7 +137,13 @@ impl Params {
         Ok(())
     }
 
-    /// Checks every rule:
+    /// The plain record of the values.
+    pub fn raw(&self) -> RawParams {
+        self.0
+    }
+
+    /// Checks every rule (always `Ok` for a `Params`, which cannot be built
+    /// otherwise; [`Params::try_from`] applies the same check to a [`RawParams`]):
     /// - all values finite;
     /// - m_S, m_K, ρ, A, E, I_zB, l, T_1y, T_1x, g > 0;
     /// - θ_K, m_E, k_d >= 0;
@@ -179,66 +154,14 @@ impl Params {
     /// (3 m_K g / l) f(κ) with f(κ) = κ³(1 + 3κ²/20 − 3κ/4) and
     /// f'(κ) = 3κ²(1 − κ/2)² >= 0, so its minimum over \[0, 1\] is K22(1).
     pub fn validate(&self) -> Result<(), ModelError> {
-        for ((name, value), positive) in PARAM_NAMES
-            .iter()
-            .zip(self.to_array())
-            .zip(STRICTLY_POSITIVE)
-        {
-            if !value.is_finite() {
-                return Err(ModelError::InvalidParameter {
-                    name,
-                    value,
-                    rule: "finite",
-                });
-            }
-            if positive && value <= 0.0 {
-                return Err(ModelError::InvalidParameter {
-                    name,
-                    value,
-                    rule: "> 0",
-                });
-            }
-            if !positive && value < 0.0 {
-                return Err(ModelError::InvalidParameter {
-                    name,
-                    value,
-                    rule: ">= 0",
-                });
-            }
-        }
-        for kappa in [0.0, 1.0] {
-            let checks = [
-                ("K22", crate::matrices::k22(self, kappa)),
-                ("m22", crate::matrices::m22(self, kappa)),
-                ("M12", crate::matrices::m12(self, kappa)),
-                ("D22", crate::matrices::d22(self)),
-                (
-                    "M11",
-                    self.m_S + self.rho * self.A * self.l + self.m_K + self.m_E,
-                ),
-            ];
-            for (quantity, value) in checks {
-                if !value.is_finite() {
-                    return Err(ModelError::NonFiniteModel { quantity, value });
-                }
-            }
-        }
-        let k22_min = crate::matrices::k22(self, 1.0);
-        if k22_min.is_nan() || k22_min <= 0.0 {
-            return Err(ModelError::Buckling {
-                kappa: 1.0,
-                k22: k22_min,
-            });
-        }
-        Ok(())
+        check(&self.0)
     }
 
     /// Parses and validates a TOML document with exactly the keys of
     /// [`PARAM_NAMES`] (unknown keys and missing fields are errors).
     pub fn from_toml_str(s: &str) -> Result<Self, ModelError> {
-        let p: Params = toml::from_str(s).map_err(|e| ModelError::Toml(e.to_string()))?;
-        p.validate()?;
-        Ok(p)
+        let raw: RawParams = toml::from_str(s).map_err(|e| ModelError::Toml(e.to_string()))?;
+        Params::try_from(raw)
     }
 
     /// A TOML document with one key per parameter (SI units).
@@ -256,4 +179,53 @@ impl Default for Params {
     fn default() -> Self {
         Params::lab_rig()
     }
+}
+
+/// The rules of [`Params::validate`] on a plain record.
+fn check(p: &RawParams) -> Result<(), ModelError> {
+    for ((name, value), positive) in PARAM_NAMES.iter().zip(p.to_array()).zip(STRICTLY_POSITIVE) {
+        if !value.is_finite() {
+            return Err(ModelError::InvalidParameter {
+                name,
+                value,
+                rule: "finite",
+            });
+        }
+        if positive && value <= 0.0 {
+            return Err(ModelError::InvalidParameter {
+                name,
+                value,
+                rule: "> 0",
+            });
+        }
+        if !positive && value < 0.0 {
+            return Err(ModelError::InvalidParameter {
+                name,
+                value,
+                rule: ">= 0",
+            });
+        }
+    }
+    for kappa in [0.0, 1.0] {
+        let checks = [
+            ("K22", k22(p, kappa)),
+            ("m22", m22(p, kappa, CageInertia::AsPrinted)),
+            ("M12", m12(p, kappa)),
+            ("D22", d22(p)),
+            ("M11", m11(p)),
+        ];
+        for (quantity, value) in checks {
+            if !value.is_finite() {
+                return Err(ModelError::NonFiniteModel { quantity, value });
+            }
+        }
+    }
+    let k22_min = k22(p, 1.0);
+    if k22_min.is_nan() || k22_min <= 0.0 {
+        return Err(ModelError::Buckling {
+            kappa: 1.0,
+            k22: k22_min,
+        });
+    }
+    Ok(())
 }

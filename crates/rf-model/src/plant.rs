@@ -6,7 +6,7 @@
 //! [`PlantState`]. Stepping allocates nothing.
 
 use crate::error::ModelError;
-use crate::matrices::{ritz_at_cage, state_space_unchecked};
+use crate::matrices::{ritz_at_cage, DesignModel};
 use crate::params::Params;
 use nalgebra::{SVector, Vector4};
 
@@ -110,7 +110,7 @@ impl DesignPlant {
 
     fn deriv(&self, x: &SVector<f64, 6>, v_S: f64, v_K: f64) -> SVector<f64, 6> {
         let kappa = x[4] / self.p.l;
-        let m = state_space_unchecked(&self.p, kappa);
+        let m = DesignModel::paper(self.p).horizontal(kappa);
         let xy = Vector4::new(x[0], x[1], x[2], x[3]);
         let dy = m.a * xy + m.b * v_S;
         let x_K_ddot = (v_K - x[5]) / self.p.T_1x;

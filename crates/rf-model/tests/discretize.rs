@@ -2,11 +2,13 @@
 
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use rf_model::discretize::{euler, exp_and_integral, zoh};
-use rf_model::{state_space, Params, TS_DEFAULT};
+use rf_model::{DesignModel, Params, TS_DEFAULT};
 
 #[test]
 fn euler_is_eq_42() {
-    let s = state_space(&Params::lab_rig(), 0.5).unwrap();
+    let s = DesignModel::paper(Params::lab_rig())
+        .state_space(0.5)
+        .unwrap();
     let (ad, bd) = euler(&s.a, &s.b, TS_DEFAULT).unwrap();
     assert_eq!(ad, Matrix4::identity() + s.a * TS_DEFAULT);
     assert_eq!(bd, s.b * TS_DEFAULT);
@@ -33,7 +35,9 @@ fn zoh_of_the_vertical_lag_matches_closed_form() {
 
 #[test]
 fn zoh_semigroup_and_euler_agree_to_first_order() {
-    let s = state_space(&Params::lab_rig(), 0.85).unwrap();
+    let s = DesignModel::paper(Params::lab_rig())
+        .state_space(0.85)
+        .unwrap();
     let (e1, g1) = exp_and_integral(&s.a, 0.003);
     let (e2, g2) = exp_and_integral(&s.a, 0.006);
     assert!((e1 * e1 - e2).abs().max() < 1e-13);
@@ -53,7 +57,9 @@ fn zoh_semigroup_and_euler_agree_to_first_order() {
 
 #[test]
 fn discretize_rejects_bad_input() {
-    let s = state_space(&Params::lab_rig(), 0.5).unwrap();
+    let s = DesignModel::paper(Params::lab_rig())
+        .state_space(0.5)
+        .unwrap();
     for ts in [0.0, -1.0, f64::NAN] {
         assert!(euler(&s.a, &s.b, ts).is_err());
         assert!(zoh(&s.a, &s.b, ts).is_err());

@@ -3,18 +3,24 @@
 use nalgebra::{Matrix4, Vector4};
 use rf_model::feedforward::{gains_from_tf, DesiredStateMap};
 use rf_model::matrices::{d22, k22, m12, ritz_at_cage};
-use rf_model::{desired_state, feedforward_gains, state_space, transfer_function, Params};
+use rf_model::{CageInertia, DesignModel, Params};
 
 const KAPPAS: [f64; 6] = [0.0, 0.1, 0.25, 0.5, 0.85, 1.0];
+
+/// Every (cage term, κ) pair: the checks against the state space hold for both models.
+fn cases() -> impl Iterator<Item = (DesignModel, f64)> {
+    [CageInertia::AsPrinted, CageInertia::FromEnergy]
+        .into_iter()
+        .flat_map(|c| KAPPAS.map(move |k| (DesignModel::new(Params::lab_rig(), c), k)))
+}
 
 #[test]
 fn transfer_function_matches_state_space_at_test_frequencies() {
     // c^T (sI - A)^{-1} b evaluated directly (real s, away from the poles)
     // against num(s)/den(s).
-    let p = Params::lab_rig();
-    for kappa in KAPPAS {
-        let s = state_space(&p, kappa).unwrap();
-        let tf = transfer_function(&p, kappa).unwrap();
+    for (model, kappa) in cases() {
+        let s = model.state_space(kappa).unwrap();
+        let tf = model.transfer_function(kappa).unwrap();
         assert_eq!(tf.den[4], 1.0);
         for sv in [0.7, 3.0, 11.0, 40.0] {
             let g_ss =
@@ -33,7 +39,8 @@ fn transfer_function_matches_state_space_at_test_frequencies() {
                 .sum();
             assert!(
                 (g_ss - num / den).abs() <= 1e-12 * g_ss.abs(),
-                "kappa {kappa}, s {sv}"
+                "{:?} kappa {kappa}, s {sv}",
+                model.cage_inertia()
             );
         }
     }
@@ -43,8 +50,8 @@ fn transfer_function_matches_state_space_at_test_frequencies() {
 fn gains_satisfy_coefficient_comparison_and_closed_form() {
     let p = Params::lab_rig();
     for kappa in KAPPAS {
-        let tf = transfer_function(&p, kappa).unwrap();
-        let k = feedforward_gains(&p, kappa).unwrap();
+        let tf = DesignModel::paper(p).transfer_function(kappa).unwrap();
+        let k = DesignModel::paper(p).feedforward_gains(kappa).unwrap();
         // (47): the product's coefficients s^0..s^4 equal the denominator's.
         for i in 0..5 {
             let bv: f64 = (0..=i.min(2)).map(|j| tf.num[j] * k[i - j]).sum();
@@ -97,21 +104,21 @@ fn output_derivatives(
 
 #[test]
 fn desired_state_satisfies_eq_49_to_52() {
-    let p = Params::lab_rig();
     let y = [0.73, 1.4, -3.2, 25.0, -180.0, 900.0];
-    for kappa in KAPPAS {
-        let s = state_space(&p, kappa).unwrap();
-        let d = desired_state(&p, kappa, &y).unwrap();
+    for (model, kappa) in cases() {
+        let s = model.state_space(kappa).unwrap();
+        let d = model.desired_state(kappa, &y).unwrap();
         let out = output_derivatives(&s.a, &s.b, &s.c, &d.x_d, d.u_d, d.u_d_dot);
         for i in 0..4 {
             assert!(
                 (out[i] - y[i]).abs() <= 1e-9 * y[i].abs().max(1.0),
-                "kappa {kappa}, y^({i}): {} vs {}",
+                "{:?} kappa {kappa}, y^({i}): {} vs {}",
+                model.cage_inertia(),
                 out[i],
                 y[i]
             );
         }
-        let k = feedforward_gains(&p, kappa).unwrap();
+        let k = model.feedforward_gains(kappa).unwrap();
         let u: f64 = (0..5).map(|i| k[i] * y[i]).sum();
         let ud: f64 = (0..5).map(|i| k[i] * y[i + 1]).sum();
         assert_eq!((d.u_d, d.u_d_dot), (u, ud));
@@ -122,11 +129,13 @@ fn desired_state_satisfies_eq_49_to_52() {
 fn desired_state_is_continuous_at_kappa_zero() {
     let p = Params::lab_rig();
     let y = [0.2, 1.0, 3.0, -20.0, 100.0, -500.0];
-    let d0 = desired_state(&p, 0.0, &y).unwrap();
-    let d1 = desired_state(&p, 1e-4, &y).unwrap();
+    let d0 = DesignModel::paper(p).desired_state(0.0, &y).unwrap();
+    let d1 = DesignModel::paper(p).desired_state(1e-4, &y).unwrap();
     assert!((d0.x_d - d1.x_d).norm() < 1e-6);
     // At rest everything is at the position.
-    let rest = desired_state(&p, 0.4, &[1.5, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    let rest = DesignModel::paper(p)
+        .desired_state(0.4, &[1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap();
     assert_eq!(rest.x_d, Vector4::new(1.5, 0.0, 0.0, 0.0));
     assert_eq!(rest.u_d, 0.0);
 }
@@ -134,7 +143,9 @@ fn desired_state_is_continuous_at_kappa_zero() {
 #[test]
 fn desired_state_rejects_non_finite_derivatives() {
     let p = Params::lab_rig();
-    let e = desired_state(&p, 0.5, &[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0]).unwrap_err();
+    let e = DesignModel::paper(p)
+        .desired_state(0.5, &[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0])
+        .unwrap_err();
     assert!(e.to_string().contains("y_Kd''"), "{e}");
-    assert!(DesiredStateMap::new(&p, 2.0).is_err());
+    assert!(DesiredStateMap::new(&DesignModel::paper(p), 2.0).is_err());
 }

@@ -1,8 +1,8 @@
 //! The design-model matrices (5)-(15), (43) against values evaluated by hand
 //! for `lab_rig`, and their structural invariants.
 
-use rf_model::matrices::{self, first_mode};
-use rf_model::{mass_damping_stiffness, state_space, vertical_state_space, ModelError, Params};
+use rf_model::matrices;
+use rf_model::{DesignModel, ModelError, Params};
 
 fn close(a: f64, b: f64, rel: f64) -> bool {
     (a - b).abs() <= rel * b.abs().max(1e-300)
@@ -41,7 +41,7 @@ const HAND: [(f64, f64, f64, f64, f64, f64); 3] = [
 fn mdk_match_hand_values() {
     let p = Params::lab_rig();
     for (kappa, m11, m12, m22, d22, k22) in HAND {
-        let (m, d, k) = mass_damping_stiffness(&p, kappa).unwrap();
+        let (m, d, k) = DesignModel::paper(p).mass_damping_stiffness(kappa).unwrap();
         assert!(close(m[(0, 0)], m11, 1e-14));
         assert!(close(m[(0, 1)], m12, 1e-14) && m[(0, 1)] == m[(1, 0)]);
         assert!(
@@ -64,7 +64,9 @@ fn mdk_match_hand_values() {
 fn velocity_controlled_matrices_eq_10_11() {
     let p = Params::lab_rig();
     for (kappa, _, m12, m22, d22, _) in HAND {
-        let (my, dy) = matrices::velocity_controlled_matrices(&p, kappa).unwrap();
+        let (my, dy) = DesignModel::paper(p)
+            .velocity_controlled_matrices(kappa)
+            .unwrap();
         assert_eq!(my[(0, 0)], p.T_1y);
         assert_eq!(my[(0, 1)], 0.0);
         assert!(close(my[(1, 0)], m12, 1e-14) && close(my[(1, 1)], m22, 1e-14));
@@ -77,7 +79,7 @@ fn velocity_controlled_matrices_eq_10_11() {
 fn state_space_is_eq_13_with_my_inverse() {
     let p = Params::lab_rig();
     for (kappa, _, m12, m22, d22, k22) in HAND {
-        let s = state_space(&p, kappa).unwrap();
+        let s = DesignModel::paper(p).state_space(kappa).unwrap();
         let t = p.T_1y;
         // Hand-inverted M_y: [[1/T, 0], [-M21/(T m22), 1/m22]].
         assert_eq!(s.a[(0, 2)], 1.0);
@@ -98,7 +100,7 @@ fn state_space_is_eq_13_with_my_inverse() {
 #[test]
 fn vertical_axis_eq_15() {
     let p = Params::lab_rig();
-    let (a, b) = vertical_state_space(&p);
+    let (a, b) = DesignModel::paper(p).vertical_state_space();
     assert_eq!((a[(0, 0)], a[(0, 1)], a[(1, 0)]), (0.0, 1.0, 0.0));
     assert_eq!(a[(1, 1)], -1.0 / 0.025);
     assert_eq!((b[0], b[1]), (0.0, 1.0 / 0.025));
@@ -109,7 +111,7 @@ fn first_bending_mode_of_lab_rig() {
     // The reference figures: 3.83, 2.98, 2.33 Hz; damping 0.3-0.5 %.
     let p = Params::lab_rig();
     for (kappa, f_ref) in [(0.0, 3.83), (0.5, 2.98), (1.0, 2.33)] {
-        let (f, zeta) = first_mode(&p, kappa).unwrap();
+        let (f, zeta) = DesignModel::paper(p).first_mode(kappa).unwrap();
         assert!((f - f_ref).abs() < 0.006, "f({kappa}) = {f}");
         assert!((0.003..=0.005).contains(&zeta), "zeta({kappa}) = {zeta}");
     }
@@ -130,10 +132,10 @@ fn k22_minimum_over_kappa_is_at_the_top() {
 fn kappa_outside_unit_interval_is_an_error() {
     let p = Params::lab_rig();
     for kappa in [-1e-12, 1.0 + 1e-12, f64::NAN, f64::INFINITY] {
-        let e = state_space(&p, kappa).unwrap_err();
+        let e = DesignModel::paper(p).state_space(kappa).unwrap_err();
         assert!(matches!(e, ModelError::InvalidKappa(_)));
         assert!(e.to_string().contains("kappa"));
-        assert!(mass_damping_stiffness(&p, kappa).is_err());
-        assert!(rf_model::transfer_function(&p, kappa).is_err());
+        assert!(DesignModel::paper(p).mass_damping_stiffness(kappa).is_err());
+        assert!(DesignModel::paper(p).transfer_function(kappa).is_err());
     }
 }

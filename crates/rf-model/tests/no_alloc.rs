@@ -3,10 +3,7 @@
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_model::discretize::{euler, zoh};
 use rf_model::plant::{DesignPlant, Plant};
-use rf_model::{
-    desired_state, feedforward_gains, mass_damping_stiffness, state_space, transfer_function,
-    Params,
-};
+use rf_model::{DesignModel, Params};
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
@@ -19,13 +16,15 @@ fn model_evaluation_allocates_nothing() {
         let mut acc = 0.0;
         for i in 0..1000 {
             let kappa = i as f64 / 999.0;
-            let (m, _, k) = mass_damping_stiffness(&p, kappa).unwrap();
-            let s = state_space(&p, kappa).unwrap();
+            let (m, _, k) = DesignModel::paper(p).mass_damping_stiffness(kappa).unwrap();
+            let s = DesignModel::paper(p).state_space(kappa).unwrap();
             let (ad, bd) = euler(&s.a, &s.b, 0.003).unwrap();
             let (az, bz) = zoh(&s.a, &s.b, 0.003).unwrap();
-            let tf = transfer_function(&p, kappa).unwrap();
-            let kv = feedforward_gains(&p, kappa).unwrap();
-            let d = desired_state(&p, kappa, &[0.1, 1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+            let tf = DesignModel::paper(p).transfer_function(kappa).unwrap();
+            let kv = DesignModel::paper(p).feedforward_gains(kappa).unwrap();
+            let d = DesignModel::paper(p)
+                .desired_state(kappa, &[0.1, 1.0, 2.0, 3.0, 4.0, 5.0])
+                .unwrap();
             let _ = p.validate();
             plant.step(0.1, 0.0, 0.003).unwrap();
             acc += m[(1, 1)]

@@ -1,6 +1,6 @@
 //! Parameter validation (one failing case per rule) and the TOML round trip.
 
-use rf_model::{ModelError, Params, PARAM_NAMES};
+use rf_model::{ModelError, Params, RawParams, PARAM_NAMES};
 
 #[test]
 fn lab_rig_is_valid() {
@@ -64,7 +64,10 @@ fn a_beam_that_buckles_is_rejected() {
     assert!(matches!(e, ModelError::Buckling { kappa, k22 } if kappa == 1.0 && k22 < 0.0));
     assert!(e.to_string().contains("buckles"));
     // ... and K22(0) alone would still have been positive: the check is over all kappa.
-    let p_heavy = Params { m_K: 400.0, ..p };
+    let p_heavy = RawParams {
+        m_K: 400.0,
+        ..p.raw()
+    };
     assert!(rf_model::matrices::k22(&p_heavy, 0.0) > 0.0);
     // A soft beam buckles everywhere.
     assert!(matches!(p.with("E", 1e6), Err(ModelError::Buckling { .. })));
@@ -131,4 +134,39 @@ fn overflowing_combinations_are_rejected() {
     let e = Params::lab_rig().with("l", 1e-120).unwrap_err();
     assert!(matches!(e, ModelError::NonFiniteModel { .. }), "{e:?}");
     assert!(e.to_string().contains("non-finite"));
+}
+
+#[test]
+fn serde_deserialisation_validates() {
+    // Deserialising a `Params` directly (as a field of a larger config does)
+    // goes through the same rules as `Params::new`.
+    let good = Params::lab_rig().to_toml_string();
+    let p: Params = toml::from_str(&good).unwrap();
+    assert_eq!(p, Params::lab_rig());
+    let negative = good.replace("m_K = 6.0", "m_K = -6.0");
+    let e = toml::from_str::<Params>(&negative).unwrap_err().to_string();
+    assert!(e.contains("m_K") && e.contains("> 0"), "{e}");
+    let buckling = good.replace("E = 70000000000.0", "E = 1000000.0");
+    assert_ne!(buckling, good);
+    let e = toml::from_str::<Params>(&buckling).unwrap_err().to_string();
+    assert!(e.contains("buckles"), "{e}");
+    // Serialisation writes the plain record, which reads back exactly.
+    let s = toml::to_string(&Params::lab_rig()).unwrap();
+    assert_eq!(toml::from_str::<Params>(&s).unwrap(), Params::lab_rig());
+}
+
+#[test]
+fn a_raw_record_becomes_params_only_if_valid() {
+    let raw = Params::lab_rig().raw();
+    assert_eq!(Params::try_from(raw).unwrap(), Params::lab_rig());
+    let bad = RawParams { T_1y: 0.0, ..raw };
+    assert!(matches!(
+        Params::try_from(bad),
+        Err(ModelError::InvalidParameter {
+            name: "T_1y",
+            rule: "> 0",
+            ..
+        })
+    ));
+    assert_eq!(RawParams::from_array(raw.to_array()), raw);
 }

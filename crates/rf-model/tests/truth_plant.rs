@@ -52,7 +52,7 @@ fn n1_reproduces_eq_5_to_7() {
         let tp = truth(p, 1, 10, 0.0);
         for kappa in KAPPAS {
             let bm = tp.matrices(kappa).unwrap();
-            let (m, d, k) = mass_damping_stiffness(&p, kappa).unwrap();
+            let (m, d, k) = DesignModel::paper(p).mass_damping_stiffness(kappa).unwrap();
             assert!(rel(bm.m_yy, m[(0, 0)]) < 1e-12);
             assert!(rel(bm.m_qy[0], m[(0, 1)]) < 1e-12, "M12 at {kappa}");
             assert!(rel(bm.d[(0, 0)], d[(1, 1)]) < 1e-12, "D22");
@@ -82,7 +82,7 @@ fn n1_reproduces_eq_5_to_7() {
             let f_free = (k[(1, 1)] * m[(0, 0)] / det).sqrt() / (2.0 * std::f64::consts::PI);
             assert!(rel(tp.frequencies_free(kappa).unwrap()[0], f_free) < 1e-10);
             if kappa == 0.0 || kappa == 1.0 {
-                let (f, _) = matrices::first_mode(&p, kappa).unwrap();
+                let (f, _) = DesignModel::paper(p).first_mode(kappa).unwrap();
                 assert!(rel(tp.frequencies(kappa).unwrap()[0], f) < 1e-12);
             }
         }

@@ -7,7 +7,7 @@ use crate::errors::{model_err, value_error, ParameterError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rf_model::{discretize as disc, matrices, Params, PARAM_NAMES};
+use rf_model::{discretize as disc, CageInertia, DesignModel, Params, PARAM_NAMES};
 
 /// Physical parameters of the rack feeder (SI units, the paper's symbols).
 /// Immutable: use `replace(**changes)` for a validated copy.
@@ -217,13 +217,28 @@ impl PyParams {
 type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 
+/// The design model of `p` with the cage term called `cage_inertia`.
+fn design(p: &PyParams, cage_inertia: &str) -> PyResult<DesignModel> {
+    let cage = CageInertia::from_name(cage_inertia).ok_or_else(|| {
+        value_error(format!(
+            "unknown cage_inertia {cage_inertia:?}: expected one of {:?}",
+            CageInertia::NAMES
+        ))
+    })?;
+    Ok(DesignModel::new(p.inner, cage))
+}
+
 #[pyfunction]
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
 fn mass_damping_stiffness<'py>(
     py: Python<'py>,
     p: &PyParams,
     kappa: f64,
+    cage_inertia: &str,
 ) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
-    let (m, d, k) = rf_model::mass_damping_stiffness(&p.inner, kappa).map_err(model_err)?;
+    let (m, d, k) = design(p, cage_inertia)?
+        .mass_damping_stiffness(kappa)
+        .map_err(model_err)?;
     Ok((
         matrix_to_py(py, &m),
         matrix_to_py(py, &d),
@@ -232,38 +247,51 @@ fn mass_damping_stiffness<'py>(
 }
 
 #[pyfunction]
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
 fn velocity_controlled_matrices<'py>(
     py: Python<'py>,
     p: &PyParams,
     kappa: f64,
+    cage_inertia: &str,
 ) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
-    let (m, d) = matrices::velocity_controlled_matrices(&p.inner, kappa).map_err(model_err)?;
+    let (m, d) = design(p, cage_inertia)?
+        .velocity_controlled_matrices(kappa)
+        .map_err(model_err)?;
     Ok((matrix_to_py(py, &m), matrix_to_py(py, &d)))
 }
 
+/// (A (4, 4), B (4, 1), C (1, 4), D (1, 1)) of eq. (13) and (43).
 #[pyfunction]
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
 fn state_space<'py>(
     py: Python<'py>,
     p: &PyParams,
     kappa: f64,
-) -> PyResult<(Arr2<'py>, Arr1<'py>, Arr1<'py>)> {
-    let s = rf_model::state_space(&p.inner, kappa).map_err(model_err)?;
+    cage_inertia: &str,
+) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
+    let s = design(p, cage_inertia)?
+        .state_space(kappa)
+        .map_err(model_err)?;
     Ok((
         matrix_to_py(py, &s.a),
-        slice_to_py(py, s.b.as_slice()),
-        slice_to_py(py, s.c.as_slice()),
+        matrix_to_py(py, &s.b),
+        matrix_to_py(py, &s.c.transpose()),
+        matrix_to_py(py, &nalgebra::Matrix1::<f64>::zeros()),
     ))
 }
 
 #[pyfunction]
 fn vertical_state_space<'py>(py: Python<'py>, p: &PyParams) -> (Arr2<'py>, Arr1<'py>) {
-    let (a, b) = rf_model::vertical_state_space(&p.inner);
+    let (a, b) = DesignModel::paper(p.inner).vertical_state_space();
     (matrix_to_py(py, &a), slice_to_py(py, b.as_slice()))
 }
 
 #[pyfunction]
-fn first_mode(p: &PyParams, kappa: f64) -> PyResult<(f64, f64)> {
-    matrices::first_mode(&p.inner, kappa).map_err(model_err)
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
+fn first_mode(p: &PyParams, kappa: f64, cage_inertia: &str) -> PyResult<(f64, f64)> {
+    design(p, cage_inertia)?
+        .first_mode(kappa)
+        .map_err(model_err)
 }
 
 fn discretize_n<'py, const N: usize>(
@@ -321,31 +349,47 @@ fn discretize<'py>(
 }
 
 #[pyfunction]
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
 fn transfer_function<'py>(
     py: Python<'py>,
     p: &PyParams,
     kappa: f64,
+    cage_inertia: &str,
 ) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
-    let tf = rf_model::transfer_function(&p.inner, kappa).map_err(model_err)?;
+    let tf = design(p, cage_inertia)?
+        .transfer_function(kappa)
+        .map_err(model_err)?;
     Ok((slice_to_py(py, &tf.num), slice_to_py(py, &tf.den)))
 }
 
 #[pyfunction]
-fn feedforward_gains<'py>(py: Python<'py>, p: &PyParams, kappa: f64) -> PyResult<Arr1<'py>> {
-    let k = rf_model::feedforward_gains(&p.inner, kappa).map_err(model_err)?;
+#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
+fn feedforward_gains<'py>(
+    py: Python<'py>,
+    p: &PyParams,
+    kappa: f64,
+    cage_inertia: &str,
+) -> PyResult<Arr1<'py>> {
+    let k = design(p, cage_inertia)?
+        .feedforward_gains(kappa)
+        .map_err(model_err)?;
     Ok(slice_to_py(py, &k))
 }
 
 #[pyfunction]
+#[pyo3(signature = (p, kappa, y_derivs, *, cage_inertia = "paper"))]
 fn desired_state<'py>(
     py: Python<'py>,
     p: &PyParams,
     kappa: f64,
     y_derivs: AnyArray<'py>,
+    cage_inertia: &str,
 ) -> PyResult<(Arr1<'py>, f64, f64)> {
     let y = read_vector::<6>("y_derivs", &y_derivs)?;
     let y: [f64; 6] = y.into();
-    let d = rf_model::desired_state(&p.inner, finite("kappa", kappa)?, &y).map_err(model_err)?;
+    let d = design(p, cage_inertia)?
+        .desired_state(finite("kappa", kappa)?, &y)
+        .map_err(model_err)?;
     Ok((slice_to_py(py, d.x_d.as_slice()), d.u_d, d.u_d_dot))
 }
 
