@@ -112,7 +112,8 @@ def test_lqr_gains_stabilise_every_grid_point(p: rf.Params, method: str) -> None
     assert rho.shape == (21,) and np.all(rho < 1.0), rho
     # and the gains interpolated between grid points still stabilise
     for kappa in np.linspace(0.0, 1.0, 57):
-        a, b = rf.model.discretize(*rf.model.state_space(p, kappa)[:2], 0.003, method=method)
+        ss = rf.model.state_space(p, kappa)
+        a, b = rf.model.discretize(ss.A, ss.B[:, 0], 0.003, method=method)
         assert np.max(np.abs(np.linalg.eigvals(a - np.outer(b, d.gain(kappa))))) < 1.0
 
 
@@ -140,7 +141,8 @@ def test_kalman_filter_converges_on_the_design_model(p: rf.Params, short: rf.Tra
 
 
 def test_condensed_prediction_matches_simulation(p: rf.Params) -> None:
-    a, b = rf.model.discretize(*rf.model.state_space(p, 0.4)[:2], 0.003)
+    ss = rf.model.state_space(p, 0.4)
+    a, b = rf.model.discretize(ss.A, ss.B[:, 0], 0.003)
     phi, gamma = condensed(a, b, 7)
     rng = np.random.default_rng(0)
     x0, u = rng.normal(size=4), rng.normal(size=7)

@@ -14,17 +14,20 @@ import rackfeeder as rf
 from rackfeeder import model
 
 KAPPAS = [0.0, 0.25, 0.5, 0.85, 1.0]
+CAGES = ["paper", "energy"]
 
 
-def mdk_by_hand(p, k):
-    """Eq. (5)-(7) written out again, independently of the Rust code."""
+def mdk_by_hand(p, k, cage="paper"):
+    """Eq. (5)-(7) written out again, independently of the Rust code; ``cage``
+    "energy" takes the cage term of m22 from the kinetic energy (k**4)."""
+    cage_k = k**2 if cage == "paper" else k**4
     rAl = p.rho * p.A * p.l
     m11 = p.m_S + rAl + p.m_K + p.m_E
     m12 = 3 / 8 * rAl + p.m_K * k**2 / 2 * (3 - k) + p.m_E
     m22 = (
         33 / 140 * rAl
         + 6 * p.rho * p.I_zB / (5 * p.l)
-        + p.m_K * k**2 / 4 * (3 - k) ** 2
+        + p.m_K * cage_k / 4 * (3 - k) ** 2
         + 9 * p.theta_K * k**2 / p.l**2 * (1 - k + k**2 / 4)
         + p.m_E
     )
@@ -49,25 +52,99 @@ def assemble_A(My, Dy, K):
     return A, b
 
 
+@pytest.mark.parametrize("cage", CAGES)
 @pytest.mark.parametrize("kappa", KAPPAS)
-def test_mdk_against_formulas(p, kappa):
-    for got, ref in zip(model.mass_damping_stiffness(p, kappa), mdk_by_hand(p, kappa), strict=True):
+def test_mdk_against_formulas(p, kappa, cage):
+    got_mdk = model.mass_damping_stiffness(p, kappa, cage_inertia=cage)
+    for got, ref in zip(got_mdk, mdk_by_hand(p, kappa, cage), strict=True):
         assert got.shape == (2, 2) and got.dtype == np.float64
         np.testing.assert_allclose(got, ref, rtol=1e-13, atol=0)
 
 
+@pytest.mark.parametrize("cage", CAGES)
 @pytest.mark.parametrize("kappa", KAPPAS)
-def test_state_space_against_numpy_inverse_of_My(p, kappa):
-    My, Dy = model.velocity_controlled_matrices(p, kappa)
-    M, D, K = mdk_by_hand(p, kappa)
+def test_state_space_against_numpy_inverse_of_My(p, kappa, cage):
+    My, Dy = model.velocity_controlled_matrices(p, kappa, cage_inertia=cage)
+    M, D, K = mdk_by_hand(p, kappa, cage)
     np.testing.assert_allclose(My, [[p.T_1y, 0], [M[1, 0], M[1, 1]]], rtol=1e-14)
     np.testing.assert_allclose(Dy, [[1, 0], [0, D[1, 1]]], rtol=1e-14)
     A_ref, b_ref = assemble_A(My, Dy, K)
-    A, b, c = model.state_space(p, kappa)
-    assert A.shape == (4, 4) and b.shape == (4,) and c.shape == (4,)
+    ss = model.state_space(p, kappa, cage_inertia=cage)
+    A, B, C, D = ss
+    assert isinstance(ss, model.StateSpace) and ss.A is A and ss.D is D
+    assert A.shape == (4, 4) and B.shape == (4, 1) and C.shape == (1, 4) and D.shape == (1, 1)
     np.testing.assert_allclose(A, A_ref, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(c, [1, kappa**2 * (3 - kappa) / 2, 0, 0], rtol=1e-15)
+    np.testing.assert_allclose(B[:, 0], b_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(C, [[1, kappa**2 * (3 - kappa) / 2, 0, 0]], rtol=1e-15)
+    np.testing.assert_array_equal(D, [[0.0]])
+
+
+def test_state_space_is_what_scipy_signal_expects(p):
+    """(A, B, C, D) unpacks straight into scipy.signal (2-D B, C, D)."""
+    ss = model.state_space(p, 0.5, cage_inertia="energy")
+    sys = scipy.signal.StateSpace(*ss)
+    assert sys.B.shape == (4, 1) and sys.C.shape == (1, 4) and sys.D.shape == (1, 1)
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete(tuple(ss), 0.003, method="zoh")
+    a, b = model.discretize(ss.A, ss.B[:, 0], 0.003, method="zoh")
+    np.testing.assert_allclose(a, Ad, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(b, Bd[:, 0], rtol=1e-11, atol=1e-14)
+    np.testing.assert_array_equal(Cd, ss.C)
+    np.testing.assert_array_equal(Dd, ss.D)
+    # C (sI - A)^-1 B + D on the imaginary axis against the transfer function (44).
+    num, den = model.transfer_function(p, 0.5, cage_inertia="energy")
+    for w in (0.5, 5.0, 50.0):
+        s = 1j * w
+        h = (ss.C @ np.linalg.solve(s * np.eye(4) - ss.A, ss.B) + ss.D)[0, 0]
+        h_ref = np.polyval(num[::-1], s) / np.polyval(den[::-1], s)
+        assert h == pytest.approx(h_ref, rel=1e-9)
+
+
+@pytest.mark.parametrize("kappa", [0.0, 0.3, 0.5, 0.9, 1.0])
+def test_energy_model_equals_the_truth_plant_with_one_ritz_function(p, kappa):
+    """The energy-consistent design model is the truth plant's N = 1 assembly
+    (Gauss quadrature of the energies), entry by entry, and so is its mode."""
+    plant = rf.Plant(p, modes=1, noise=False)
+    m = plant.matrices(kappa)
+    M, D, K = model.mass_damping_stiffness(p, kappa, cage_inertia="energy")
+    assert M[0, 0] == pytest.approx(m["M_yy"], rel=1e-12)
+    assert M[0, 1] == pytest.approx(m["M_qy"][0], rel=1e-12)
+    assert M[1, 1] == pytest.approx(m["M_qq"][0, 0], rel=1e-12)
+    assert D[1, 1] == pytest.approx(m["D"][0, 0], rel=1e-12)
+    assert K[1, 1] == pytest.approx(m["K"][0, 0], rel=1e-12)
+    f, _ = model.first_mode(p, kappa, cage_inertia="energy")
+    assert f == pytest.approx(plant.frequencies(kappa)[0], rel=1e-12)
+
+
+def test_energy_and_paper_m22_at_half_height_by_hand(p):
+    # kappa = 0.5: kappa^2 = 1/4, kappa^4 = 1/16, (3 - kappa)^2 = 25/4.
+    rest = (
+        33 / 140 * p.rho * p.A * p.l
+        + 6 * p.rho * p.I_zB / (5 * p.l)
+        + 9 * p.theta_K / 4 / p.l**2 * (9 / 16)
+        + p.m_E
+    )
+    for cage, share in (("paper", 1 / 4), ("energy", 1 / 16)):
+        M, _, _ = model.mass_damping_stiffness(p, 0.5, cage_inertia=cage)
+        assert M[1, 1] == pytest.approx(rest + p.m_K * share * 25 / 16, rel=1e-14)
+    # the figures of the docs: 2.98 Hz as printed, 3.54 Hz from the energy
+    assert model.first_mode(p, 0.5)[0] == pytest.approx(2.98, abs=0.005)
+    assert model.first_mode(p, 0.5, cage_inertia="energy")[0] == pytest.approx(3.54, abs=0.005)
+
+
+def test_unknown_cage_inertia_is_a_value_error(p):
+    fs = (
+        model.state_space,
+        model.mass_damping_stiffness,
+        model.velocity_controlled_matrices,
+        model.transfer_function,
+        model.feedforward_gains,
+        model.first_mode,
+    )
+    for f in fs:
+        with pytest.raises(ValueError, match="cage_inertia.*heavy"):
+            f(p, 0.5, cage_inertia="heavy")
+    with pytest.raises(ValueError, match="cage_inertia"):
+        model.desired_state(p, 0.5, np.zeros(6), cage_inertia="Energy")
 
 
 @pytest.mark.parametrize(
@@ -79,7 +156,7 @@ def test_bending_frequencies(p, kappa, f_vel, f_force):
     My = np.array([[p.T_1y, 0], [M[1, 0], M[1, 1]]])
     Dy = np.array([[1, 0], [0, D[1, 1]]])
     A_ref, _ = assemble_A(My, Dy, K)
-    A, _, _ = model.state_space(p, kappa)
+    A = model.state_space(p, kappa).A
     for mat in (A_ref, A):
         ev = np.linalg.eigvals(mat)
         osc = ev[np.abs(ev.imag) > 1e-6]
@@ -98,13 +175,13 @@ def test_bending_frequencies(p, kappa, f_vel, f_force):
     assert math.sqrt(w2[1]) / (2 * math.pi) == pytest.approx(f_force, abs=0.006)
 
 
+@pytest.mark.parametrize("cage", CAGES)
 @pytest.mark.parametrize("kappa", KAPPAS)
-def test_transfer_function_against_ss2tf(p, kappa):
-    A, b, c = model.state_space(p, kappa)
-    num_ref, den_ref = scipy.signal.ss2tf(A, b.reshape(4, 1), c.reshape(1, 4), np.zeros((1, 1)))
+def test_transfer_function_against_ss2tf(p, kappa, cage):
+    num_ref, den_ref = scipy.signal.ss2tf(*model.state_space(p, kappa, cage_inertia=cage))
     num_ref = num_ref[0] / den_ref[0]
     den_ref = den_ref / den_ref[0]
-    num, den = model.transfer_function(p, kappa)
+    num, den = model.transfer_function(p, kappa, cage_inertia=cage)
     assert num.shape == (3,) and den.shape == (5,) and den[4] == 1.0
     # ss2tf gives descending powers; ours are ascending.
     np.testing.assert_allclose(den, den_ref[::-1], rtol=1e-9, atol=1e-9)
@@ -112,24 +189,27 @@ def test_transfer_function_against_ss2tf(p, kappa):
     assert np.allclose(num_ref[::-1][3:], 0, atol=1e-9)
 
 
+@pytest.mark.parametrize("cage", CAGES)
 @pytest.mark.parametrize("kappa", KAPPAS)
-def test_feedforward_gains_coefficient_comparison(p, kappa):
-    num, den = model.transfer_function(p, kappa)
-    kV = model.feedforward_gains(p, kappa)
+def test_feedforward_gains_coefficient_comparison(p, kappa, cage):
+    num, den = model.transfer_function(p, kappa, cage_inertia=cage)
+    kV = model.feedforward_gains(p, kappa, cage_inertia=cage)
     assert kV.shape == (5,)
     prod = np.polynomial.polynomial.polymul(num, kV)  # ascending powers
     np.testing.assert_allclose(prod[:5], den, rtol=1e-12, atol=1e-12)
     assert kV[0] == 0.0 and kV[1] == pytest.approx(1.0) and kV[2] == pytest.approx(p.T_1y)
 
 
+@pytest.mark.parametrize("cage", CAGES)
 @pytest.mark.parametrize("kappa", [0.05, 0.25, 0.5, 0.85, 1.0])
-def test_desired_state_satisfies_49_to_52(p, kappa):
-    A, b, c = model.state_space(p, kappa)
-    kV = model.feedforward_gains(p, kappa)
+def test_desired_state_satisfies_49_to_52(p, kappa, cage):
+    ss = model.state_space(p, kappa, cage_inertia=cage)
+    A, b = ss.A, ss.B[:, 0]
+    kV = model.feedforward_gains(p, kappa, cage_inertia=cage)
     rng = np.random.default_rng(7)
     for _ in range(5):
         y = rng.normal(size=6) * np.array([1, 2, 6, 60, 600, 6000])
-        x_d, u_d, u_d_dot = model.desired_state(p, kappa, y)
+        x_d, u_d, u_d_dot = model.desired_state(p, kappa, y, cage_inertia=cage)
         assert x_d.shape == (4,)
         assert u_d == pytest.approx(kV @ y[:5], rel=1e-12)
         assert u_d_dot == pytest.approx(kV @ y[1:6], rel=1e-12)
@@ -153,7 +233,8 @@ def test_desired_state_at_rest(p):
 
 @pytest.mark.parametrize("ts", [1e-3, 3e-3, 0.05])
 def test_zoh_against_expm(p, ts):
-    A, b, _ = model.state_space(p, 0.5)
+    ss = model.state_space(p, 0.5)
+    A, b = ss.A, ss.B[:, 0]
     Ad, bd = model.discretize(A, b, ts, method="zoh")
     aug = np.zeros((5, 5))
     aug[:4, :4] = A
@@ -172,7 +253,8 @@ def test_zoh_against_expm(p, ts):
 
 
 def test_euler_is_eq_42(p):
-    A, b, _ = model.state_space(p, 0.3)
+    ss = model.state_space(p, 0.3)
+    A, b = ss.A, ss.B[:, 0]
     Ad, bd = model.discretize(A, b, rf.TS_DEFAULT)
     np.testing.assert_array_equal(Ad, np.eye(4) + rf.TS_DEFAULT * A)
     np.testing.assert_array_equal(bd, rf.TS_DEFAULT * b)
@@ -203,6 +285,26 @@ def test_params_attributes_replace_and_toml(p, tmp_path):
     assert pickle.loads(pickle.dumps(p2)) == p2
     assert rf.Params(**p.to_dict()) == p
     assert "m_K=6.0" in repr(p)
+
+
+@pytest.mark.parametrize("field", ["m_K", "l", "E"])
+def test_params_attributes_cannot_be_set(p, field):
+    """A Params is immutable: no attribute assignment can bypass validation."""
+    before = p.to_dict()
+    with pytest.raises(AttributeError):
+        setattr(p, field, -1.0)
+    with pytest.raises(AttributeError):
+        p.new_field = 1.0  # type: ignore[attr-defined]
+    assert p.to_dict() == before
+
+
+def test_invalid_params_cannot_be_read_from_toml(p):
+    bad = p.to_toml_str().replace("E = 70000000000.0", "E = 1000000.0")
+    assert bad != p.to_toml_str()
+    with pytest.raises(rf.ParameterError, match="buckles"):
+        rf.Params.from_toml_str(bad)
+    with pytest.raises(rf.ParameterError, match="T_1y = 0"):
+        rf.Params.from_toml_str(p.to_toml_str().replace("T_1y = 0.02", "T_1y = 0.0"))
 
 
 @pytest.mark.parametrize(
@@ -261,7 +363,8 @@ def test_bad_kappa_raises_value_error(p, kappa):
 
 
 def test_bad_arrays_raise_value_error(p):
-    A, b, _ = model.state_space(p, 0.5)
+    ss = model.state_space(p, 0.5)
+    A, b = ss.A, ss.B[:, 0]
     with pytest.raises(ValueError, match=r"b must have shape \(4,\), got \(3,\)"):
         model.discretize(A, b[:3], 0.003)
     with pytest.raises(ValueError, match="square"):

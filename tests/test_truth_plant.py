@@ -188,7 +188,8 @@ def test_n1_cage_still_matches_the_design_model(p: rf.Params) -> None:
     # At kappa = 1 eq. (5) as printed and the energy agree: the truth plant
     # with the cage still is the design model (13), discretised exactly here.
     plant = quiet(p, modes=1, x_K=p.l, substeps=50)
-    A, b, c = rf.model.state_space(p, 1.0)
+    A, B, C, _ = rf.model.state_space(p, 1.0)
+    b, c = B[:, 0], C[0]
     # Zero-order hold via the augmented matrix exponential.
     aug = np.zeros((5, 5))
     aug[:4, :4] = A * plant.ts

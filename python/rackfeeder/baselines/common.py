@@ -59,8 +59,8 @@ def discrete_model(
     p: Params, kappa: float, ts: float, method: str
 ) -> tuple[FloatArray, FloatArray]:
     """The discretised design model (13) at ``kappa``: (A_d (4,4), b_d (4,))."""
-    a, b, _ = model.state_space(p, kappa)
-    return model.discretize(a, b, ts, method=method)
+    ss = model.state_space(p, kappa)
+    return model.discretize(ss.A, ss.B[:, 0], ts, method=method)
 
 
 def lqr_gain(

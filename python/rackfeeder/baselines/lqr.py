@@ -52,7 +52,7 @@ class LqrWeights:
     r: float = 1.0 / 0.05**2  # 50 mm/s of velocity correction
 
     def q(self, p: Params, kappa: float) -> FloatArray:
-        _, _, c = model.state_space(p, kappa)
+        c = model.state_space(p, kappa).C[0]
         return self.w_y * np.outer(c, c) + np.diag([self.q_S, self.q_v, self.q_Sd, self.q_vd])
 
 
