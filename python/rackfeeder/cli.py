@@ -15,6 +15,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print(
         "rackfeeder design model"
         + (f" ({args.params})" if args.params else " (lab_rig, representative)")
+        + f", cage inertia {args.cage_inertia}"
     )
     header = (
         f"{'kappa':>6} {'f_1 [Hz]':>9} {'zeta [%]':>9} {'k_V0':>6} {'k_V1':>7} "
@@ -23,8 +24,8 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print(header)
     print("-" * len(header))
     for kappa in kappas:
-        f, zeta = rf.model.first_mode(p, kappa)
-        k = rf.model.feedforward_gains(p, kappa)
+        f, zeta = rf.model.first_mode(p, kappa, cage_inertia=args.cage_inertia)
+        k = rf.model.feedforward_gains(p, kappa, cage_inertia=args.cage_inertia)
         print(
             f"{kappa:6.2f} {f:9.3f} {100 * zeta:9.3f} {k[0]:6.1f} {k[1]:7.4f} "
             f"{k[2]:9.5f} {k[3]:11.3e} {k[4]:11.3e}"
@@ -175,6 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("model", help="bending mode and feedforward gains at several cage heights")
     m.add_argument("--params", help="parameter TOML file (default: the embedded lab_rig)")
     m.add_argument("--kappa", default="0,0.25,0.5,0.75,1", help="comma-separated kappa values")
+    m.add_argument(
+        "--cage-inertia",
+        choices=["paper", "energy"],
+        default="paper",
+        help="cage term of m22: eq. (5) as printed (default) or from the kinetic energy",
+    )
     m.set_defaults(func=_cmd_model)
     d = sub.add_parser("demo", help="the paper scenario in closed loop: metrics, figures, report")
     d.add_argument(

@@ -36,7 +36,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from rackfeeder._rackfeeder import Params, Plant
+from rackfeeder._rackfeeder import TS_DEFAULT, Params, Plant
 from rackfeeder.identify import Log, modal_model
 from rackfeeder.trajectory import Limits
 
@@ -122,7 +122,7 @@ class Design:
     segments: tuple[Segment, ...]
     nominal: Params = field(default_factory=Params.lab_rig)
     limits: Limits = field(default_factory=Limits.paper)
-    ts: float = 0.003
+    ts: float = TS_DEFAULT
 
     def compile(self, x_K0: float) -> list[Compiled]:
         """Sampled commands for a cage starting at height ``x_K0`` [m].
@@ -162,7 +162,7 @@ def standard_design(
     kappas: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0),
     hold: float = 6.0,
     excite: Literal["pulse", "deflect"] = "pulse",
-    ts: float = 0.003,
+    ts: float = TS_DEFAULT,
 ) -> Design:
     """The default experiment: cage to mid-height, steps and a chirp on both
     axes (drive lags), then a free decay at each cage height in ``kappas``
