@@ -10,8 +10,9 @@ use std::ops::Deref;
 /// after the paper's symbols: a [`RawParams`] record that passed
 /// [`Params::validate`].
 ///
-/// A `Params` value is always valid. Construct it with [`Params::new`],
-/// [`Params::lab_rig`], [`Params::from_toml_str`] or `Params::try_from(raw)`,
+/// A `Params` value is always valid. Construct it with [`Params::lab_rig`],
+/// [`Params::from_toml_str`], [`Params::from_array`] or `Params::try_from(raw)`
+/// (a [`RawParams`] literal names every field),
 /// and change it with [`Params::set`] / [`Params::with`], all of which
 /// validate; deserialisation (serde) validates too. The fields are read
 /// through [`Deref`] (`p.m_K`), they cannot be assigned.
@@ -66,40 +67,6 @@ impl Params {
             T_1y: 0.020,
             T_1x: 0.025,
             g: 9.81,
-        })
-    }
-
-    /// Builds and validates a parameter set (arguments in [`PARAM_NAMES`] order).
-    #[allow(non_snake_case)]
-    pub fn new(
-        m_S: f64,
-        m_K: f64,
-        theta_K: f64,
-        m_E: f64,
-        rho: f64,
-        A: f64,
-        E: f64,
-        I_zB: f64,
-        l: f64,
-        k_d: f64,
-        T_1y: f64,
-        T_1x: f64,
-        g: f64,
-    ) -> Result<Self, ModelError> {
-        Params::try_from(RawParams {
-            m_S,
-            m_K,
-            theta_K,
-            m_E,
-            rho,
-            A,
-            E,
-            I_zB,
-            l,
-            k_d,
-            T_1y,
-            T_1x,
-            g,
         })
     }
 

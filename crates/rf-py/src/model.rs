@@ -7,7 +7,7 @@ use crate::errors::{model_err, value_error, ParameterError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rf_model::{discretize as disc, CageInertia, DesignModel, Params, PARAM_NAMES};
+use rf_model::{discretize as disc, CageInertia, DesignModel, Params, RawParams, PARAM_NAMES};
 
 /// Physical parameters of the rack feeder (SI units, the paper's symbols).
 /// Immutable: use `replace(**changes)` for a validated copy.
@@ -109,9 +109,21 @@ impl PyParams {
         T_1x: f64,
         g: f64,
     ) -> PyResult<Self> {
-        Params::new(
-            m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g,
-        )
+        Params::try_from(RawParams {
+            m_S,
+            m_K,
+            theta_K,
+            m_E,
+            rho,
+            A,
+            E,
+            I_zB,
+            l,
+            k_d,
+            T_1y,
+            T_1x,
+            g,
+        })
         .map(|inner| PyParams { inner })
         .map_err(model_err)
     }
