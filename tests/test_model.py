@@ -231,25 +231,29 @@ def test_desired_state_at_rest(p):
     assert u_d == 0.0 and u_d_dot == 0.0
 
 
+def zoh_by_expm(A, b, ts):
+    """Zero-order hold from the augmented matrix exponential expm([[A, b], [0, 0]] ts)."""
+    n = A.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = A
+    aug[:n, n] = b
+    E = scipy.linalg.expm(aug * ts)
+    return E[:n, :n], E[:n, n]
+
+
 @pytest.mark.parametrize("ts", [1e-3, 3e-3, 0.05])
 def test_zoh_against_expm(p, ts):
     ss = model.state_space(p, 0.5)
     A, b = ss.A, ss.B[:, 0]
     Ad, bd = model.discretize(A, b, ts, method="zoh")
-    aug = np.zeros((5, 5))
-    aug[:4, :4] = A
-    aug[:4, 4] = b
-    E = scipy.linalg.expm(aug * ts)
-    np.testing.assert_allclose(Ad, E[:4, :4], rtol=1e-11, atol=1e-13)
-    np.testing.assert_allclose(bd, E[:4, 4], rtol=1e-11, atol=1e-14)
+    Ad_ref, bd_ref = zoh_by_expm(A, b, ts)
+    np.testing.assert_allclose(Ad, Ad_ref, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(bd, bd_ref, rtol=1e-11, atol=1e-14)
     Ax, bx = model.vertical_state_space(p)
     Axd, bxd = model.discretize(Ax, bx, ts, method="zoh")
-    aug = np.zeros((3, 3))
-    aug[:2, :2] = Ax
-    aug[:2, 2] = bx
-    E = scipy.linalg.expm(aug * ts)
-    np.testing.assert_allclose(Axd, E[:2, :2], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(bxd, E[:2, 2], rtol=1e-12, atol=1e-15)
+    Axd_ref, bxd_ref = zoh_by_expm(Ax, bx, ts)
+    np.testing.assert_allclose(Axd, Axd_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(bxd, bxd_ref, rtol=1e-12, atol=1e-15)
 
 
 def test_euler_is_eq_42(p):

@@ -7,6 +7,14 @@ use rf_model::{CageInertia, DesignModel, Params};
 
 const KAPPAS: [f64; 6] = [0.0, 0.1, 0.25, 0.5, 0.85, 1.0];
 
+/// Σ c_i s^i (coefficients in ascending powers).
+fn polyval(c: &[f64], s: f64) -> f64 {
+    c.iter()
+        .enumerate()
+        .map(|(i, c)| c * s.powi(i as i32))
+        .sum()
+}
+
 /// Every (cage term, κ) pair: the checks against the state space hold for both models.
 fn cases() -> impl Iterator<Item = (DesignModel, f64)> {
     [CageInertia::AsPrinted, CageInertia::FromEnergy]
@@ -25,18 +33,7 @@ fn transfer_function_matches_state_space_at_test_frequencies() {
         for sv in [0.7, 3.0, 11.0, 40.0] {
             let g_ss =
                 s.c.dot(&((Matrix4::identity() * sv - s.a).try_inverse().unwrap() * s.b));
-            let num: f64 = tf
-                .num
-                .iter()
-                .enumerate()
-                .map(|(i, c)| c * sv.powi(i as i32))
-                .sum();
-            let den: f64 = tf
-                .den
-                .iter()
-                .enumerate()
-                .map(|(i, c)| c * sv.powi(i as i32))
-                .sum();
+            let (num, den) = (polyval(&tf.num, sv), polyval(&tf.den, sv));
             assert!(
                 (g_ss - num / den).abs() <= 1e-12 * g_ss.abs(),
                 "{:?} kappa {kappa}, s {sv}",
