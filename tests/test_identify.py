@@ -279,6 +279,11 @@ def test_modal_model_is_the_truth_plants_model() -> None:
     # The design model (printed eq. 5) agrees at the ends only.
     assert modal_model(p, 1.0, modes=1)[0] == pytest.approx(rf.model.first_mode(p, 1.0)[0])
     assert modal_model(p, 0.5, modes=1)[0] > 1.05 * rf.model.first_mode(p, 0.5)[0]
+    # The energy-consistent design model is the N = 1 pencil at every height.
+    for kappa in (0.0, 0.3, 0.5, 0.8, 1.0):
+        f1, z1 = modal_model(p, kappa, modes=1)
+        f_e, z_e = rf.model.first_mode(p, kappa, cage_inertia="energy")
+        assert f1 == pytest.approx(f_e, rel=1e-10) and z1 == pytest.approx(z_e, rel=1e-8)
 
 
 def test_designs_respect_the_limits_and_the_beam() -> None:
