@@ -69,8 +69,8 @@ pub fn d22(p: &RawParams) -> f64 {
 
 /// The generalised stiffness K22(κ) of eq. (7) \[N/m\]: bending stiffness
 /// reduced by the geometric stiffness of the beam's weight, the cage and the
-/// end mass. Monotonically decreasing in κ (see
-/// [`Params::validate`](crate::Params::validate)).
+/// end mass. Monotonically decreasing in κ (shown with `Params::validate`,
+/// which checks K22(1) > 0).
 pub fn k22(p: &RawParams, kappa: f64) -> f64 {
     3.0 * p.E * p.I_zB / p.l.powi(3)
         - 0.375 * p.rho * p.A * p.g

@@ -6,7 +6,8 @@
 //! deflection amplitude of the Ritz function (2) \[m\]); horizontal state
 //! x_y = \[y_S, v_1, ẏ_S, v̇_1\]; vertical state x_x = \[x_K, ẋ_K\].
 //! Everything here is closed-form on fixed-size nalgebra types and allocates
-//! nothing. The feedforward of eq. (44)-(53) is in [`crate::feedforward`].
+//! nothing. The feedforward of eq. (44)-(53) (transfer function, gains,
+//! desired state) is implemented for `DesignModel` in the `feedforward` module.
 
 pub use crate::coefficients::{check_kappa, d22, k22, m11, m12, m22, ritz_at_cage, CageInertia};
 use crate::error::ModelError;

@@ -1,15 +1,15 @@
 //! The plain record of the thirteen physical parameters, before validation.
 //!
 //! [`RawParams`] is what a parameter file or a caller supplies; only
-//! [`Params`](crate::Params) (which validates on construction) is accepted
-//! by the model. The model's closed-form coefficients read the fields of
+//! `Params` (the `params` module, which validates on construction) is
+//! accepted by the model. The model's closed-form coefficients read the fields of
 //! this record, so they live apart from the validation that uses them.
 
 use serde::{Deserialize, Serialize};
 
 /// The physical parameters of the elastic multibody model as plain values,
 /// SI units, named after the paper's symbols. Not validated: turn it into a
-/// [`Params`](crate::Params) with `Params::try_from`.
+/// `Params` with `Params::try_from`.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
