@@ -76,3 +76,9 @@ from rackfeeder import telemetry  # noqa: E402
 from rackfeeder.telemetry import read_telemetry  # noqa: E402
 
 __all__ += ["read_telemetry", "telemetry"]
+
+# ---- sweeps (many closed-loop runs) ----
+from rackfeeder import results, sweep  # noqa: E402
+from rackfeeder.results import Metrics, MoveMetrics  # noqa: E402
+
+__all__ += ["Metrics", "MoveMetrics", "results", "sweep"]

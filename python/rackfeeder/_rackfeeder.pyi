@@ -355,3 +355,17 @@ def _simulate(
     plant: dict[str, Any],
     seed: int = 0,
 ) -> dict[str, Any]: ...
+
+# ---- results (rf-control metrics) ----
+def _metrics(
+    traj: Trajectory,
+    t: Sequence[float],
+    y_K: Sequence[float],
+    y_Kd: Sequence[float],
+    x_K: Sequence[float],
+    x_Kd: Sequence[float],
+    v_1: Sequence[float],
+    u_y: Sequence[float],
+    u_x: Sequence[float],
+    lookahead: float,
+) -> tuple[dict[str, float], list[dict[str, float]]]: ...

@@ -203,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rackfeeder.telemetry import add_cli_parser as add_plot_log_parser
 
     add_plot_log_parser(sub)  # rackfeeder plot-log LOG [--out DIR]
+    from rackfeeder.sweep.cli import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)  # rackfeeder sweep SWEEP.toml --out DIR
     return parser
 
 

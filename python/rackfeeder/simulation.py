@@ -20,13 +20,14 @@ first move), *motion* is every other sample:
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from rackfeeder._rackfeeder import Params, _simulate
+from rackfeeder.results import SimResult
 from rackfeeder.trajectory import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -111,49 +112,6 @@ class PlantConfig:
     payload_scheduled: bool = True
 
 
-@dataclass(frozen=True)
-class SimResult:
-    """Signals of a run, one entry per sample (SI units), and its metrics."""
-
-    t: FloatArray
-    y_K: FloatArray
-    y_Kd: FloatArray
-    x_K: FloatArray
-    x_Kd: FloatArray
-    y_S: FloatArray
-    v_1: FloatArray
-    v_1d: FloatArray
-    y_K_dot: FloatArray
-    x_K_dot: FloatArray
-    u_y: FloatArray
-    u_x: FloatArray
-    u_d: FloatArray
-    cycle_time: FloatArray
-    saturated: int
-    metrics: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def e_y(self) -> FloatArray:
-        """Horizontal tracking error e_y = y_Kd - y_K (55) [m]."""
-        return self.y_Kd - self.y_K
-
-    @property
-    def e_x(self) -> FloatArray:
-        """Vertical tracking error e_x = x_Kd - x_K (56) [m]."""
-        return self.x_Kd - self.x_K
-
-    def cycle_time_percentiles(self) -> dict[str, float]:
-        """Controller compute time per cycle [s]: p50, p99, max (cycles with control on)."""
-        c = self.cycle_time[self.cycle_time > 0]
-        if c.size == 0:
-            return {"p50": 0.0, "p99": 0.0, "max": 0.0}
-        return {
-            "p50": float(np.percentile(c, 50)),
-            "p99": float(np.percentile(c, 99)),
-            "max": float(c.max()),
-        }
-
-
 def simulate(
     traj: Trajectory,
     params: Params | None = None,
@@ -185,4 +143,4 @@ def simulate(
         dataclasses.asdict(plant),
         seed,
     )
-    return SimResult(**raw)
+    return SimResult._from_raw(raw)

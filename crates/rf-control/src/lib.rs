@@ -13,7 +13,7 @@
 //! - [`control_loop`]: estimator + controller, the cycle the daemon runs.
 //! - [`sim`]: closed-loop simulation against a plant, with sensors, delay
 //!   and the Fig. 8 disturbance.
-//! - [`metrics`]: the figures of a run.
+//! - [`metrics`]: the figures of a run and of each of its moves.
 
 #![allow(non_snake_case)]
 
@@ -31,7 +31,7 @@ pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, 
 pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
-pub use metrics::Metrics;
+pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
 pub use sim::{
     simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,

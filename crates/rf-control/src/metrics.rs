@@ -12,7 +12,8 @@
 //! - `residual_v_1`: max |v_1| at rest (oscillation left after arrival);
 //! - `max_abs_u_y`, `max_abs_u_x`: largest velocity commands.
 //!
-//! A quantity over an empty set of samples is 0.
+//! A quantity over an empty set of samples is 0. [`per_move`] gives the
+//! same kind of figures for each move of the plan ([`MoveMetrics`]).
 
 use rf_traj::Trajectory;
 
@@ -48,20 +49,19 @@ impl Metrics {
     }
 }
 
-/// Computes the [`Metrics`] of a run sampled at the times `t` of `traj`'s grid.
-#[allow(non_snake_case)]
-pub fn compute(
-    traj: &Trajectory,
-    t: &[f64],
-    y_K: &[f64],
-    y_Kd: &[f64],
-    x_K: &[f64],
-    x_Kd: &[f64],
-    v_1: &[f64],
-    u_y: &[f64],
-    u_x: &[f64],
-    lookahead: f64,
-) -> Metrics {
+/// Computes the [`Metrics`] of the signals `s` of a run on `traj`'s grid;
+/// `lookahead` \[s\] is the prediction horizon M t_s.
+pub fn compute(traj: &Trajectory, s: &Signals<'_>, lookahead: f64) -> Metrics {
+    let Signals {
+        t,
+        y_K,
+        y_Kd,
+        x_K,
+        x_Kd,
+        v_1,
+        u_y,
+        u_x,
+    } = *s;
     let mut m = Metrics::default();
     let (mut sum_sq, mut n_motion, mut sum_sq_all) = (0.0, 0usize, 0.0);
     for k in 0..t.len() {
@@ -91,4 +91,243 @@ pub fn compute(
         0.0
     };
     m
+}
+
+/// |e_y| below which a move counts as settled \[m\] (0.1 mm).
+pub const SETTLE_BAND: f64 = 1e-4;
+
+/// The recorded signals the metrics read, one entry per sample (SI units).
+#[derive(Debug, Clone, Copy)]
+pub struct Signals<'a> {
+    pub t: &'a [f64],
+    pub y_K: &'a [f64],
+    pub y_Kd: &'a [f64],
+    pub x_K: &'a [f64],
+    pub x_Kd: &'a [f64],
+    pub v_1: &'a [f64],
+    pub u_y: &'a [f64],
+    pub u_x: &'a [f64],
+}
+
+/// The figures of one move of the plan (metres, m/s, seconds).
+///
+/// The move's *segment* runs from its start to the start of the next move
+/// (or the end of the run); zero moves (equal waypoints) are skipped.
+/// - `index`: position of the move in the plan's list of moves;
+/// - `t_start`, `t_end`, `duration`: the planned move \[s\];
+/// - `max_abs_e_y`, `rms_e_y`: max and RMS of |e_y| in the move
+///   (`t_start ≤ t < t_end`);
+/// - `max_abs_e_y_rest`: max |e_y| at rest after it, from [`SETTLE`] after
+///   arrival until the next move starts;
+/// - `residual_v_1`: max |v_1| over the same rest window;
+/// - `max_abs_e_x`, `max_abs_u_y`, `max_abs_u_x`: over the whole segment;
+/// - `settling_time`: time after arrival from which |e_y| < [`SETTLE_BAND`]
+///   until the next move starts less `lookahead` (where a predictive
+///   controller already acts on the next move) or the run ends; 0 if it is
+///   settled on arrival, `f64::INFINITY` if it never settles in that window.
+///
+/// A quantity over an empty set of samples is 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MoveMetrics {
+    pub index: usize,
+    pub t_start: f64,
+    pub t_end: f64,
+    pub duration: f64,
+    pub max_abs_e_y: f64,
+    pub rms_e_y: f64,
+    pub max_abs_e_y_rest: f64,
+    pub residual_v_1: f64,
+    pub max_abs_e_x: f64,
+    pub max_abs_u_y: f64,
+    pub max_abs_u_x: f64,
+    pub settling_time: f64,
+}
+
+impl MoveMetrics {
+    /// Names and values of the figures (all but `index`), in a fixed order.
+    pub fn entries(&self) -> [(&'static str, f64); 11] {
+        [
+            ("t_start", self.t_start),
+            ("t_end", self.t_end),
+            ("duration", self.duration),
+            ("max_abs_e_y", self.max_abs_e_y),
+            ("rms_e_y", self.rms_e_y),
+            ("max_abs_e_y_rest", self.max_abs_e_y_rest),
+            ("residual_v_1", self.residual_v_1),
+            ("max_abs_e_x", self.max_abs_e_x),
+            ("max_abs_u_y", self.max_abs_u_y),
+            ("max_abs_u_x", self.max_abs_u_x),
+            ("settling_time", self.settling_time),
+        ]
+    }
+}
+
+/// The [`MoveMetrics`] of every non-zero move of `traj`'s plan (none without
+/// a plan); `lookahead` \[s\] as in [`compute`].
+pub fn per_move(traj: &Trajectory, s: &Signals<'_>, lookahead: f64) -> Vec<MoveMetrics> {
+    let moves: Vec<(usize, f64, f64)> = traj
+        .moves()
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.duration() > 0.0)
+        .map(|(i, m)| (i, m.t_start, m.t_end))
+        .collect();
+    let n = s.t.len();
+    let mut out = Vec::with_capacity(moves.len());
+    for (j, &(index, t_start, t_end)) in moves.iter().enumerate() {
+        let next = moves.get(j + 1).map_or(f64::INFINITY, |m| m.1);
+        let mut m = MoveMetrics {
+            index,
+            t_start,
+            t_end,
+            duration: t_end - t_start,
+            ..MoveMetrics::default()
+        };
+        let (mut sum_sq, mut n_in) = (0.0, 0usize);
+        // The last sample of the settling window, and the last one in it outside the band.
+        let (mut last_in_window, mut last_outside) = (None, None);
+        for k in (0..n).filter(|&k| s.t[k] >= t_start && s.t[k] < next) {
+            let t = s.t[k];
+            let e_y = (s.y_Kd[k] - s.y_K[k]).abs();
+            if t < t_end {
+                m.max_abs_e_y = m.max_abs_e_y.max(e_y);
+                sum_sq += e_y * e_y;
+                n_in += 1;
+            } else {
+                if t >= t_end + SETTLE {
+                    m.max_abs_e_y_rest = m.max_abs_e_y_rest.max(e_y);
+                    m.residual_v_1 = m.residual_v_1.max(s.v_1[k].abs());
+                }
+                if t < next - lookahead {
+                    last_in_window = Some(k);
+                    if e_y >= SETTLE_BAND {
+                        last_outside = Some(k);
+                    }
+                }
+            }
+            m.max_abs_e_x = m.max_abs_e_x.max((s.x_Kd[k] - s.x_K[k]).abs());
+            m.max_abs_u_y = m.max_abs_u_y.max(s.u_y[k].abs());
+            m.max_abs_u_x = m.max_abs_u_x.max(s.u_x[k].abs());
+        }
+        if n_in > 0 {
+            m.rms_e_y = (sum_sq / n_in as f64).sqrt();
+        }
+        m.settling_time = match (last_outside, last_in_window) {
+            (None, _) => 0.0,
+            (Some(k), Some(last)) if k < last => s.t[k + 1] - t_end,
+            _ => f64::INFINITY,
+        };
+        out.push(m);
+    }
+    out
+}
+
+impl crate::sim::SimResult {
+    /// The signals of this run that the metrics read.
+    pub fn signals(&self) -> Signals<'_> {
+        Signals {
+            t: &self.t,
+            y_K: &self.y_K,
+            y_Kd: &self.y_Kd,
+            x_K: &self.x_K,
+            x_Kd: &self.x_Kd,
+            v_1: &self.v_1,
+            u_y: &self.u_y,
+            u_x: &self.u_x,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rf_traj::{plan_moves, Limits};
+
+    /// Two moves with a zero move between them; e_y is 2 mm inside the first
+    /// move, one 0.5 mm spike 0.7 s after its arrival, 0 elsewhere.
+    #[test]
+    fn per_move_figures_of_a_known_error_signal() {
+        let ts = 0.01;
+        let traj = plan_moves(
+            &[[0.0, 0.5], [1.0, 0.5], [1.0, 0.5], [0.0, 0.5]],
+            &Limits::default(),
+            1.0,
+            ts,
+        )
+        .unwrap();
+        let mv = traj.moves().to_vec();
+        assert_eq!(mv.len(), 3);
+        assert_eq!(mv[1].duration(), 0.0);
+        let n = traj.len();
+        let y_Kd: Vec<f64> = traj.y.iter().map(|y| y[0]).collect();
+        let x_Kd: Vec<f64> = traj.x.iter().map(|x| x[0]).collect();
+        let k_spike = traj.t.iter().position(|&t| t >= mv[0].t_end + 0.7).unwrap();
+        let e: Vec<f64> = (0..n)
+            .map(|k| {
+                if mv[0].is_active(traj.t[k]) {
+                    2e-3
+                } else if k == k_spike {
+                    5e-4
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let y_K: Vec<f64> = y_Kd.iter().zip(&e).map(|(d, e)| d - e).collect();
+        let x_K: Vec<f64> = x_Kd.iter().map(|x| x - 1e-5).collect();
+        let v_1: Vec<f64> = (0..n)
+            .map(|k| if k == n - 1 { -3e-6 } else { 0.0 })
+            .collect();
+        let u_y: Vec<f64> = traj.y.iter().map(|y| y[1]).collect();
+        let u_x = vec![0.0; n];
+        let s = Signals {
+            t: &traj.t,
+            y_K: &y_K,
+            y_Kd: &y_Kd,
+            x_K: &x_K,
+            x_Kd: &x_Kd,
+            v_1: &v_1,
+            u_y: &u_y,
+            u_x: &u_x,
+        };
+        let m = per_move(&traj, &s, 0.1);
+        assert_eq!(m.len(), 2);
+        assert_eq!((m[0].index, m[1].index), (0, 2));
+        assert_eq!(m[0].duration, mv[0].duration());
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
+        assert!(close(m[0].max_abs_e_y, 2e-3));
+        assert!(close(m[0].rms_e_y, 2e-3));
+        assert!(close(m[0].max_abs_e_y_rest, 5e-4));
+        assert_eq!(m[0].settling_time, traj.t[k_spike + 1] - mv[0].t_end);
+        assert!(close(m[0].max_abs_e_x, 1e-5));
+        // The limits' v_y = 2 m/s is reached in a 1 m move.
+        assert!(m[0].max_abs_u_y > 1.0 && m[0].max_abs_u_y <= 2.0 + 1e-12);
+        assert_eq!(m[0].residual_v_1, 0.0);
+        assert_eq!((m[1].max_abs_e_y, m[1].settling_time), (0.0, 0.0));
+        assert_eq!(m[1].residual_v_1, 3e-6);
+    }
+
+    #[test]
+    fn a_move_that_never_settles_has_infinite_settling_time() {
+        let ts = 0.01;
+        let traj = plan_moves(&[[0.0, 0.5], [1.0, 0.5]], &Limits::default(), 1.0, ts).unwrap();
+        let n = traj.len();
+        let y_Kd: Vec<f64> = traj.y.iter().map(|y| y[0]).collect();
+        let y_K: Vec<f64> = y_Kd.iter().map(|y| y - 2e-4).collect();
+        let z = vec![0.0; n];
+        let s = Signals {
+            t: &traj.t,
+            y_K: &y_K,
+            y_Kd: &y_Kd,
+            x_K: &z,
+            x_Kd: &z,
+            v_1: &z,
+            u_y: &z,
+            u_x: &z,
+        };
+        let m = per_move(&traj, &s, 0.1);
+        assert_eq!(m.len(), 1);
+        assert_eq!(m[0].settling_time, f64::INFINITY);
+        assert!((m[0].max_abs_e_y_rest - 2e-4).abs() < 1e-15);
+    }
 }

@@ -10,7 +10,7 @@ use crate::config::ControllerConfig;
 use crate::control_loop::{ControlLoop, Input};
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::metrics::{self, Metrics};
+use crate::metrics::{self, Metrics, MoveMetrics};
 use crate::observer::{ObserverKind, SensorFrame};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -178,6 +178,8 @@ pub struct SimResult {
     /// Cycles whose command was limited.
     pub saturated: usize,
     pub metrics: Metrics,
+    /// The figures of each move of the plan.
+    pub moves: Vec<MoveMetrics>,
 }
 
 /// Applies noise and quantisation; allocation-free.
@@ -420,17 +422,8 @@ fn run<P: Plant>(
         r.cycle_ns.push(ns);
         plant.step(v_S, v_K, ts)?;
     }
-    r.metrics = metrics::compute(
-        traj,
-        &r.t,
-        &r.y_K,
-        &r.y_Kd,
-        &r.x_K,
-        &r.x_Kd,
-        &r.v_1,
-        &r.u_y,
-        &r.u_x,
-        ctrl_cfg.horizon as f64 * ts,
-    );
+    let lookahead = ctrl_cfg.horizon as f64 * ts;
+    r.metrics = metrics::compute(traj, &r.signals(), lookahead);
+    r.moves = metrics::per_move(traj, &r.signals(), lookahead);
     Ok(r)
 }

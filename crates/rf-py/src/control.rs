@@ -8,7 +8,6 @@ use crate::errors::{value_error, SolverError};
 use crate::model::PyParams;
 use crate::traj::PyTrajectory;
 use mpc_core::{ArmijoConfig, MpcConfig};
-use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rf_control::{
@@ -303,8 +302,8 @@ fn sim_config(
     })
 }
 
-/// Runs one closed-loop simulation; returns a dict of numpy arrays plus
-/// `metrics` (dict) and `saturated` (int).
+/// Runs one closed-loop simulation; returns the dict of
+/// [`crate::result::sim_result_dict`].
 #[pyfunction]
 #[pyo3(signature = (traj, params, plant_params, controller, plant, seed = 0))]
 fn _simulate<'py>(
@@ -323,33 +322,7 @@ fn _simulate<'py>(
     let r = py
         .detach(|| rf_control::simulate(&t.inner, &p, &ctrl, &sim))
         .map_err(control_err)?;
-    let out = PyDict::new(py);
-    for (name, v) in [
-        ("t", &r.t),
-        ("y_K", &r.y_K),
-        ("y_Kd", &r.y_Kd),
-        ("x_K", &r.x_K),
-        ("x_Kd", &r.x_Kd),
-        ("y_S", &r.y_S),
-        ("v_1", &r.v_1),
-        ("v_1d", &r.v_1d),
-        ("y_K_dot", &r.y_K_dot),
-        ("x_K_dot", &r.x_K_dot),
-        ("u_y", &r.u_y),
-        ("u_x", &r.u_x),
-        ("u_d", &r.u_d),
-    ] {
-        out.set_item(name, PyArray1::from_slice(py, v))?;
-    }
-    let ns: Vec<f64> = r.cycle_ns.iter().map(|&n| n as f64 * 1e-9).collect();
-    out.set_item("cycle_time", PyArray1::from_vec(py, ns))?;
-    out.set_item("saturated", r.saturated)?;
-    let m = PyDict::new(py);
-    for (k, v) in r.metrics.entries() {
-        m.set_item(k, v)?;
-    }
-    out.set_item("metrics", m)?;
-    Ok(out)
+    crate::result::sim_result_dict(py, &r)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -1,0 +1,119 @@
+//! Conversion of a closed-loop run's result to Python: a dict of numpy
+//! signals, the run's metrics and the per-move metrics, from which
+//! `rackfeeder.results.SimResult` is built.
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rf_control::metrics::{self, Metrics, MoveMetrics, Signals};
+use rf_control::SimResult;
+
+/// `SimResult` as a dict: one numpy array per signal, `cycle_time` \[s\],
+/// `saturated` (int), `metrics` (dict name → value) and `moves` (a list of
+/// dicts, one per move, with `index` and the move's figures).
+pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    for (name, v) in [
+        ("t", &r.t),
+        ("y_K", &r.y_K),
+        ("y_Kd", &r.y_Kd),
+        ("x_K", &r.x_K),
+        ("x_Kd", &r.x_Kd),
+        ("y_S", &r.y_S),
+        ("v_1", &r.v_1),
+        ("v_1d", &r.v_1d),
+        ("y_K_dot", &r.y_K_dot),
+        ("x_K_dot", &r.x_K_dot),
+        ("u_y", &r.u_y),
+        ("u_x", &r.u_x),
+        ("u_d", &r.u_d),
+    ] {
+        out.set_item(name, PyArray1::from_slice(py, v))?;
+    }
+    let ns: Vec<f64> = r.cycle_ns.iter().map(|&n| n as f64 * 1e-9).collect();
+    out.set_item("cycle_time", PyArray1::from_vec(py, ns))?;
+    out.set_item("saturated", r.saturated)?;
+    out.set_item("metrics", metrics_dict(py, &r.metrics)?)?;
+    out.set_item("moves", moves_list(py, &r.moves)?)?;
+    Ok(out)
+}
+
+fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in m.entries() {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+fn moves_list<'py>(py: Python<'py>, moves: &[MoveMetrics]) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for mv in moves {
+        let d = PyDict::new(py);
+        d.set_item("index", mv.index)?;
+        for (k, v) in mv.entries() {
+            d.set_item(k, v)?;
+        }
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// The run metrics and the per-move metrics of recorded signals (for runs
+/// stepped from Python), as `rf_control::metrics` defines them; `lookahead`
+/// \[s\] is the prediction horizon M·t_s.
+#[pyfunction]
+#[pyo3(signature = (traj, t, y_K, y_Kd, x_K, x_Kd, v_1, u_y, u_x, lookahead))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn _metrics<'py>(
+    py: Python<'py>,
+    traj: &Bound<'py, crate::traj::PyTrajectory>,
+    t: Vec<f64>,
+    y_K: Vec<f64>,
+    y_Kd: Vec<f64>,
+    x_K: Vec<f64>,
+    x_Kd: Vec<f64>,
+    v_1: Vec<f64>,
+    u_y: Vec<f64>,
+    u_x: Vec<f64>,
+    lookahead: f64,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyList>)> {
+    let n = t.len();
+    for (name, v) in [
+        ("y_K", &y_K),
+        ("y_Kd", &y_Kd),
+        ("x_K", &x_K),
+        ("x_Kd", &x_Kd),
+        ("v_1", &v_1),
+        ("u_y", &u_y),
+        ("u_x", &u_x),
+    ] {
+        if v.len() != n {
+            return Err(crate::errors::value_error(format!(
+                "{name} has {} samples, t has {n}",
+                v.len()
+            )));
+        }
+    }
+    let tr = traj.get();
+    let s = Signals {
+        t: &t,
+        y_K: &y_K,
+        y_Kd: &y_Kd,
+        x_K: &x_K,
+        x_Kd: &x_Kd,
+        v_1: &v_1,
+        u_y: &u_y,
+        u_x: &u_x,
+    };
+    let m = metrics::compute(&tr.inner, &s, lookahead);
+    Ok((
+        metrics_dict(py, &m)?,
+        moves_list(py, &metrics::per_move(&tr.inner, &s, lookahead))?,
+    ))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(_metrics, m)?)?;
+    Ok(())
+}
