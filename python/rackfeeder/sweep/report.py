@@ -129,8 +129,19 @@ def heatmap(table: pa.Table, keys: Sequence[str], metric: str, path: Path) -> Pa
     return path
 
 
+def _spread_across_seeds(table: pa.Table, v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Per point (same settings and factors, differing seeds): max - min of ``v``."""
+    keys = [c for c in table.column_names if c.startswith(("factor.", "controller.", "plant."))]
+    groups: dict[str, list[float]] = {}
+    for key, val in zip(map(repr, table.select(keys).to_pylist()), v, strict=True):
+        if np.isfinite(val):
+            groups.setdefault(key, []).append(float(val))
+    return np.array([max(g) - min(g) for g in groups.values() if len(g) > 1])
+
+
 def histogram(table: pa.Table, metric: str, path: Path, bound: float | None = None) -> Path:
-    """Histogram of ``metric`` over all cases, one step curve per seed (up to 8 seeds)."""
+    """Histogram of ``metric`` over all cases, one step curve per seed (up to 8
+    seeds), and, with several seeds per point, of its spread across the seeds."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,7 +150,9 @@ def histogram(table: pa.Table, metric: str, path: Path, bound: float | None = No
     v = 1e3 * _values(table, metric)
     seeds = np.array(table.column("seed").to_pylist())
     ok = np.isfinite(v)
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    spread = _spread_across_seeds(table, v)
+    fig, axes = plt.subplots(1, 2 if spread.size else 1, figsize=(11 if spread.size else 6.5, 4))
+    ax = axes[0] if spread.size else axes
     if ok.any():
         edges = np.histogram_bin_edges(v[ok], bins=30)
         ax.hist(v[ok], bins=edges, color="0.8", label="all seeds")
@@ -152,6 +165,10 @@ def histogram(table: pa.Table, metric: str, path: Path, bound: float | None = No
     ax.set_xlabel(f"{metric} [mm]")
     ax.set_ylabel("cases")
     ax.legend(fontsize="small")
+    if spread.size:
+        axes[1].hist(spread, bins=30, color="C0")
+        axes[1].set_xlabel(f"{metric}: max - min across seeds of a point [mm]")
+        axes[1].set_ylabel("points")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
