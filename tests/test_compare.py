@@ -203,9 +203,37 @@ def test_feedback_beats_feedforward_at_rest(short_runs: dict[str, compare.Row]) 
     assert rest["4"] < rest["1"] and rest["6"] < rest["1"]
 
 
-def test_metrics_match_rf_simulate_definitions(p: rf.Params, short: rf.Trajectory) -> None:
-    """compute_metrics on rf.simulate's own signals reproduces its metrics."""
+def _busy(traj: rf.Trajectory, t: np.ndarray, after: float) -> np.ndarray:
+    """Samples inside a (non-zero) move or less than ``after`` s after its end."""
+    busy = np.zeros(t.size, dtype=bool)
+    for m in traj.moves:
+        if m.duration > 0:
+            busy |= (t >= m.t_start) & (t < m.t_end + after)
+    return busy
+
+
+def test_metrics_match_their_definitions_on_rf_simulate_signals(
+    p: rf.Params, short: rf.Trajectory
+) -> None:
+    """The run metrics (Rust) of rf.simulate and of compute_metrics equal numpy
+    evaluations of the definitions on the recorded signals."""
     res = rf.simulate(short, params=p, plant_params=p.replace(m_K=7.5))
+    lookahead = 35 * short.ts
+    t, e = res.t, np.abs(res.y_Kd - res.y_K)
+    rest = ~_busy(short, t, compare.SETTLE)
+    motion = ~rest
+    arrived = rest & ~_busy(short, t + lookahead, 0.0)
+    assert rest.any() and motion.any() and (rest & ~arrived).any()
+    expected = {
+        "max_abs_e_y_motion": e[motion].max(),
+        "max_abs_e_y_rest": e[rest].max(),
+        "max_abs_e_y_arrived": e[arrived].max(),
+        "rms_e_y": np.sqrt(np.mean(e[motion] ** 2)),
+        "residual_v_1": np.abs(res.v_1[rest]).max(),
+        "max_abs_e_x": np.abs(res.x_Kd - res.x_K).max(),
+        "max_abs_u_y": np.abs(res.u_y).max(),
+        "max_abs_u_x": np.abs(res.u_x).max(),
+    }
     run = compare.Run(
         "x",
         res.t,
@@ -219,18 +247,10 @@ def test_metrics_match_rf_simulate_definitions(p: rf.Params, short: rf.Trajector
         res.cycle_time * 1e9,
         "rust",
     )
-    m = compare.compute_metrics(short, run, lookahead=35 * short.ts)
-    for key in (
-        "max_abs_e_y_motion",
-        "max_abs_e_y_rest",
-        "max_abs_e_y_arrived",
-        "rms_e_y",
-        "residual_v_1",
-        "max_abs_e_x",
-        "max_abs_u_y",
-        "max_abs_u_x",
-    ):
-        assert m[key] == pytest.approx(res.metrics[key], rel=1e-12, abs=1e-15), key
+    m = compare.compute_metrics(short, run, lookahead=lookahead)
+    for key, want in expected.items():
+        assert res.metrics[key] == pytest.approx(want, rel=1e-12, abs=1e-15), key
+        assert m[key] == pytest.approx(want, rel=1e-12, abs=1e-15), key
 
 
 def test_feedforward_matches_rust_feedforward_on_the_same_plant(p: rf.Params, short) -> None:

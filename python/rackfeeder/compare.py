@@ -18,9 +18,9 @@ scenario (``--quick``: its first move only). Side by side:
    (:class:`~rackfeeder.baselines.OsqpMpc`).
 
 1, 4, 5, 6 step :class:`rackfeeder.Plant` from Python; 2 and 3 are one Rust
-call each. All metrics are computed here from the recorded signals with the
-definitions of :mod:`rackfeeder.simulation` (rest = from 0.5 s after a move
-ends until the next starts, and before the first). The compute time per cycle
+call each. The metrics of every row are rf-control's (those of
+:class:`rackfeeder.Metrics`; rest = from 0.5 s after a move ends until the next
+starts, and before the first), evaluated on the recorded signals. The compute time per cycle
 is ``time.perf_counter_ns`` around the controller call only (Python
 baselines) or the Rust controller's own timing (2, 3). Deterministic for a seed
 (apart from the compute times).
@@ -39,6 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 import rackfeeder as rf
+from rackfeeder._rackfeeder import _metrics
 from rackfeeder.baselines.common import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -127,47 +128,20 @@ def first_move(traj: rf.Trajectory, dwell: float = 1.0) -> rf.Trajectory:
 def compute_metrics(
     traj: rf.Trajectory, run: Run, lookahead: float = HORIZON * 0.003
 ) -> dict[str, float]:
-    """The metrics of :mod:`rackfeeder.simulation` from the signals (m, m/s, s)."""
+    """The run metrics of :class:`rackfeeder.Metrics` (computed by rf-control, as for
+    ``rf.simulate``) of the recorded signals, plus the cycle time p50 / p99 [s]."""
     n = len(traj)
     if len(run.t) != n:
         raise ValueError(f"run {run.name!r} has {len(run.t)} samples, the trajectory {n}")
-    rest = np.asarray(traj.rest_mask(SETTLE), dtype=bool)
-    # rest samples at least `lookahead` before the next move starts
-    shifted = np.asarray([traj_is_at_rest(traj, float(t) + lookahead) for t in run.t], dtype=bool)
-    arrived = rest & shifted
-    e = np.abs(run.e_y)
-    motion = ~rest
-
-    def mx(a: FloatArray, mask: npt.NDArray[np.bool_]) -> float:
-        return float(a[mask].max()) if mask.any() else 0.0
-
+    m, _ = _metrics(
+        traj, run.t, run.y_K, run.y_Kd, run.x_K, run.x_Kd, run.v_1, run.u_y, run.u_x, lookahead
+    )
     c = run.cycle_ns[run.cycle_ns > 0]
     return {
-        "max_abs_e_y_motion": mx(e, motion),
-        "rms_e_y": float(np.sqrt(np.mean(run.e_y[motion] ** 2))) if motion.any() else 0.0,
-        "max_abs_e_y_rest": mx(e, rest),
-        "max_abs_e_y_arrived": mx(e, arrived),
-        "residual_v_1": mx(np.abs(run.v_1), rest),
-        "max_abs_e_x": float(np.max(np.abs(run.x_Kd - run.x_K))),
-        "max_abs_u_y": float(np.max(np.abs(run.u_y))),
-        "max_abs_u_x": float(np.max(np.abs(run.u_x))),
+        **m,
         "cycle_p50": float(np.percentile(c, 50)) * 1e-9 if c.size else 0.0,
         "cycle_p99": float(np.percentile(c, 99)) * 1e-9 if c.size else 0.0,
     }
-
-
-def traj_is_at_rest(traj: rf.Trajectory, t: float, settle: float = 0.0) -> bool:
-    """Whether ``t`` is at rest (``settle`` s after a move's end, before the next)."""
-    last_end = -np.inf
-    for m in traj.moves:
-        if m.duration <= 0.0:
-            continue
-        if m.t_start > t:
-            break
-        if t < m.t_end:
-            return False
-        last_end = m.t_end
-    return t >= last_end + settle
 
 
 def run_python(

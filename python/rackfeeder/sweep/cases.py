@@ -196,9 +196,9 @@ def box(
         points += [dict(zip(names, c, strict=True)) for c in itertools.product(*bounds.values())]
     if samples:
         rng = np.random.default_rng(seed)
-        lo = np.array([bounds[n][0] for n in names])
-        hi = np.array([bounds[n][1] for n in names])
-        draws = rng.uniform(lo, hi, size=(samples, len(names)))
+        low = np.array([bounds[n][0] for n in names])
+        high = np.array([bounds[n][1] for n in names])
+        draws = rng.uniform(low, high, size=(samples, len(names)))
         points += [{n: float(v) for n, v in zip(names, row, strict=True)} for row in draws]
     common = _Common(nominal, params, controller, plant, scenario, _check_seeds(seeds))
     return common.cases((p, {}) for p in points)
