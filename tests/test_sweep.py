@@ -383,3 +383,10 @@ def test_cli_writes_table_summary_and_figures(tmp_path: Path, capsys) -> None:
     f.write_text(SWEEP_FILE.replace("samples = 2", "samples = -2"))
     assert main(["sweep", str(f), "--out", str(out)]) == 2
     assert "samples" in capsys.readouterr().err
+
+
+def test_flatten_names_nested_settings_by_path() -> None:
+    from rackfeeder.sweep.table import flatten
+
+    got = flatten("plant", {"noise": True, "sensors": {"sigma": (1.0, 2.0), "delay": 1}})
+    assert got == {"plant.noise": True, "plant.sensors.sigma": [1.0, 2.0], "plant.sensors.delay": 1}

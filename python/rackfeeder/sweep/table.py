@@ -50,8 +50,15 @@ _TYPED: dict[str, pa.DataType] = {
 
 
 def flatten(prefix: str, values: Mapping[str, Any]) -> dict[str, Any]:
-    """``{"<prefix>.<key>": value}``, tuples as lists (list columns)."""
-    return {f"{prefix}.{k}": list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+    """``{"<prefix>.<key>": value}``; nested mappings (settings inside settings)
+    as ``<prefix>.<key>.<subkey>``, tuples as lists (list columns)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if isinstance(v, Mapping):
+            out.update(flatten(f"{prefix}.{k}", v))
+        else:
+            out[f"{prefix}.{k}"] = list(v) if isinstance(v, tuple) else v
+    return out
 
 
 def to_table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
