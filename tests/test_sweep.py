@@ -390,3 +390,13 @@ def test_flatten_names_nested_settings_by_path() -> None:
 
     got = flatten("plant", {"noise": True, "sensors": {"sigma": (1.0, 2.0), "delay": 1}})
     assert got == {"plant.noise": True, "plant.sensors.sigma": [1.0, 2.0], "plant.sensors.delay": 1}
+
+
+def test_chunks_hold_many_runs_but_keep_every_worker_busy() -> None:
+    from rackfeeder.sweep.runner import MAX_CHUNK, MIN_TASK_SECONDS, chunk_size
+
+    assert chunk_size(200, 2) == 25  # four tasks per worker
+    assert chunk_size(10, 64) == 1
+    # fast runs: at least MIN_TASK_SECONDS of work per task, capped
+    assert chunk_size(10, 64, seconds_per_case=0.1) == int(np.ceil(MIN_TASK_SECONDS / 0.1))
+    assert chunk_size(200, 2, seconds_per_case=1e-4) == MAX_CHUNK

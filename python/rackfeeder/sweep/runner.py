@@ -13,6 +13,7 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Literal
 
@@ -30,6 +31,9 @@ BACKENDS: tuple[str, ...] = ("serial", "processes", "ray")
 CHUNKS_PER_WORKER = 4
 #: The largest chunk [cases].
 MAX_CHUNK = 64
+#: The least computing a task should hold [s]: the cost of scheduling a task
+#: (a process-pool or Ray task, about a millisecond) then stays below 1 %.
+MIN_TASK_SECONDS = 0.25
 
 
 def _base_row(case: Case) -> dict[str, Any]:
@@ -88,9 +92,8 @@ def _run_chunk(chunk: Sequence[tuple[int, Case]]) -> list[tuple[int, dict[str, A
     return [(i, run_case(c)) for i, c in chunk]
 
 
-def _chunks(cases: Sequence[Case], size: int) -> list[list[tuple[int, Case]]]:
-    indexed = list(enumerate(cases))
-    return [indexed[i : i + size] for i in range(0, len(indexed), size)]
+def _chunks(indexed: Sequence[tuple[int, Case]], size: int) -> list[list[tuple[int, Case]]]:
+    return [list(indexed[i : i + size]) for i in range(0, len(indexed), size)]
 
 
 def default_workers() -> int:
@@ -101,9 +104,12 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def chunk_size(n_cases: int, workers: int) -> int:
-    """Cases per task: :data:`CHUNKS_PER_WORKER` tasks per worker, at most :data:`MAX_CHUNK`."""
-    return max(1, min(MAX_CHUNK, math.ceil(n_cases / (CHUNKS_PER_WORKER * max(1, workers)))))
+def chunk_size(n_cases: int, workers: int, seconds_per_case: float = 0.0) -> int:
+    """Cases per task: about :data:`CHUNKS_PER_WORKER` tasks per worker, but at
+    least :data:`MIN_TASK_SECONDS` of runs; at most :data:`MAX_CHUNK` cases."""
+    by_count = math.ceil(n_cases / (CHUNKS_PER_WORKER * max(1, workers)))
+    by_time = math.ceil(MIN_TASK_SECONDS / seconds_per_case) if seconds_per_case > 0 else 1
+    return max(1, min(MAX_CHUNK, max(by_count, by_time)))
 
 
 def _progress(total: int, enabled: bool) -> Any:
@@ -194,7 +200,8 @@ def run(
     that calls this needs the ``if __name__ == "__main__":`` guard) or
     ``"ray"`` (an existing Ray cluster at ``address``, e.g. ``"auto"``, or a
     local Ray started and stopped for this call with ``workers`` CPUs).
-    ``chunk`` cases travel per task (default :func:`chunk_size`). A case that
+    ``chunk`` cases travel per task (default :func:`chunk_size`, timed on the
+    first case, which then runs in this process). A case that
     fails has its exception in the ``error`` column; the sweep goes on. The
     table is the same whatever the backend, worker count and chunk size.
     """
@@ -211,12 +218,21 @@ def run(
     if backend == "ray":
         _import_ray()
     n_workers = workers if workers is not None else default_workers()
-    size = chunk if chunk is not None else chunk_size(len(cases), n_workers)
-    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         raise ValueError(f"chunk = {chunk!r}: expected a positive int")
+    todo = list(enumerate(cases))
     rows: list[dict[str, Any] | None] = [None] * len(cases)
     with _progress(len(cases), progress) as bar:
-        for done in _BACKENDS[backend](_chunks(cases, size), workers=n_workers, address=address):
+        per_case = 0.0
+        if chunk is None and backend != "serial" and todo:
+            # the first case runs here and times the chunk size
+            t0 = time.perf_counter()
+            i, first = todo.pop(0)
+            rows[i] = run_case(first)
+            per_case = time.perf_counter() - t0
+            bar.update(1)
+        size = chunk if chunk is not None else chunk_size(len(todo), n_workers, per_case)
+        for done in _BACKENDS[backend](_chunks(todo, size), workers=n_workers, address=address):
             for i, row in done:
                 rows[i] = row
             bar.update(len(done))
