@@ -68,6 +68,24 @@ def summary(
             lines.append(
                 f"| {k} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} | {v.max():.4g} |"
             )
+    moves = [m for ms in table.column("moves").to_pylist() for m in (ms or [])]
+    if moves:
+        lines += [
+            "",
+            f"Per move ({len(moves)} moves):",
+            "",
+            "| metric | median | p95 | max |",
+            "|---|---|---|---|",
+        ]
+        for k in ("max_abs_e_y", "max_abs_e_y_rest", "residual_v_1", "settling_time"):
+            mv = np.array([m[k] for m in moves], dtype=float)
+            lines.append(
+                f"| {k} | {np.median(mv):.4g} | {np.percentile(mv, 95):.4g} | {mv.max():.4g} |"
+            )
+        unsettled = sum(1 for m in moves if not np.isfinite(m["settling_time"]))
+        lines.append(
+            f"\n{unsettled} moves do not settle to 0.1 mm before the next (settling_time inf)."
+        )
     v = _values(table, metric)
     if np.isfinite(v).any():
         w = int(np.nanargmax(v))
