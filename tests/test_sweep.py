@@ -189,7 +189,11 @@ def test_parquet_round_trip_keeps_table_and_settings(serial_table, tmp_path: Pat
     path = rf.sweep.write_parquet(serial_table, tmp_path / "s.parquet", info)
     back, got = rf.sweep.read_parquet(path)
     assert rf.sweep.tables_equal(back, serial_table)
-    assert got == info
+    assert {k: got[k] for k in info} == info
+    assert got["rackfeeder_version"] == rf.__version__
+    assert "controller.horizon" in got["settings_columns"]
+    assert "plant_params.m_K" in got["settings_columns"]
+    assert "max_abs_e_y_motion" not in got["settings_columns"]
     row = back.to_pylist()[3]
     assert row["controller.v_max"] == list(rf.ControllerConfig().v_max)
     assert row["factor.m_K"] == serial_table.to_pylist()[3]["factor.m_K"]

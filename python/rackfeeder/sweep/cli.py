@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import rackfeeder as rf
 from rackfeeder.sweep import report, runfile
 from rackfeeder.sweep.runner import BACKENDS, run
 from rackfeeder.sweep.table import write_parquet
@@ -30,7 +29,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     )
     elapsed = time.perf_counter() - t0
     info = {
-        "rackfeeder_version": rf.__version__,
         "sweep_file": str(spec.path),
         "sweep_file_text": spec.text,
         "bounds": spec.bounds,

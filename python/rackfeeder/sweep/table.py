@@ -49,6 +49,9 @@ _TYPED: dict[str, pa.DataType] = {
 }
 
 
+_SETTINGS_PREFIXES = ("controller", "plant", "params", "plant_params", "factor", "scenario", "seed")
+
+
 def flatten(prefix: str, values: Mapping[str, Any]) -> dict[str, Any]:
     """``{"<prefix>.<key>": value}``; nested mappings (settings inside settings)
     as ``<prefix>.<key>.<subkey>``, tuples as lists (list columns)."""
@@ -89,12 +92,17 @@ def moves_table(table: pa.Table) -> pa.Table:
 def write_parquet(table: pa.Table, path: str | Path, info: Mapping[str, Any] | None = None) -> Path:
     """Writes ``table`` to ``path`` with ``info`` (JSON) in the file's metadata.
 
-    Every case's settings are columns of the table; ``info`` holds what is
-    common (e.g. the sweep file and the rackfeeder version).
+    Every case's settings are columns of the table; the metadata names them
+    (``settings_columns``) and holds the rackfeeder version and ``info``
+    (what is common, e.g. the sweep file's text).
     """
+    from rackfeeder import __version__
+
     path = Path(path)
     meta = dict(table.schema.metadata or {})
-    meta[METADATA_KEY] = json.dumps(dict(info or {}), sort_keys=True, default=str).encode()
+    settings = [c for c in table.column_names if c.split(".")[0] in _SETTINGS_PREFIXES]
+    doc = {"rackfeeder_version": __version__, "settings_columns": settings, **dict(info or {})}
+    meta[METADATA_KEY] = json.dumps(doc, sort_keys=True, default=str).encode()
     pq.write_table(table.replace_schema_metadata(meta), path)
     return path
 
