@@ -15,7 +15,7 @@
 //!   and the Fig. 8 disturbance.
 //! - [`sim_io`]: the plant side of a simulated loop (plant, sensor chain,
 //!   payload change, sample and hold), shared with the daemon's sim backend.
-//! - [`metrics`]: the figures of a run.
+//! - [`metrics`]: the figures of a run and of each of its moves.
 
 #![allow(non_snake_case)]
 
@@ -34,7 +34,7 @@ pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, 
 pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
-pub use metrics::Metrics;
+pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, KalmanTuning, Measurement, ObserverKind};
 pub use sim::{
     simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
