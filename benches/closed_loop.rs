@@ -27,7 +27,7 @@ fn cycle(c: &mut Criterion) {
         (
             "feedforward_only",
             ControllerConfig {
-                mpc_enabled: false,
+                mpc: false,
                 ..ControllerConfig::default()
             },
         ),
@@ -59,7 +59,7 @@ fn simulation(c: &mut Criterion) {
         (
             "truth_plant_N3_modal_kalman",
             ControllerConfig {
-                observer: ObserverKind::ModalKalman,
+                observer: ObserverKind::KalmanModal,
                 cage_inertia: rf_model::CageInertia::FromEnergy,
                 ..ControllerConfig::default()
             },

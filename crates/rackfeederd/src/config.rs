@@ -6,7 +6,6 @@
 //! and validates; [`DaemonConfig::prepare`] builds everything the loop needs.
 //! Errors name the key and the offending value.
 
-use mpc_core::MpcConfig;
 use rf_control::{
     ControllerConfig, Discretization, ObserverKind, ReferenceMethod, Scheduling, WarmStart,
 };
@@ -116,8 +115,6 @@ pub enum DiscretizationOpt {
 pub enum ReferenceOpt {
     #[default]
     Paper,
-    Inverse,
-    Anchored,
     Blended,
 }
 
@@ -143,7 +140,7 @@ impl ObserverOpt {
             ObserverOpt::State => ObserverKind::State,
             ObserverOpt::None => ObserverKind::FiniteDifference,
             ObserverOpt::Kalman => ObserverKind::Kalman,
-            ObserverOpt::KalmanModal => ObserverKind::ModalKalman,
+            ObserverOpt::KalmanModal => ObserverKind::KalmanModal,
         }
     }
 }
@@ -201,11 +198,11 @@ impl Default for ControllerSection {
         let d = ControllerConfig::default();
         ControllerSection {
             horizon: d.horizon,
-            mu: d.mpc.mu,
-            eta: d.mpc.eta,
-            iterations: d.mpc.iterations,
+            mu: d.mu,
+            eta: d.eta,
+            iterations: d.iterations,
             scheduling: SchedulingOpt::Frozen,
-            mpc: d.mpc_enabled,
+            mpc: d.mpc,
             warm_start: WarmStartOpt::Reference,
             discretization: DiscretizationOpt::Euler,
             reference: ReferenceOpt::Paper,
@@ -626,13 +623,10 @@ impl DaemonConfig {
         let cfg = ControllerConfig {
             ts: self.ts(),
             horizon: c.horizon,
-            mpc: MpcConfig {
-                mu: c.mu,
-                eta: c.eta,
-                iterations: c.iterations,
-                ..d.mpc
-            },
-            mpc_enabled: c.mpc,
+            mu: c.mu,
+            eta: c.eta,
+            iterations: c.iterations,
+            mpc: c.mpc,
             scheduling: match c.scheduling {
                 SchedulingOpt::Frozen => Scheduling::Frozen,
                 SchedulingOpt::Planned => Scheduling::Planned,
@@ -647,8 +641,6 @@ impl DaemonConfig {
             },
             reference: match c.reference {
                 ReferenceOpt::Paper => ReferenceMethod::Paper,
-                ReferenceOpt::Inverse => ReferenceMethod::Inverse,
-                ReferenceOpt::Anchored => ReferenceMethod::Anchored,
                 ReferenceOpt::Blended => ReferenceMethod::Blended,
             },
             cage_inertia: match c.cage_inertia {

@@ -71,9 +71,9 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
         rf_control::PlantKind::Truth(rf_model::truth::TruthConfig { modes: 3, .. })
     ));
     assert!(p.sim.rig_noise && p.sim.delay_steps == 1 && p.sim.seed == 7);
-    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::ModalKalman);
+    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::KalmanModal);
     assert_eq!(p.ctrl.cage_inertia, rf_model::CageInertia::FromEnergy);
-    assert_eq!((p.ctrl.horizon, p.ctrl.mpc.eta), (50, 0.2));
+    assert_eq!((p.ctrl.horizon, p.ctrl.eta), (50, 0.2));
     let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);

@@ -7,7 +7,6 @@
 //! `cargo run --release -p rf-control --example realistic_case`
 #![allow(non_snake_case)] // factors named after the paper's symbols (m_K, E, T_1y)
 
-use mpc_core::MpcConfig;
 use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, ReferenceMethod, SimConfig};
 use rf_model::truth::TruthConfig;
 use rf_model::{CageInertia, Params};
@@ -32,20 +31,17 @@ fn main() {
                 (false, true, 1, ObserverKind::Kalman, 35, 1.0),
                 (true, true, 1, ObserverKind::FiniteDifference, 35, 1.0),
                 (true, true, 1, ObserverKind::Kalman, 35, 1.0),
-                (false, true, 1, ObserverKind::ModalKalman, 35, 1.0),
-                (true, true, 1, ObserverKind::ModalKalman, 35, 1.0),
+                (false, true, 1, ObserverKind::KalmanModal, 35, 1.0),
+                (true, true, 1, ObserverKind::KalmanModal, 35, 1.0),
                 (true, false, 0, ObserverKind::State, 35, 0.5),
-                (true, true, 1, ObserverKind::ModalKalman, 50, 0.2),
+                (true, true, 1, ObserverKind::KalmanModal, 50, 0.2),
             ] {
                 let cfg = ControllerConfig {
                     observer,
                     cage_inertia: cage,
                     horizon,
-                    mpc: MpcConfig {
-                        mu: 1e-9,
-                        eta,
-                        ..MpcConfig::default()
-                    },
+                    mu: 1e-9,
+                    eta,
                     ..ControllerConfig::default()
                 };
                 let sim = SimConfig {
@@ -75,7 +71,6 @@ fn main() {
         for (reference, horizon, eta, mu) in [
             (ReferenceMethod::Paper, 35, 1.0, 1e-9),
             (ReferenceMethod::Paper, 36, 0.15, 1e-7),
-            (ReferenceMethod::Anchored, 36, 0.15, 1e-7),
             (ReferenceMethod::Blended, 36, 0.15, 1e-7),
             (ReferenceMethod::Blended, 45, 0.3, 1e-7),
             (ReferenceMethod::Blended, 50, 0.5, 1e-9),
@@ -160,15 +155,12 @@ fn realistic(plant: Params, seed: u64) -> SimConfig {
 /// Controller 3's structure: modal Kalman observer, energy-consistent design model.
 fn modal(reference: ReferenceMethod, horizon: usize, eta: f64, mu: f64) -> ControllerConfig {
     ControllerConfig {
-        observer: ObserverKind::ModalKalman,
+        observer: ObserverKind::KalmanModal,
         cage_inertia: CageInertia::FromEnergy,
         reference,
         horizon,
-        mpc: MpcConfig {
-            mu,
-            eta,
-            ..MpcConfig::default()
-        },
+        mu,
+        eta,
         ..ControllerConfig::default()
     }
 }

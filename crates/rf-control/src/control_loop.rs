@@ -2,11 +2,11 @@
 //! disturbance compensation → command limits. Used by the closed-loop
 //! simulation and by the daemon. Allocation-free after construction.
 
-use crate::config::ControllerConfig;
 use crate::controller::{Command, Controller, StateMeasurement};
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
-use crate::observer::{FiniteDifference, KalmanObserver, ObserverKind, SensorFrame};
+use crate::observer::{FiniteDifference, KalmanObserver, SensorFrame};
+use crate::settings::{ControllerConfig, ObserverKind};
 use rf_model::Params;
 use rf_traj::Trajectory;
 
@@ -58,7 +58,7 @@ impl ControlLoop {
                 cfg.kalman,
                 delay_steps,
             )?)),
-            ObserverKind::ModalKalman => Estimator::Modal(Box::new(ModalKalmanObserver::new(
+            ObserverKind::KalmanModal => Estimator::Modal(Box::new(ModalKalmanObserver::new(
                 params,
                 cfg.ts,
                 cfg.kalman,

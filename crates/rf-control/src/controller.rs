@@ -5,10 +5,10 @@
 //!   discretised design model (42), started from the reference input vector
 //!   u^(d) (warm start (b), eq. 35-37) with the desired state x_d (53) at
 //!   the end of the horizon; v_S = v\[0\] (37).
-//!   With [`ReferenceMethod::Anchored`] (beyond the paper) the terminal target
-//!   is instead the prediction model's response to u^(d) from x_d at the
-//!   horizon's start, so only the deviation from the desired state is
-//!   corrected (no action ahead of a move).
+//!   With [`ReferenceMethod::Blended`] (beyond the paper) the terminal target
+//!   while the plan rests is instead the prediction model's response to
+//!   u^(d) from x_d at the horizon's start, so only the deviation from the
+//!   desired state is corrected (no action ahead of a move).
 //!
 //! # Memory
 //! [`Controller::new`] allocates the reference (trajectory length plus one
@@ -16,9 +16,9 @@
 //! [`Controller::cycle`] allocates nothing (a test proves it with a counting
 //! allocator) and is deterministic.
 
-use crate::config::{ControllerConfig, ReferenceMethod, Scheduling, WarmStart};
 use crate::error::ControlError;
 use crate::reference::{discrete_model, Reference};
+use crate::settings::{ControllerConfig, ReferenceMethod, Scheduling, WarmStart};
 use mpc_core::{LtvModel, StepInfo, TerminalMpc};
 use nalgebra::Vector4;
 use rf_model::Params;
@@ -135,7 +135,7 @@ impl Controller {
             params,
             cfg,
             reference,
-            mpc: TerminalMpc::new(m, cfg.mpc)?,
+            mpc: TerminalMpc::new(m, cfg.mpc_config())?,
             model: LtvModel::new(m)?,
             v: vec![0.0; m],
             u_shift: vec![0.0; m],
@@ -205,7 +205,7 @@ impl Controller {
         // Horizontal axis.
         let u_d = r.u_d[k];
         let mut info = None;
-        let v_S_raw = if cfg.mpc_enabled {
+        let v_S_raw = if cfg.mpc {
             let kappa = meas.x_K / p.l;
             if !(0.0..=1.0).contains(&kappa) {
                 return Err(ControlError::MeasuredKappaOutOfRange {
@@ -227,9 +227,6 @@ impl Controller {
             }
             let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
             let x_d = match cfg.reference {
-                ReferenceMethod::Anchored => {
-                    mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?
-                }
                 ReferenceMethod::Blended if r.anchor_weight[k] > 0.0 => {
                     let x_a = mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?;
                     r.x_d[k + m] + (x_a - r.x_d[k + m]) * r.anchor_weight[k]

@@ -5,7 +5,9 @@
 //! horizontal axis on the κ-scheduled design model of `rf-model`, with the
 //! reference (u_d, x_d, κ) computed ahead from an `rf-traj` trajectory.
 //!
-//! - [`config`]: [`ControllerConfig`] (horizon, μ, η, scheduling, limits …).
+//! - [`settings`]: [`ControllerConfig`] (horizon, μ, η, scheduling,
+//!   observer, limits …, presets), [`PlantSettings`] (the simulated plant),
+//!   serde types with one `validate()` each.
 //! - [`reference`]: the precomputed per-sample reference.
 //! - [`controller`]: [`Controller::cycle`], allocation-free.
 //! - [`observer`]: Kalman filter with disturbance state and delay
@@ -17,7 +19,6 @@
 
 #![allow(non_snake_case)]
 
-pub mod config;
 pub mod control_loop;
 pub mod controller;
 pub mod error;
@@ -25,15 +26,17 @@ pub mod metrics;
 pub mod modal_observer;
 pub mod observer;
 pub mod reference;
+pub mod settings;
 pub mod sim;
 
-pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
 pub use control_loop::{ControlLoop, Input};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
 pub use metrics::Metrics;
-pub use observer::{KalmanObserver, KalmanTuning, ObserverKind, SensorFrame};
-pub use sim::{
-    simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
-    SimResult,
+pub use observer::{KalmanObserver, SensorFrame};
+pub use settings::{
+    ControllerConfig, Discretization, Disturbance, KalmanTuning, ObserverKind, PayloadChange,
+    PlantKind, PlantModel, PlantSettings, Preset, ReferenceMethod, Scheduling, SensorConfig,
+    SimConfig, WarmStart,
 };
+pub use sim::{simulate, simulate_with_plant, SimResult};

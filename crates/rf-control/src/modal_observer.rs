@@ -21,8 +21,9 @@
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::observer::{
-    check_settings, measurement_update, InputHistory, KalmanTuning, SensorFrame, VerticalKalman,
+    check_settings, measurement_update, InputHistory, SensorFrame, VerticalKalman,
 };
+use crate::settings::KalmanTuning;
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
 use rf_model::truth::{TruthConfig, TruthPlant};

@@ -6,8 +6,8 @@
 //! horizon past its end (the plan holds its final rest value there), and can
 //! be recomputed in place for new parameters ([`Reference::recompute`]).
 
-use crate::config::{ControllerConfig, Discretization, ReferenceMethod};
 use crate::error::ControlError;
+use crate::settings::{ControllerConfig, Discretization, Scheduling};
 use nalgebra::{Matrix4, Vector4};
 use rf_model::discretize::{euler, zoh};
 use rf_model::feedforward::DesiredStateMap;
@@ -32,9 +32,10 @@ pub struct Reference {
     pub a_d: Vec<Matrix4<f64>>,
     /// Discretised b_y at the planned κ (planned scheduling only, else empty).
     pub b_d: Vec<Vector4<f64>>,
-    /// Weight w_k of the anchored target for [`ReferenceMethod::Blended`]
+    /// Weight w_k of the anchored target of
+    /// [`ReferenceMethod::Blended`](crate::settings::ReferenceMethod::Blended)
     /// (1 while the plan rests, falling linearly to 0 over the first horizon
-    /// of a move; 1 at rest and 0 in motion for the other methods' use).
+    /// of a move).
     pub anchor_weight: Vec<f64>,
     /// Samples of the trajectory itself (the rest is the horizon's tail).
     pub samples: usize,
@@ -75,7 +76,7 @@ impl Reference {
         }
         let samples = traj.len();
         let n = samples + cfg.horizon + 1;
-        let planned = cfg.scheduling == crate::config::Scheduling::Planned;
+        let planned = cfg.scheduling == Scheduling::Planned;
         let mut r = Reference {
             y: (0..n).map(|k| traj.y_at_index(k)).collect(),
             x: (0..n).map(|k| traj.x_at_index(k)).collect(),
@@ -126,73 +127,7 @@ impl Reference {
                 self.b_d[k] = b;
             }
         }
-        if cfg.reference == ReferenceMethod::Inverse {
-            self.exact_inverse(p, cfg.cage_inertia)?;
-        }
         self.anchor_weights(cfg.horizon);
-        Ok(())
-    }
-
-    /// Replaces u_d and x_d by the causal exact inverse of the design model
-    /// (beyond the paper): with the cage held exactly on y_Kd, the beam obeys
-    /// its zero dynamics (m22 − c₂M21) v̈_1 + D22 v̇_1 + K22 v_1 = −M21 ÿ_Kd
-    /// (c₂ = κ²(3 − κ)/2 at the planned κ), integrated forward with RK4 at
-    /// t_s; then y_Sd = y_Kd − c₂ v_1d, u_d = ẏ_Sd + T_1y ÿ_Sd. Requires
-    /// m22 − c₂M21 > 0 (minimum phase) along the trajectory.
-    fn exact_inverse(&mut self, p: &Params, cage: CageInertia) -> Result<(), ControlError> {
-        use rf_model::matrices::{d22, k22, m12, m22_with, ritz_at_cage};
-        let m22 = |p: &Params, kappa: f64| m22_with(p, kappa, cage);
-        for k in 0..self.y.len() {
-            let kappa = self.kappa[k];
-            let mp = m22(p, kappa) - ritz_at_cage(kappa) * m12(p, kappa);
-            if mp <= 0.0 {
-                return Err(ControlError::InvalidConfig {
-                    field: "reference",
-                    value: kappa,
-                    rule: "'inverse' needs a minimum-phase design model (m22 - c2 M21 > 0); \
-                           at this planned kappa it is not: use 'paper'",
-                });
-            }
-        }
-        let h = self.ts;
-        let (mut v, mut vd) = (0.0f64, 0.0f64);
-        let f = |kappa: f64, yddot: f64, v: f64, vd: f64| -> f64 {
-            let c2 = ritz_at_cage(kappa);
-            let mp = m22(p, kappa) - c2 * m12(p, kappa);
-            (-m12(p, kappa) * yddot - d22(p) * vd - k22(p, kappa) * v) / mp
-        };
-        for k in 0..self.y.len() {
-            let kappa = self.kappa[k];
-            let y = self.y[k];
-            let c2 = ritz_at_cage(kappa);
-            let vdd = f(kappa, y[2], v, vd);
-            // ÿ_S = ÿ_K - c2 v̈1 ; u = ẏ_S + T ÿ_S
-            let ys = y[0] - c2 * v;
-            let ysd = y[1] - c2 * vd;
-            let ysdd = y[2] - c2 * vdd;
-            self.u_d[k] = ysd + p.T_1y * ysdd;
-            self.x_d[k] = Vector4::new(ys, v, ysd, vd);
-            // RK4 over one sample with ÿ_K linearly interpolated.
-            let (k2i, y2n) = if k + 1 < self.y.len() {
-                (self.kappa[k + 1], self.y[k + 1][2])
-            } else {
-                (kappa, y[2])
-            };
-            let km = 0.5 * (kappa + k2i);
-            let ym = 0.5 * (y[2] + y2n);
-            let a1 = (vd, vdd);
-            let a2 = (
-                vd + 0.5 * h * a1.1,
-                f(km, ym, v + 0.5 * h * a1.0, vd + 0.5 * h * a1.1),
-            );
-            let a3 = (
-                vd + 0.5 * h * a2.1,
-                f(km, ym, v + 0.5 * h * a2.0, vd + 0.5 * h * a2.1),
-            );
-            let a4 = (vd + h * a3.1, f(k2i, y2n, v + h * a3.0, vd + h * a3.1));
-            v += h / 6.0 * (a1.0 + 2.0 * a2.0 + 2.0 * a3.0 + a4.0);
-            vd += h / 6.0 * (a1.1 + 2.0 * a2.1 + 2.0 * a3.1 + a4.1);
-        }
         Ok(())
     }
 

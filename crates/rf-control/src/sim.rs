@@ -6,155 +6,22 @@
 //! cycle → hold both commands over t_s while the plant integrates (RK4
 //! sub-steps).
 
-use crate::config::ControllerConfig;
 use crate::control_loop::{ControlLoop, Input};
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics};
-use crate::observer::{ObserverKind, SensorFrame};
+use crate::observer::SensorFrame;
+use crate::settings::{ControllerConfig, ObserverKind, PlantKind, SensorConfig, SimConfig};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 use rf_model::plant::{DesignPlant, Plant};
-use rf_model::sensors::{SensorConfig as RigSensorConfig, SensorInput, Sensors as RigSensors};
-use rf_model::truth::{DeflectionShape, TruthConfig, TruthPlant};
+use rf_model::sensors::{SensorInput, Sensors as RigSensors};
+use rf_model::truth::{DeflectionShape, TruthPlant};
 use rf_model::Params;
 use rf_traj::Trajectory;
 use std::collections::VecDeque;
 use std::time::Instant;
-
-/// Noise and quantisation of the six measured channels
-/// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\] (SI units; 0 = off).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorConfig {
-    /// Standard deviation of the additive Gaussian noise per channel.
-    pub sigma: [f64; 6],
-    /// Quantisation step per channel (0 = none).
-    pub quantum: [f64; 6],
-}
-
-impl SensorConfig {
-    /// No noise, no quantisation.
-    pub const IDEAL: SensorConfig = SensorConfig {
-        sigma: [0.0; 6],
-        quantum: [0.0; 6],
-    };
-
-    /// Representative rig sensors for a fully measured design-model plant:
-    /// positions σ 5 µm with 10 µm quantisation, the strain-gauge deflection
-    /// σ 20 µm; the velocities (not measured on the rig, here taken as
-    /// if differentiated and filtered) σ 1 mm/s.
-    pub const RIG: SensorConfig = SensorConfig {
-        sigma: [5e-6, 20e-6, 1e-3, 1e-3, 5e-6, 1e-3],
-        quantum: [10e-6, 0.0, 0.0, 0.0, 10e-6, 0.0],
-    };
-
-    fn validate(&self) -> Result<(), ControlError> {
-        for (s, q) in self.sigma.iter().zip(&self.quantum) {
-            if !(s.is_finite() && *s >= 0.0) {
-                return Err(ControlError::InvalidConfig {
-                    field: "sensor.sigma",
-                    value: *s,
-                    rule: "finite and >= 0",
-                });
-            }
-            if !(q.is_finite() && *q >= 0.0) {
-                return Err(ControlError::InvalidConfig {
-                    field: "sensor.quantum",
-                    value: *q,
-                    rule: "finite and >= 0",
-                });
-            }
-        }
-        Ok(())
-    }
-}
-
-/// The paper's Fig. 8: the beam deflected at rest, control switched on later.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Disturbance {
-    /// Initial tip deflection v_1(0) \[m\].
-    pub v_1: f64,
-    /// Time the controller is switched on \[s\] (before: zero commands;
-    /// `f64::INFINITY` = never).
-    pub t_on: f64,
-}
-
-/// Which plant is simulated.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PlantKind {
-    /// The design model (one Ritz function, A_y(κ(t))), [`DesignPlant`].
-    Design,
-    /// The truth plant with N Ritz functions and the cage-motion coupling, [`TruthPlant`].
-    Truth(TruthConfig),
-}
-
-/// A payload change: the cage mass jumps when the plan reaches a waypoint.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PayloadChange {
-    /// Index of the waypoint (1 = the end of the first move) at which it happens.
-    pub waypoint: usize,
-    /// The plant's new cage mass m_K \[kg\].
-    pub m_K: f64,
-    /// Whether the controller's model is updated too (payload scheduling).
-    pub scheduled: bool,
-}
-
-/// Options of a closed-loop simulation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SimConfig {
-    /// The simulated plant.
-    pub plant: PlantKind,
-    /// The plant's own parameters (model mismatch); `None` = the controller's.
-    pub plant_params: Option<Params>,
-    /// RK4 sub-steps per sample.
-    pub substeps: usize,
-    /// Sensor model of the full-state path ([`ObserverKind::State`]).
-    pub sensors: SensorConfig,
-    /// Rig sensors (positions, gauge) with noise on/off for the other observers.
-    pub rig_noise: bool,
-    /// Measurement delay in whole samples.
-    pub delay_steps: usize,
-    /// Fig. 8 disturbance, if any.
-    pub disturbance: Option<Disturbance>,
-    /// Seed of the noise generator.
-    pub seed: u64,
-    /// An optional payload change at a waypoint.
-    pub payload: Option<PayloadChange>,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        SimConfig {
-            plant: PlantKind::Design,
-            plant_params: None,
-            substeps: 4,
-            sensors: SensorConfig::IDEAL,
-            delay_steps: 0,
-            disturbance: None,
-            seed: 0,
-            rig_noise: false,
-            payload: None,
-        }
-    }
-}
-
-impl SimConfig {
-    /// The rig sensors of this run (the Kalman and finite-difference
-    /// observers): the documented noise with `rig_noise`, else ideal, with
-    /// this run's delay and seed.
-    pub fn rig_sensor_config(&self) -> RigSensorConfig {
-        let mut cfg = if self.rig_noise {
-            RigSensorConfig::default()
-        } else {
-            RigSensorConfig::ideal(self.delay_steps)
-        };
-        cfg.delay_steps = self.delay_steps;
-        cfg.seed = self.seed;
-        cfg
-    }
-}
 
 /// Recorded signals of a run (one entry per sample) and its metrics.
 #[allow(non_snake_case)]
@@ -284,7 +151,12 @@ fn run<P: Plant>(
     plant: &mut P,
     gauge: impl Fn(&P) -> f64,
 ) -> Result<SimResult, ControlError> {
-    let mut ctrl = ControlLoop::new(*params, *ctrl_cfg, traj, sim.delay_steps)?;
+    let mut ctrl = ControlLoop::new(
+        *params,
+        *ctrl_cfg,
+        traj,
+        ctrl_cfg.delay_steps.unwrap_or(sim.delay_steps),
+    )?;
     let n = traj.len();
     let ts = ctrl_cfg.ts;
     let t_on = sim.disturbance.map_or(f64::NEG_INFINITY, |d| d.t_on);

@@ -36,7 +36,7 @@ fn paper_scenario_frozen_meets_the_bounds_and_beats_feedforward() {
     let mpc = run(ControllerConfig::default(), &traj, &sim);
     let ff = run(
         ControllerConfig {
-            mpc_enabled: false,
+            mpc: false,
             ..ControllerConfig::default()
         },
         &traj,
@@ -79,49 +79,6 @@ fn planned_scheduling_is_at_least_as_good_as_frozen() {
     print("planned", &planned);
     assert!(planned.metrics.max_abs_e_y_motion <= frozen.metrics.max_abs_e_y_motion * 1.0001);
     assert!(planned.metrics.max_abs_e_y_arrived <= 0.05e-3);
-}
-
-#[test]
-fn exact_inverse_reference_meets_the_strict_rest_bound() {
-    let traj = paper();
-    let r = run(
-        ControllerConfig {
-            reference: ReferenceMethod::Inverse,
-            ..ControllerConfig::default()
-        },
-        &traj,
-        &SimConfig::default(),
-    );
-    print("inverse", &r);
-    assert!(r.metrics.max_abs_e_y_rest <= 0.05e-3, "{:?}", r.metrics);
-    assert!(r.metrics.max_abs_e_y_motion <= 1.5e-3, "{:?}", r.metrics);
-}
-
-#[test]
-fn anchored_reference_rests_exactly_and_tracks_better_than_the_paper() {
-    let traj = paper();
-    let sim = SimConfig::default();
-    let paper_ref = run(ControllerConfig::default(), &traj, &sim);
-    let r = run(
-        ControllerConfig {
-            reference: ReferenceMethod::Anchored,
-            ..ControllerConfig::default()
-        },
-        &traj,
-        &sim,
-    );
-    print("anchored", &r);
-    let m = r.metrics;
-    // No action ahead of a move: the strict rest figure (0.1 mm with the
-    // paper's target) and the beam's residual motion both vanish.
-    assert!(m.max_abs_e_y_rest <= 1e-6, "{m:?}");
-    assert!(m.residual_v_1 <= 1e-6, "{m:?}");
-    assert!(paper_ref.metrics.max_abs_e_y_rest > 0.05e-3);
-    assert!(
-        m.max_abs_e_y_motion <= paper_ref.metrics.max_abs_e_y_motion,
-        "{m:?}"
-    );
-    assert!(m.max_abs_e_x <= 0.5e-3, "{m:?}");
 }
 
 #[test]
@@ -177,12 +134,13 @@ fn anchor_weights_fall_over_the_first_horizon_of_a_move() {
     assert_eq!(r.anchor_weight[start + m], 0.0);
 }
 
-/// Fed exactly the desired state (53) at every sample, the anchored MPC
-/// returns the feedforward u_d (48) unchanged: its correction acts on the
-/// deviation from the desired state only. The paper's target x_d(t_k + T_P)
-/// does not have this property near a move's start (that is the anticipation).
+/// Fed exactly the desired state (53) at every sample while the plan rests,
+/// the blended MPC (anchored target there) returns the feedforward u_d (48)
+/// unchanged: its correction acts on the deviation from the desired state
+/// only. The paper's target x_d(t_k + T_P) does not have this property in the
+/// last horizon before a move's start (that is the anticipation).
 #[test]
-fn anchored_mpc_fed_the_desired_state_returns_the_feedforward() {
+fn blended_mpc_fed_the_desired_state_at_rest_returns_the_feedforward() {
     use rf_control::{Controller, StateMeasurement};
     let traj = paper();
     let p = Params::lab_rig();
@@ -205,14 +163,16 @@ fn anchored_mpc_fed_the_desired_state_returns_the_feedforward() {
                 x_K_dot: xr[1],
             };
             let cmd = c.cycle(k, &meas).unwrap();
-            worst = worst.max((cmd.v_S - cmd.u_d).abs());
+            if c.reference().anchor_weight[k] == 1.0 {
+                worst = worst.max((cmd.v_S - cmd.u_d).abs());
+            }
         }
         worst
     };
-    let anchored = worst(ReferenceMethod::Anchored);
+    let blended = worst(ReferenceMethod::Blended);
     let paper_ref = worst(ReferenceMethod::Paper);
-    eprintln!("max |v_S - u_d| fed x_d: anchored {anchored:e}, paper {paper_ref:e} m/s");
-    assert!(anchored <= 1e-9, "{anchored:e}");
+    eprintln!("max |v_S - u_d| fed x_d at rest: blended {blended:e}, paper {paper_ref:e} m/s");
+    assert!(blended <= 1e-9, "{blended:e}");
     assert!(paper_ref > 1e-3, "{paper_ref:e}");
 }
 

@@ -43,11 +43,11 @@ fn control_cycles_allocate_nothing() {
             ..ControllerConfig::default()
         },
         ControllerConfig {
-            mpc_enabled: false,
+            mpc: false,
             ..ControllerConfig::default()
         },
         ControllerConfig {
-            reference: ReferenceMethod::Anchored,
+            reference: ReferenceMethod::Blended,
             ..ControllerConfig::default()
         },
         ControllerConfig {

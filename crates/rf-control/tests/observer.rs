@@ -125,7 +125,7 @@ fn control_loop_cycles_allocate_nothing_with_every_observer() {
         ObserverKind::State,
         ObserverKind::FiniteDifference,
         ObserverKind::Kalman,
-        ObserverKind::ModalKalman,
+        ObserverKind::KalmanModal,
     ] {
         let cfg = ControllerConfig {
             observer,

@@ -38,12 +38,15 @@ pub fn m12(p: &Params, kappa: f64) -> f64 {
 /// Both agree at κ = 0 and κ = 1; at κ = 0.5 the first mode differs by
 /// ~19 % (2.98 Hz printed, 3.54 Hz from the energy). `AsPrinted` is the
 /// default: the project's reference figures are the paper's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum CageInertia {
-    /// m_K κ²(3 − κ)²/4, eq. (5) as printed.
+    /// m_K κ²(3 − κ)²/4, eq. (5) as printed. Spelled `"paper"` in settings.
     #[default]
+    #[serde(rename = "paper")]
     AsPrinted,
     /// m_K κ⁴(3 − κ)²/4, consistent with the energies (and the truth plant).
+    /// Spelled `"energy"` in settings.
+    #[serde(rename = "energy")]
     FromEnergy,
 }
 

@@ -13,6 +13,7 @@ mod errors;
 mod model;
 mod mpc;
 mod plant;
+mod settings;
 mod traj;
 
 #[pymodule]
@@ -24,5 +25,6 @@ fn _rackfeeder(m: &Bound<'_, PyModule>) -> PyResult<()> {
     traj::register(m)?;
     control::register(m)?;
     plant::register(m)?;
+    settings::register(m)?;
     Ok(())
 }
