@@ -64,20 +64,17 @@ fn bad_configs_are_rejected_naming_key_and_value() {
         ),
         ("[controller]\nobserver = \"magic\"\n", "magic"),
         ("[controller]\ncage_inertia = \"heavy\"\n", "heavy"),
-        ("[sim]\nplant = \"toy\"\n", "toy"),
-        ("[sim]\nplant = \"truth\"\nmodes = 9\n", "sim.modes = 9"),
+        ("[plant]\nkind = \"toy\"\n", "toy"),
+        ("[plant]\nkind = \"truth\"\nmodes = 9\n", "plant.modes = 9"),
         (
             "[controller]\nobserver = \"kalman\"\ndelay_steps = 17\n",
             "controller.delay_steps = 17",
         ),
         (
-            "[controller]\nobserver = \"kalman_modal\"\n[sim]\ndelay_steps = 20\n",
-            "sim.delay_steps = 20",
+            "[controller]\nobserver = \"kalman_modal\"\n[plant]\ndelay_steps = 20\n",
+            "plant.delay_steps = 20",
         ),
-        (
-            "[sim]\nplant_params = { m_K = -2.0 }\n",
-            "sim.plant_params.m_K",
-        ),
+        ("[plant_params]\nm_K = -2.0\n", "plant_params.m_K"),
     ];
     for (body, needle) in cases {
         let cfg = write_cfg(&dir, body);

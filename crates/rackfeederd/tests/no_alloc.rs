@@ -67,7 +67,7 @@ fn sim_cycles_allocate_nothing() {
 fn sim_cycles_with_the_kalman_observer_allocate_nothing() {
     sim_cycles_allocate_nothing_with(
         "noalloc-kalman",
-        "[controller]\nobserver = \"kalman\"\n[sim]\nsensors = \"rig\"\ndelay_steps = 1\nseed = 3\n",
+        "[controller]\nobserver = \"kalman\"\n[plant]\nnoise = true\ndelay_steps = 1\nseed = 3\n",
         8.0,
     );
 }
@@ -77,7 +77,7 @@ fn sim_cycles_with_the_modal_kalman_observer_and_truth_plant_allocate_nothing() 
     sim_cycles_allocate_nothing_with(
         "noalloc-modal",
         "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\n\
-         eta = 0.2\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\ndelay_steps = 1\n\
+         eta = 0.2\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
          seed = 7\n",
         // The plant's own cage mass: a larger mismatch destabilises this
         // loop on the truth plant (in rf_control::simulate too).
@@ -175,7 +175,7 @@ fn open_loop_command_cycles_allocate_nothing() {
     std::fs::write(dir.join("cmds.csv"), csv).unwrap();
     let cfg = config(
         "[trajectory]\nsource = \"commands\"\ncsv = \"cmds.csv\"\n\
-         [sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n",
+         [plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\n",
         &dir,
     );
     let p = cfg.prepare().unwrap();

@@ -58,7 +58,7 @@ fn fast_first_move_matches_simulate_bit_identically() {
 /// delayed by one sample, the three-mode Kalman observer, the
 /// energy-consistent design model, M = 50, eta = 0.2.
 const REALISTIC: &str = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
-horizon = 50\neta = 0.2\n\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n\
+horizon = 50\neta = 0.2\n\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\n\
 delay_steps = 1\nseed = 7\n";
 
 #[test]
@@ -114,7 +114,7 @@ fn estimate_columns_with_the_state_observer_are_the_measured_state() {
 #[test]
 fn fast_with_noisy_delayed_sensors_matches_simulate() {
     let dir = tmpdir("noisy");
-    let extra = "[sim]\nsensors = \"rig\"\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
+    let extra = "[plant]\nnoise = true\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
     let cfg = config(&first_move_toml(extra), &dir);
     let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done);

@@ -123,7 +123,7 @@ fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
     // y_S, x_K and the gauge in the v_1 field, velocities NaN (not
     // measured); the daemon's modal Kalman observer runs on them.
     let extra = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
-                 horizon = 50\neta = 0.2\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n\
+                 horizon = 50\neta = 0.2\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\n\
                  seed = 7\n[safety]\nmax_deadline_misses = 1000\n";
     let dir = tmpdir("udp-truth");
     let cfg = config(&short_move_toml(47430, extra), &dir);

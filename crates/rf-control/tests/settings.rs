@@ -1,6 +1,6 @@
 //! The settings schema: spellings, defaults, presets, unknown keys and rules.
 
-use rf_control::settings::{choice_names, controller_from_table, Choices};
+use rf_control::settings::{choice_names, controller_from_table, from_table, Choices};
 use rf_control::{
     ControllerConfig, ObserverKind, PlantModel, PlantSettings, Preset, ReferenceMethod,
 };
@@ -93,13 +93,23 @@ fn a_preset_is_the_base_and_the_other_keys_override_it() {
 #[test]
 fn unknown_keys_and_spellings_are_errors_naming_them() {
     let e = controller_from_table(table("horizn = 3")).unwrap_err();
-    assert!(e.to_string().contains("horizn"), "{e}");
+    assert_eq!(e.key, "horizn", "{e}");
     let e = controller_from_table(table("observer = \"none\"")).unwrap_err();
-    assert!(e.to_string().contains("none"), "{e}");
+    assert_eq!(e.key, "observer", "{e}");
+    assert!(
+        e.message.contains("none") && e.message.contains("kalman_modal"),
+        "{e}"
+    );
+    let e = controller_from_table(table("horizon = \"long\"")).unwrap_err();
+    assert_eq!(e.key, "horizon", "{e}");
     let e = controller_from_table(table("[kalman]\nq = 1.0")).unwrap_err();
-    assert!(e.to_string().contains('q'), "{e}");
-    let e = toml::from_str::<PlantSettings>("noise = 1").unwrap_err();
-    assert!(e.to_string().contains("noise"), "{e}");
+    assert_eq!(e.key, "kalman.q", "{e}");
+    let e = controller_from_table(table("[kalman]\nq_d = \"x\"")).unwrap_err();
+    assert_eq!(e.key, "kalman.q_d", "{e}");
+    let e = from_table::<PlantSettings>(&table("seed = 1\nnoise = 1")).unwrap_err();
+    assert_eq!(e.key, "noise", "{e}");
+    let e = from_table::<PlantSettings>(&table("sigma = [1.0]")).unwrap_err();
+    assert_eq!(e.key, "sigma", "{e}");
 }
 
 #[test]

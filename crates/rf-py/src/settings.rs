@@ -7,7 +7,7 @@
 use crate::errors::value_error;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use rf_control::settings::{choice_names, controller_from_table};
+use rf_control::settings::{choice_names, controller_from_table, from_table};
 use rf_control::{ControllerConfig, PlantSettings, Preset};
 use serde::Serialize;
 
@@ -107,15 +107,15 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
 /// (or any table with an optional `preset`), validated.
 pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
     let cfg = controller_from_table(to_table("", d)?)
-        .map_err(|e| value_error(format!("controller settings: {}", e.message())))?;
+        .map_err(|e| value_error(format!("controller setting {e}")))?;
     cfg.validate().map_err(crate::control::control_err)?;
     Ok(cfg)
 }
 
 /// The plant settings from the dict of `rackfeeder.PlantConfig`, validated.
 pub fn plant_settings(d: &Bound<'_, PyDict>) -> PyResult<PlantSettings> {
-    let s: PlantSettings = serde::Deserialize::deserialize(to_table("", d)?)
-        .map_err(|e: toml::de::Error| value_error(format!("plant settings: {}", e.message())))?;
+    let s: PlantSettings =
+        from_table(&to_table("", d)?).map_err(|e| value_error(format!("plant setting {e}")))?;
     s.validate().map_err(crate::control::control_err)?;
     Ok(s)
 }

@@ -6,7 +6,9 @@ use crate::TrajError;
 /// Limits on |velocity|, |acceleration| and |jerk| of both axes, SI units.
 ///
 /// `y` is the horizontal cage coordinate `y_K`, `x` the vertical `x_K`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Deserialised values are checked with [`Limits::validate`] by their user.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Limits {
     /// Horizontal velocity limit, m/s.
     pub v_y: f64,

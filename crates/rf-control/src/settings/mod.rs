@@ -25,7 +25,8 @@ pub use plant::{
     Disturbance, PayloadChange, PlantKind, PlantModel, PlantSettings, SensorConfig, SimConfig,
 };
 
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 
 /// An enum of settings choices: every variant, for listing its spellings.
 pub trait Choices: Sized + Copy + Serialize + 'static {
@@ -85,29 +86,74 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
+/// A table that does not fit a settings type: the dotted key (empty if
+/// unknown) and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TableError {
+    /// The key within the table, e.g. `reference` or `kalman.q_d`.
+    pub key: String,
+    /// What is wrong (serde's message: expected type, known keys or spellings).
+    pub message: String,
+}
+
+impl std::fmt::Display for TableError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "{}: {}", self.key, self.message)
+        }
+    }
+}
+
+impl std::error::Error for TableError {}
+
+/// Reads a settings type from a table; the error names the key.
+pub fn from_table<T: DeserializeOwned>(t: &toml::Table) -> Result<T, TableError> {
+    // Through the text form, whose error positions locate the key.
+    let src = toml::to_string(t).map_err(|e| TableError {
+        key: String::new(),
+        message: e.to_string(),
+    })?;
+    toml::from_str(&src).map_err(|e| TableError {
+        key: e.span().map_or_else(String::new, |s| key_at(&src, s.start)),
+        message: e.message().trim_end().replace('\n', " "),
+    })
+}
+
+/// The dotted key of the `key = value` line (under its `[table]` header)
+/// at byte offset `at` of a document written by `toml::to_string`.
+fn key_at(src: &str, at: usize) -> String {
+    let before = &src[..at.min(src.len())];
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = src[start..].lines().next().unwrap_or("");
+    let header = before[..start]
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix('[')?.strip_suffix(']'))
+        .map(str::trim);
+    let key = line.split('=').next().unwrap_or("").trim();
+    match (header, key) {
+        (_, k) if k.starts_with('[') => k.trim_matches(['[', ']']).to_string(),
+        (Some(h), k) => format!("{h}.{k}"),
+        (None, k) => k.to_string(),
+    }
+}
+
 /// A controller table: `preset` (default `"paper"`) as the base, the other
 /// keys override it. Not yet validated.
-pub fn controller_from_table(mut t: toml::Table) -> Result<ControllerConfig, toml::de::Error> {
+pub fn controller_from_table(mut t: toml::Table) -> Result<ControllerConfig, TableError> {
     let preset = match t.remove("preset") {
         None => Preset::Paper,
-        Some(v) => Preset::deserialize(v).map_err(|e| prefixed("preset", e))?,
+        Some(v) => Preset::deserialize(v).map_err(|e: toml::de::Error| TableError {
+            key: "preset".into(),
+            message: e.message().to_string(),
+        })?,
     };
     let mut base = match toml::Table::try_from(preset.config()) {
         Ok(b) => b,
         Err(e) => unreachable!("the settings serialise: {e}"),
     };
     merge(&mut base, t);
-    ControllerConfig::deserialize(base)
-}
-
-fn prefixed(key: &str, e: toml::de::Error) -> toml::de::Error {
-    <toml::de::Error as serde::de::Error>::custom(format!("{key}: {}", e.message()))
-}
-
-/// For `#[serde(deserialize_with)]`: a controller table with an optional `preset`.
-pub fn deserialize_controller<'de, D: Deserializer<'de>>(
-    d: D,
-) -> Result<ControllerConfig, D::Error> {
-    let t = toml::Table::deserialize(d)?;
-    controller_from_table(t).map_err(|e| serde::de::Error::custom(e.message()))
+    from_table(&base)
 }

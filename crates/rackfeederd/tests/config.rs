@@ -1,0 +1,161 @@
+//! The daemon's config reads rf-control's settings types unchanged: every
+//! key and default of `[controller]` and `[plant]` is the Rust schema's,
+//! presets apply, errors name the key (or the file and position).
+
+use rackfeederd::config::{ConfigError, DaemonConfig};
+use rf_control::{ControllerConfig, PlantSettings};
+use std::path::Path;
+
+fn prepare(body: &str) -> Result<rackfeederd::config::Prepared, ConfigError> {
+    DaemonConfig::from_toml_str(body, Path::new("."))?.prepare()
+}
+
+#[test]
+fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
+    // Non-default values in every field, written out by serde.
+    let ctrl = ControllerConfig {
+        horizon: 40,
+        mu: 1e-6,
+        eta: 0.7,
+        armijo: true,
+        iterations: 2,
+        u_min: Some(-2.9),
+        u_max: Some(2.9),
+        penalty_weight: 2.0,
+        scheduling: rf_control::Scheduling::Planned,
+        discretization: rf_control::Discretization::Zoh,
+        warm_start: rf_control::WarmStart::Shift,
+        reference: rf_control::ReferenceMethod::Blended,
+        cage_inertia: rf_model::CageInertia::FromEnergy,
+        observer: rf_control::ObserverKind::Kalman,
+        delay_steps: Some(2),
+        K_R: 15.0,
+        v_S_max: 2.9,
+        v_K_max: 2.4,
+        ..ControllerConfig::default()
+    };
+    let mut ctrl = ctrl;
+    ctrl.kalman.q_d = 0.07;
+    let plant = PlantSettings {
+        kind: rf_control::PlantModel::Truth,
+        modes: 2,
+        substeps: 12,
+        noise: true,
+        sigma: Some([1e-6; 6]),
+        quantum: Some([2e-6; 6]),
+        delay_steps: 2,
+        seed: 9,
+        disturbance_v_1: Some(1e-3),
+        disturbance_t_on: Some(0.5),
+        payload_waypoint: Some(1),
+        payload_m_K: Some(7.0),
+        payload_scheduled: false,
+    };
+    let doc = format!(
+        "[controller]\n{}\n[plant]\n{}",
+        toml::to_string(&ctrl)
+            .unwrap()
+            .replace("[kalman]", "[controller.kalman]"),
+        toml::to_string(&plant).unwrap()
+    );
+    let cfg = DaemonConfig::from_toml_str(&doc, Path::new(".")).unwrap();
+    assert_eq!(cfg.controller_config().unwrap(), ctrl);
+    assert_eq!(cfg.plant, plant);
+    let p = cfg.prepare().unwrap();
+    assert_eq!(p.ctrl, ctrl);
+    assert_eq!(p.sim, plant.sim_config(None).unwrap());
+    assert_eq!(p.observer_delay, 2);
+    // And nothing given: the defaults of the Rust types.
+    let d = DaemonConfig::from_toml_str("", Path::new(".")).unwrap();
+    assert_eq!(d.controller_config().unwrap(), ControllerConfig::default());
+    assert_eq!(d.plant, PlantSettings::default());
+}
+
+#[test]
+fn a_preset_is_the_base_and_keys_override_it() {
+    let p = prepare("[controller]\npreset = \"robust\"\neta = 0.3\n").unwrap();
+    assert_eq!(
+        p.ctrl,
+        ControllerConfig {
+            eta: 0.3,
+            ..ControllerConfig::robust()
+        }
+    );
+    let e = prepare("[controller]\npreset = \"quick\"\n").unwrap_err();
+    assert!(
+        matches!(&e, ConfigError::Invalid { key, value, .. } if key == "controller.preset" && value.contains("quick")),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_sampling_time_is_the_period_and_a_different_controller_ts_is_an_error() {
+    let p = prepare("[rt]\nperiod_us = 2000\n").unwrap();
+    assert_eq!(p.ctrl.ts, 0.002);
+    prepare("[rt]\nperiod_us = 2000\n[controller]\nts = 0.002\n").unwrap();
+    let e = prepare("[rt]\nperiod_us = 2000\n[controller]\nts = 0.003\n").unwrap_err();
+    assert_eq!(e.key(), "controller.ts", "{e}");
+}
+
+#[test]
+fn errors_are_typed_and_name_the_key_and_value() {
+    for (body, key, value) in [
+        ("[controller]\nhorizn = 3\n", "controller.horizn", "3"),
+        (
+            "[controller]\nobserver = \"none\"\n",
+            "controller.observer",
+            "\"none\"",
+        ),
+        ("[controller]\nhorizon = 0\n", "controller.horizon", "0"),
+        ("[controller]\neta = 2.0\n", "controller.eta", "2"),
+        (
+            "[controller.kalman]\nq_d = -1.0\n",
+            "controller.kalman.q_d",
+            "-1",
+        ),
+        ("[plant]\nsubsteps = 0\n", "plant.substeps", "0"),
+    ] {
+        match prepare(body) {
+            Err(ConfigError::Invalid {
+                key: k, value: v, ..
+            }) => {
+                assert_eq!((k.as_str(), v.as_str()), (key, value), "{body}")
+            }
+            other => panic!("{body}: {other:?}"),
+        }
+    }
+    // A misspelt plant key: the file and the position.
+    match prepare("[plant]\nnoize = true\n") {
+        Err(ConfigError::Parse {
+            line,
+            column,
+            message,
+            ..
+        }) => {
+            assert_eq!((line, column), (2, 1));
+            assert!(message.contains("noize"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_params_file_that_does_not_parse_is_named_by_path_and_position_only() {
+    let dir = std::env::temp_dir().join(format!("rfd-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad_params.toml");
+    std::fs::write(&f, "m_S = 1.0\nthis line is not toml SECRET_CONTENT\n").unwrap();
+    let doc = format!("[params]\nfile = {:?}\n", f.display().to_string());
+    let e = prepare(&doc).unwrap_err();
+    match &e {
+        ConfigError::Parse { path, line, .. } => {
+            assert_eq!(path, &f);
+            assert_eq!(*line, 2);
+        }
+        other => panic!("{other:?}"),
+    }
+    let msg = e.to_string();
+    assert!(msg.contains("bad_params.toml:2:"), "{msg}");
+    assert!(!msg.contains("SECRET_CONTENT"), "{msg}");
+    std::fs::remove_dir_all(&dir).ok();
+}
