@@ -1,4 +1,4 @@
-"""The closed loop (issue: trajectory planning, controller, simulation, demo)."""
+"""The closed loop (trajectory planning, controller, simulation, demo)."""
 
 import subprocess
 import sys
@@ -19,11 +19,7 @@ def paper_runs():
             traj, params=p, controller=rf.ControllerConfig(scheduling="planned")
         ),
         "ff": rf.simulate(traj, params=p, controller=rf.ControllerConfig(mpc=False)),
-        "inverse": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="inverse")),
         "blended": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="blended")),
-        "anchored": rf.simulate(
-            traj, params=p, controller=rf.ControllerConfig(reference="anchored")
-        ),
     }
 
 
@@ -39,24 +35,21 @@ def test_paper_scenario_acceptance(paper_runs):
     ff = runs["ff"].metrics
     assert ff["max_abs_e_y_motion"] > 2 * m["max_abs_e_y_motion"]
     assert runs["planned"].metrics["max_abs_e_y_motion"] <= m["max_abs_e_y_motion"]
-    assert runs["inverse"].metrics["max_abs_e_y_rest"] <= 0.05e-3
 
 
-def test_anchored_and_blended_targets_rest_exactly(paper_runs):
-    """Beyond the paper: neither target acts ahead of a move (strict rest figure and the
-    beam's residual motion vanish); blended keeps the paper's motion figure, anchored
-    tracks at least as well on the design plant."""
+def test_blended_target_rests_exactly(paper_runs):
+    """Beyond the paper: the blended target does not act ahead of a move (strict rest
+    figure and the beam's residual motion vanish) and keeps the paper's motion figure."""
     traj, runs = paper_runs
     paper_m = runs["frozen"].metrics
-    for name in ("anchored", "blended"):
-        m = runs[name].metrics
-        assert m["max_abs_e_y_rest"] <= 1e-6, name
-        assert m["residual_v_1"] <= 1e-6, name
-        assert m["max_abs_e_x"] <= 0.5e-3, name
-    assert runs["blended"].metrics["max_abs_e_y_motion"] == pytest.approx(
-        paper_m["max_abs_e_y_motion"], rel=0.01
-    )
-    assert runs["anchored"].metrics["max_abs_e_y_motion"] <= paper_m["max_abs_e_y_motion"]
+    m = runs["blended"].metrics
+    assert m["max_abs_e_y_rest"] <= 1e-6
+    assert m["residual_v_1"] <= 1e-6
+    assert m["max_abs_e_x"] <= 0.5e-3
+    assert m["max_abs_e_y_motion"] == pytest.approx(paper_m["max_abs_e_y_motion"], rel=0.01)
+    for removed in ("inverse", "anchored"):
+        with pytest.raises(ValueError, match=removed):
+            rf.simulate(traj, controller=rf.ControllerConfig(reference=removed))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="reference"):
         rf.simulate(traj, controller=rf.ControllerConfig(reference="bogus"))  # type: ignore[arg-type]
 
@@ -155,8 +148,8 @@ def test_bad_settings_raise_clear_errors():
 def test_run_file(tmp_path):
     run = tmp_path / "run.toml"
     run.write_text(
-        "seed = 1\n[trajectory]\nwaypoints = [[0.0, 0.45], [0.5, 0.9]]\ndwell = 0.5\n"
-        "[controller]\nhorizon = 30\n[plant]\nnoise = true\n"
+        '[trajectory]\nsource = "waypoints"\nwaypoints = [[0.0, 0.45], [0.5, 0.9]]\n'
+        "dwell = 0.5\n[controller]\nhorizon = 30\n[plant]\nnoise = true\nseed = 1\n"
     )
     from rackfeeder.runconfig import run_from_toml
 
@@ -228,9 +221,9 @@ def test_kalman_observer_compensates_the_delay():
             controller=rf.ControllerConfig(observer=obs, cage_inertia="energy"),
             plant=plant,
         )
-        for obs in ("none", "kalman")
+        for obs in ("finite_difference", "kalman")
     }
-    fd, kf = res["none"].metrics, res["kalman"].metrics
+    fd, kf = res["finite_difference"].metrics, res["kalman"].metrics
     assert fd["max_abs_e_y_motion"] > 4e-3  # about 2 m/s * 3 ms
     assert kf["max_abs_e_y_motion"] < 1.5e-3
     assert kf["max_abs_e_x"] < 1.0e-3

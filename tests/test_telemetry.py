@@ -10,7 +10,6 @@ here would be too slow for CI (``cargo build -p rackfeederd --release``).
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 from pathlib import Path
 
@@ -28,7 +27,6 @@ from rackfeeder.telemetry import (
     plot_telemetry,
 )
 
-REPO = Path(__file__).resolve().parent.parent
 PLOTS = ("positions", "errors", "bending", "commands", "timing")
 
 
@@ -141,29 +139,7 @@ def test_plot_log_reports_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixtu
 # ---- the built daemon --------------------------------------------------------------------------
 
 
-def _daemon_binary() -> Path | None:
-    if os.environ.get("RACKFEEDERD"):
-        return Path(os.environ["RACKFEEDERD"])
-    roots = [Path(os.environ["CARGO_TARGET_DIR"])] if os.environ.get("CARGO_TARGET_DIR") else []
-    roots.append(REPO / "target")
-    found = [
-        r / prof / "rackfeederd"
-        for r in roots
-        for prof in ("release", "debug")
-        if (r / prof / "rackfeederd").is_file()
-    ]
-    return max(found, key=lambda p: p.stat().st_mtime) if found else None
-
-
-@pytest.fixture(scope="module")
-def daemon() -> Path:
-    b = _daemon_binary()
-    if b is None:
-        pytest.skip(
-            "no rackfeederd binary under $CARGO_TARGET_DIR or ./target (release/debug); "
-            "build it with `cargo build -p rackfeederd --release` to run these tests"
-        )
-    return b
+# The `daemon` fixture (the built rackfeederd, or skip) is in conftest.py.
 
 
 # The configuration that tracks the realistic case: the truth plant (N = 3) with noisy rig
@@ -180,10 +156,10 @@ observer = "kalman_modal"
 cage_inertia = "energy"
 horizon = 50
 eta = 0.2
-[sim]
-plant = "truth"
+[plant]
+kind = "truth"
 modes = 3
-rig_noise = true
+noise = true
 delay_steps = 1
 seed = 7
 [telemetry]
@@ -277,10 +253,10 @@ def test_daemon_plays_an_identification_experiment(daemon: Path, tmp_path: Path)
 source = "commands"
 csv = "cmds.csv"
 start = [0.0, {0.5 * p.l}]
-[sim]
-plant = "truth"
+[plant]
+kind = "truth"
 modes = 3
-[sim.plant_params]
+[plant_params]
 m_K = {1.25 * p.m_K}
 [telemetry]
 path = "telemetry.csv"

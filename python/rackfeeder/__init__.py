@@ -53,12 +53,13 @@ __all__ += ["Measurement", "Plant"]
 # ---- closed loop (rf-control) ----
 from rackfeeder.simulation import (  # noqa: E402
     ControllerConfig,
+    KalmanTuning,
     PlantConfig,
     SimResult,
     simulate,
 )
 
-__all__ += ["ControllerConfig", "PlantConfig", "SimResult", "simulate"]
+__all__ += ["ControllerConfig", "KalmanTuning", "PlantConfig", "SimResult", "simulate"]
 
 # ---- identification ----
 from rackfeeder import experiments, identify  # noqa: E402

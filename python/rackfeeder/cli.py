@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 
@@ -82,12 +83,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     p = rf.Params.from_toml(args.params) if args.params else rf.Params.lab_rig()
     traj = rf.scenarios.paper(p)
     print(f"rackfeeder demo: paper scenario ({traj.duration:.2f} s, {len(traj)} samples of 3 ms)")
+    paper = rf.ControllerConfig.paper()
     configs = {
-        "MPC M=35 frozen (paper)": rf.ControllerConfig(),
-        "MPC M=35 planned": rf.ControllerConfig(scheduling="planned"),
-        "MPC M=35 exact-inverse ref.": rf.ControllerConfig(reference="inverse"),
-        "MPC M=35 blended ref.": rf.ControllerConfig(reference="blended"),
-        "feedforward only": rf.ControllerConfig(mpc=False),
+        "MPC M=35 frozen (paper)": paper,
+        "MPC M=35 planned": dataclasses.replace(paper, scheduling="planned"),
+        "MPC M=35 blended ref.": dataclasses.replace(paper, reference="blended"),
+        "feedforward only": dataclasses.replace(paper, mpc=False),
     }
     runs = {}
     t0 = time.perf_counter()
@@ -182,8 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--params", help="parameter TOML file (default: the embedded lab_rig)")
     d.set_defaults(func=_cmd_demo)
-    s = sub.add_parser("simulate", help="run a closed-loop simulation from a TOML run file")
-    s.add_argument("--config", required=True, help="run configuration (see docs/simulate.md)")
+    s = sub.add_parser(
+        "simulate", help="run a daemon config file's run with rf.simulate (docs/settings.md)"
+    )
+    s.add_argument("--config", required=True, help="a rackfeederd config file (docs/daemon.md)")
     s.set_defaults(func=_cmd_simulate)
     e = sub.add_parser(
         "experiment",

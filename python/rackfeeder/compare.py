@@ -1,13 +1,13 @@
 """``rackfeeder compare``: our MPC against the controllers a control engineer would pick.
 
-The case (issue 5): the truth plant with N = 3 Ritz functions and plant
+The case: the truth plant with N = 3 Ritz functions and plant
 parameters m_K +25 %, T_1y +10 %, E -5 %, T_1x +10 % against the controllers'
 ``lab_rig``, sensor noise on, a measurement delay of one sample, the paper
 scenario (``--quick``: its first move only). Side by side:
 
 1. feedforward only (Python, :class:`~rackfeeder.baselines.FeedforwardOnly`);
 2. the paper's MPC with measured positions and finite-difference velocities
-   (``rf.simulate``, ``observer="none"``);
+   (``rf.simulate``, ``observer="finite_difference"``);
 3. the MPC with Kalman observer and delay compensation (``rf.simulate``,
    ``observer="kalman"``);
 4. a gain-scheduled discrete LQR with the same feedforward and desired states
@@ -31,7 +31,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -57,7 +57,7 @@ class Controller(Protocol):
 
 @dataclass(frozen=True)
 class Case:
-    """The plant of the comparison (defaults: issue 5)."""
+    """The plant of the comparison (defaults: the realistic case of docs/comparison.md)."""
 
     modes: int = 3
     noise: bool = True
@@ -234,32 +234,26 @@ def run_python(
     )
 
 
+@dataclass(frozen=True)
+class RustRun:
+    """A row of the Rust controller via ``rf.simulate``: its settings, and whether
+    it is designed on the plant's own parameters (what ``rf.identify`` recovers
+    from a log of this plant, to < 0.1 %) instead of ``lab_rig``."""
+
+    controller: rf.ControllerConfig
+    design_on_plant: bool = False
+
+
 def run_rust(
-    name: str, settings: dict[str, Any], traj: rf.Trajectory, p: rf.Params, case: Case
+    name: str, how: RustRun, traj: rf.Trajectory, p: rf.Params, case: Case
 ) -> tuple[Run | None, str]:
-    """The Rust MPC on the truth plant via ``rf.simulate`` with the controller
-    ``settings`` (fields of ``rf.ControllerConfig``; horizon defaults to M = 35);
-    ``(None, reason)`` if this build of rackfeeder cannot do it."""
-    try:
-        # keywords of the truth-plant / observer build of rf.simulate (TypeError before it)
-        plant_kw: dict[str, Any] = {
-            "kind": "truth",
-            "modes": case.modes,
-            "noise": case.noise,
-            "delay_steps": case.delay_steps,
-        }
-        settings = dict(settings)
-        # "design": "plant" gives the controller the plant's own parameters (what
-        # rf.identify recovers from a log of this plant, to < 0.1 %).
-        design = case.plant_params(p) if settings.pop("design", None) == "plant" else p
-        ctrl_kw: dict[str, Any] = {"horizon": HORIZON, **settings}
-        plant_cfg = rf.PlantConfig(**plant_kw)
-        ctrl_cfg = rf.ControllerConfig(**ctrl_kw)
-    except TypeError as e:
-        return None, (
-            "skipped: this build has no truth plant / observer in rf.simulate "
-            f"(rf.PlantConfig(kind='truth'), rf.ControllerConfig(observer=...)): {e}"
-        )
+    """The Rust MPC on the truth plant via ``rf.simulate``; ``(None, reason)`` if
+    the run fails."""
+    plant_cfg = rf.PlantConfig(
+        kind="truth", modes=case.modes, noise=case.noise, delay_steps=case.delay_steps
+    )
+    design = case.plant_params(p) if how.design_on_plant else p
+    ctrl_cfg = how.controller
     try:
         res = rf.simulate(
             traj,
@@ -312,39 +306,30 @@ def _qp(p: rf.Params, ref: Reference, y0: float) -> Controller:
     return OsqpMpc(p, ref, horizon=HORIZON, u_max=2.5, y_S0=y0)
 
 
-#: The controllers in table order: (name, Python factory, or the settings of the Rust MPC).
-#: Row 3 is the MPC with the three-mode Kalman observer, delay compensation, the
-#: energy-consistent design model and the blended terminal target (anchored while the plan
-#: rests, the paper's x_d in motion), tuned for this mismatched case: M = 36, eta = 0.15,
-#: mu = 1e-7. 3b is the paper's own tuning (M = 35, eta = 1, paper target) with the same
-#: observer, for contrast; 3c controller 3 with the plant's own parameters (identification,
-#: issue 7, recovers them to < 0.1 %), M = 45, eta = 0.3; 3d the tuning that stays bounded
-#: over the whole mismatch box m_K +-25 %, E +-5 %, T_1y +-10 % (docs/realistic-case-table.md):
-#: M = 50, eta = 0.5, mu = 1e-5.
-_MODAL: dict[str, Any] = {"observer": "kalman_modal", "cage_inertia": "energy"}
-CONTROLLERS: list[tuple[str, Callable[..., Controller] | dict[str, Any]]] = [
+#: The controllers in table order: (name, Python factory, or a Rust run). Rows 2 to 3d
+#: start from the presets (``rf.ControllerConfig.paper()`` / ``.robust()``); rows 3 and
+#: 3c are the robust preset's structure re-tuned for this case (docs/comparison.md).
+_PAPER = rf.ControllerConfig.paper()
+_ROBUST = rf.ControllerConfig.robust()
+CONTROLLERS: list[tuple[str, Callable[..., Controller] | RustRun]] = [
     ("1 feedforward only", _ff),
-    ("2 MPC, measured + finite diff. (Rust)", {"observer": "none"}),
+    (
+        "2 MPC, measured + finite diff. (Rust)",
+        RustRun(replace(_PAPER, observer="finite_difference")),
+    ),
     (
         "3 MPC + modal Kalman + delay comp., M=36, eta=0.15, blended (Rust)",
-        {**_MODAL, "horizon": 36, "eta": 0.15, "mu": 1e-7, "reference": "blended"},
+        RustRun(replace(_ROBUST, horizon=36, eta=0.15, mu=1e-7)),
     ),
-    ("3b same observer, the paper's M=35, eta=1 (Rust)", dict(_MODAL)),
+    (
+        "3b same observer, the paper's M=35, eta=1 (Rust)",
+        RustRun(replace(_PAPER, observer="kalman_modal", cage_inertia="energy")),
+    ),
     (
         "3c controller 3 with identified parameters, M=45, eta=0.3 (Rust)",
-        {
-            **_MODAL,
-            "horizon": 45,
-            "eta": 0.3,
-            "mu": 1e-7,
-            "reference": "blended",
-            "design": "plant",
-        },
+        RustRun(replace(_ROBUST, horizon=45, eta=0.3, mu=1e-7), design_on_plant=True),
     ),
-    (
-        "3d robust tuning (bounded over the mismatch box), M=50, eta=0.5 (Rust)",
-        {**_MODAL, "horizon": 50, "eta": 0.5, "mu": 1e-5, "reference": "blended"},
-    ),
+    ("3d robust tuning (bounded over the mismatch box), M=50, eta=0.5 (Rust)", RustRun(_ROBUST)),
     ("4 gain-sched. LQR + KF", _lqr),
     ("5 ZVD shaper + P", _zvd),
     ("6 QP-MPC (OSQP, hard bound 2.5 m/s)", _qp),
@@ -370,7 +355,7 @@ def run_comparison(
             continue
         if progress:
             progress(f"[{i}/{len(CONTROLLERS)}] {name}")
-        if isinstance(how, dict):
+        if isinstance(how, RustRun):
             run, note = run_rust(name, how, traj, p, case)
         else:
             try:

@@ -21,94 +21,168 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from rackfeeder._rackfeeder import Params, _simulate
+from rackfeeder._rackfeeder import Params, _controller_preset, _settings_schema, _simulate
 from rackfeeder.trajectory import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Settings of the decentralised controller (validated in Rust).
+#: The Rust schema: defaults, presets and choice spellings come from there.
+_SCHEMA: dict[str, Any] = _settings_schema()
+_C: dict[str, Any] = _SCHEMA["controller"]
+_K: dict[str, Any] = _SCHEMA["kalman"]
+_P: dict[str, Any] = _SCHEMA["plant"]
 
-    ``horizon`` M [samples]; ``mu`` regularisation of (29); ``eta`` step width
-    of (31); ``armijo`` backtracking on (22); ``iterations`` Gauss-Newton steps
-    per sample; ``u_min``/``u_max`` [m/s] the penalty bounds (40)-(41) with
-    ``penalty_weight``; ``mpc=False`` = feedforward only; ``scheduling``
-    "frozen" (measured kappa over the horizon, the paper) or "planned";
-    ``discretization`` "euler" (42) or "zoh"; ``warm_start`` "reference" (35)
-    or "shift" (32); ``reference`` "paper" ((45)-(53)), "inverse" (the
-    causal exact inverse, beyond the paper) or "anchored" (u_d of (48), and
-    as terminal target the prediction model's response to u^(d) from the
-    desired state at the horizon's start: the MPC corrects only the
-    deviation from the desired state, so it does not act ahead of a move) or
-    "blended" (the anchored target while the plan rests, the paper's in
-    motion, blended over the first horizon of each move); ``K_R`` [1/s] of (16);
-    ``v_max`` = (|v_S| limit, |v_K| limit) [m/s]; ``observer`` "state" (the
-    full state is measured), "none" (measured positions and gauge,
-    finite-difference velocities, no delay compensation) or "kalman" (Kalman
-    filter with input-disturbance state and delay compensation) or
-    "kalman_modal" (the same on a three-mode beam model, handing the MPC only
-    the first mode: for plants whose higher modes the strain gauge sees);
-    ``cage_inertia`` "paper" (m22 of eq. 5 as printed) or "energy" (the cage
-    term from the kinetic energy, consistent with the truth plant).
+
+@dataclass(frozen=True)
+class KalmanTuning:
+    """Noise levels of the Kalman observers (standard deviations, SI units).
+
+    ``r_y_S``, ``r_v_1``, ``r_x_K`` [m]: the carriage position, gauge
+    deflection and cage height measurements; ``q_y_S_ddot``, ``q_v_1_ddot``,
+    ``q_x_K_ddot`` [m/s^2]: process noise on the accelerations;
+    ``q_higher_modes`` [m/s^2] on the higher Ritz coordinates of the modal
+    observer; ``q_d`` [m/s per sqrt(s)]: random walk of the input disturbance.
+    Defaults: the rig's sensors (Rust ``rf_control::KalmanTuning``).
     """
 
-    horizon: int = 35
-    mu: float = 1e-9
-    eta: float = 1.0
-    armijo: bool = False
-    iterations: int = 1
-    u_min: float | None = None
-    u_max: float | None = None
-    penalty_weight: float = 1.0
-    mpc: bool = True
-    scheduling: Literal["frozen", "planned"] = "frozen"
-    discretization: Literal["euler", "zoh"] = "euler"
-    warm_start: Literal["reference", "shift"] = "reference"
-    reference: Literal["paper", "inverse", "anchored", "blended"] = "paper"
-    K_R: float = 20.0
-    v_max: tuple[float, float] = (3.0, 2.5)
-    ts: float = 0.003
-    observer: Literal["state", "none", "kalman", "kalman_modal"] = "state"
-    cage_inertia: Literal["paper", "energy"] = "paper"
+    r_y_S: float = _K["r_y_S"]
+    r_v_1: float = _K["r_v_1"]
+    r_x_K: float = _K["r_x_K"]
+    q_y_S_ddot: float = _K["q_y_S_ddot"]
+    q_v_1_ddot: float = _K["q_v_1_ddot"]
+    q_d: float = _K["q_d"]
+    q_higher_modes: float = _K["q_higher_modes"]
+    q_x_K_ddot: float = _K["q_x_K_ddot"]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of the decentralised controller: the Rust ``ControllerConfig``
+    (same keys as the daemon's ``[controller]`` table; validated in Rust).
+
+    Start from a preset: ``ControllerConfig.paper()`` (the paper's controller,
+    = the defaults: for the design plant with a measured state) or
+    ``ControllerConfig.robust()`` (rig sensors on the truth plant), and change
+    fields with ``dataclasses.replace``. Switching ``observer`` to a Kalman
+    filter alone keeps the paper's M = 35, eta = 1 and m22 as printed, which
+    oscillates or diverges on the truth plant with model error: use
+    ``robust()`` there (docs/settings.md).
+
+    ``ts`` [s] sampling time; ``horizon`` M [samples]; ``mu`` regularisation of
+    (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
+    ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
+    penalty bounds (40)-(41) with ``penalty_weight``; ``mpc=False`` =
+    feedforward only; ``scheduling`` "frozen" (measured kappa over the horizon,
+    the paper) or "planned"; ``discretization`` "euler" (42) or "zoh";
+    ``warm_start`` "reference" (35) or "shift" (32); ``reference`` "paper"
+    ((45)-(53)) or "blended" (at rest the prediction model's own response to
+    u^(d) from the desired state, so nothing acts ahead of a move; the paper's
+    target in motion, blended over the first horizon of each move);
+    ``cage_inertia`` "paper" (m22 of eq. 5 as printed) or "energy" (the cage
+    term from the kinetic energy, consistent with the truth plant);
+    ``observer`` "state" (the full state is measured), "finite_difference"
+    (measured positions and gauge, finite-difference velocities, no delay
+    compensation), "kalman" (Kalman filter with input-disturbance state and
+    delay compensation) or "kalman_modal" (the same on a three-mode beam
+    model, handing the MPC only the first mode); ``delay_steps`` [samples] the
+    delay the observers compensate (None = the plant's); ``kalman`` their
+    noise levels; ``K_R`` [1/s] of (16); ``v_S_max``, ``v_K_max`` [m/s] the
+    command limits.
+    """
+
+    ts: float = _C["ts"]
+    horizon: int = _C["horizon"]
+    mu: float = _C["mu"]
+    eta: float = _C["eta"]
+    armijo: bool = _C["armijo"]
+    iterations: int = _C["iterations"]
+    u_min: float | None = _C["u_min"]
+    u_max: float | None = _C["u_max"]
+    penalty_weight: float = _C["penalty_weight"]
+    mpc: bool = _C["mpc"]
+    scheduling: Literal["frozen", "planned"] = _C["scheduling"]
+    discretization: Literal["euler", "zoh"] = _C["discretization"]
+    warm_start: Literal["reference", "shift"] = _C["warm_start"]
+    reference: Literal["paper", "blended"] = _C["reference"]
+    cage_inertia: Literal["paper", "energy"] = _C["cage_inertia"]
+    observer: Literal["state", "finite_difference", "kalman", "kalman_modal"] = _C["observer"]
+    delay_steps: int | None = _C["delay_steps"]
+    kalman: KalmanTuning = field(default_factory=KalmanTuning)
+    K_R: float = _C["K_R"]
+    v_S_max: float = _C["v_S_max"]
+    v_K_max: float = _C["v_K_max"]
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ControllerConfig:
+        """From a dict of fields (``kalman`` a dict too), e.g. a preset's."""
+        d = dict(d)
+        kalman = d.pop("kalman", None)
+        if isinstance(kalman, dict):
+            d["kalman"] = KalmanTuning(**kalman)
+        elif kalman is not None:
+            d["kalman"] = kalman
+        return cls(**d)
+
+    @classmethod
+    def preset(cls, name: Literal["paper", "robust"]) -> ControllerConfig:
+        """The named preset's settings, as defined in Rust."""
+        return cls.from_dict(_controller_preset(name))
+
+    @classmethod
+    def paper(cls) -> ControllerConfig:
+        """The paper's controller (section 4.4): M = 35, mu = 1e-9, eta = 1, frozen
+        kappa, Euler, the paper's reference, m22 as printed, the full state
+        measured; for the design plant (the reproduction of the paper's figures)."""
+        return cls.preset("paper")
+
+    @classmethod
+    def robust(cls) -> ControllerConfig:
+        """Today's best setting for the rig's sensors on the truth plant: the
+        three-mode Kalman observer with delay compensation, the energy-consistent
+        model, the blended target, M = 50, eta = 0.5, mu = 1e-5 (bounded over the
+        mismatch box m_K +-25 %, E +-5 %, T_1y +-10 %)."""
+        return cls.preset("robust")
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Settings of the simulated plant.
+    """Settings of the simulated plant: the Rust ``PlantSettings`` (same keys as
+    the daemon's ``[plant]`` table; validated in Rust).
 
     ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
     ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
-    positions and the foot strain gauge). ``payload_waypoint`` (1 = end of the
-    first move) and ``payload_m_K`` [kg] change the plant's cage mass there;
+    positions and the foot strain gauge); ``substeps`` RK4 steps per sample
+    (the truth plant uses at least 10). ``noise`` switches on the rig's sensor
+    noise and quantisation (positions sigma 5 um with 10 um steps, deflection
+    sigma 20 um, velocities sigma 1 mm/s); ``sigma`` and ``quantum`` replace
+    the six standard deviations / steps of [y_S, v_1, y_S', v_1', x_K, x_K']
+    of the full-state path; ``delay_steps`` a measurement delay in samples;
+    ``seed`` of the noise. ``disturbance_v_1`` [m] deflects the beam at rest at
+    t = 0 and ``disturbance_t_on`` [s] switches the controller on later (Fig.
+    8; ``float('inf')`` = never). ``payload_waypoint`` (1 = end of the first
+    move) and ``payload_m_K`` [kg] change the plant's cage mass there;
     ``payload_scheduled`` updates the controller's model with it.
-
-    ``noise`` switches on the rig's sensor noise and quantisation (positions
-    sigma 5 um with 10 um steps, deflection sigma 20 um, velocities sigma
-    1 mm/s; override the six standard deviations of [y_S, v_1, y_S', v_1',
-    x_K, x_K'] with ``sigma``); ``delay_steps`` a measurement delay in
-    samples; ``disturbance_v_1`` [m] deflects the beam at rest at t = 0 and
-    ``disturbance_t_on`` [s] switches the controller on later (Fig. 8;
-    ``float('inf')`` = never).
     """
 
-    kind: Literal["design", "truth"] = "design"
-    modes: int = 3
-    substeps: int = 4
-    noise: bool = False
-    delay_steps: int = 0
-    disturbance_v_1: float | None = None
-    disturbance_t_on: float | None = None
-    sigma: tuple[float, float, float, float, float, float] | None = None
-    payload_waypoint: int | None = None
-    payload_m_K: float | None = None
-    payload_scheduled: bool = True
+    kind: Literal["design", "truth"] = _P["kind"]
+    modes: int = _P["modes"]
+    substeps: int = _P["substeps"]
+    noise: bool = _P["noise"]
+    sigma: tuple[float, float, float, float, float, float] | None = _P["sigma"]
+    quantum: tuple[float, float, float, float, float, float] | None = _P["quantum"]
+    delay_steps: int = _P["delay_steps"]
+    seed: int = _P["seed"]
+    disturbance_v_1: float | None = _P["disturbance_v_1"]
+    disturbance_t_on: float | None = _P["disturbance_t_on"]
+    payload_waypoint: int | None = _P["payload_waypoint"]
+    payload_m_K: float | None = _P["payload_m_K"]
+    payload_scheduled: bool = _P["payload_scheduled"]
 
 
 @dataclass(frozen=True)
@@ -160,13 +234,13 @@ def simulate(
     plant_params: Params | None = None,
     controller: ControllerConfig | None = None,
     plant: PlantConfig | None = None,
-    seed: int = 0,
+    seed: int | None = None,
 ) -> SimResult:
     """Runs the controller against the simulated plant over ``traj``.
 
     ``params`` are the controller's design parameters (default ``lab_rig``),
     ``plant_params`` the plant's own (model mismatch; default = ``params``).
-    Deterministic for a given ``seed``.
+    Deterministic for a given seed (``seed``, if given, replaces ``plant.seed``).
     """
     params = params if params is not None else Params.lab_rig()
     controller = controller if controller is not None else ControllerConfig()
@@ -175,14 +249,15 @@ def simulate(
         raise TypeError("controller must be a rackfeeder.ControllerConfig")
     if not isinstance(plant, PlantConfig):
         raise TypeError("plant must be a rackfeeder.PlantConfig")
-    if not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if seed is not None:
+        if not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+        plant = dataclasses.replace(plant, seed=seed)
     raw = _simulate(
         traj,
         params,
         plant_params,
         dataclasses.asdict(controller),
         dataclasses.asdict(plant),
-        seed,
     )
     return SimResult(**raw)

@@ -5,11 +5,15 @@
 //! dataclasses take them from Rust instead of repeating them.
 
 use crate::errors::value_error;
+use crate::model::PyParams;
+use crate::traj::PyTrajectory;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use rackfeederd::config::{ConfigError, DaemonConfig, TrajSource};
 use rf_control::settings::{choice_names, controller_from_table, from_table};
 use rf_control::{ControllerConfig, PlantSettings, Preset};
 use serde::Serialize;
+use std::path::PathBuf;
 
 /// A Python value as a TOML value; `None` (in a dict: the key) is left out.
 fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Option<toml::Value>> {
@@ -69,38 +73,81 @@ fn to_table(section: &str, d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
     Ok(t)
 }
 
-/// A serialisable value as a Python object (via JSON values: null → None).
-fn to_py<'py>(py: Python<'py>, v: &impl Serialize) -> PyResult<Bound<'py, PyAny>> {
-    let j = serde_json::to_value(v).map_err(|e| value_error(e.to_string()))?;
-    json_to_py(py, &j)
-}
-
-fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
-    use serde_json::Value as J;
+/// A TOML value as a Python object (TOML keeps infinities).
+fn toml_to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    use toml::Value as T;
     Ok(match v {
-        J::Null => py.None().into_bound(py),
-        J::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
-        J::Number(n) => match (n.as_i64(), n.as_f64()) {
-            (Some(i), _) => PyInt::new(py, i).into_any(),
-            (None, Some(f)) => PyFloat::new(py, f).into_any(),
-            _ => unreachable!("serde_json numbers are i64, u64 or f64"),
-        },
-        J::String(s) => PyString::new(py, s).into_any(),
-        J::Array(a) => {
+        T::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
+        T::Integer(i) => PyInt::new(py, *i).into_any(),
+        T::Float(f) => PyFloat::new(py, *f).into_any(),
+        T::String(s) => PyString::new(py, s).into_any(),
+        T::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
+        T::Array(a) => {
             let items = a
                 .iter()
-                .map(|x| json_to_py(py, x))
+                .map(|x| toml_to_py(py, x))
                 .collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_any()
         }
-        J::Object(o) => {
+        T::Table(t) => {
             let d = PyDict::new(py);
-            for (k, x) in o {
-                d.set_item(k, json_to_py(py, x)?)?;
+            for (k, x) in t {
+                d.set_item(k, toml_to_py(py, x)?)?;
             }
             d.into_any()
         }
     })
+}
+
+/// Settings as a dict of all their fields: the values through TOML, the
+/// field names (also of the options that are `None`, which TOML leaves out)
+/// from serde's JSON form.
+fn settings_to_py<'py>(py: Python<'py>, v: &impl Serialize) -> PyResult<Bound<'py, PyAny>> {
+    let bad = |e: String| value_error(format!("settings do not serialise: {e}"));
+    let names = serde_json::to_value(v).map_err(|e| bad(e.to_string()))?;
+    let values = toml::Value::try_from(v).map_err(|e| bad(e.to_string()))?;
+    let (serde_json::Value::Object(names), toml::Value::Table(values)) = (names, values) else {
+        return Err(bad("not a struct".into()));
+    };
+    let d = PyDict::new(py);
+    for name in names.keys() {
+        match values.get(name) {
+            Some(x) => d.set_item(name, toml_to_py(py, x)?)?,
+            None => d.set_item(name, py.None())?,
+        }
+    }
+    Ok(d.into_any())
+}
+
+fn config_err(e: ConfigError) -> PyErr {
+    value_error(e.to_string())
+}
+
+/// A daemon config file read as the daemon reads it: `params`,
+/// `plant_params`, `trajectory`, `controller` and `plant` (dicts of the
+/// dataclass fields) of the run its sim backend would make. The daemon-only
+/// sections are checked by the daemon, not here.
+#[pyfunction]
+fn _load_run_config<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = DaemonConfig::load(&path).map_err(config_err)?;
+    if cfg.trajectory.source == TrajSource::Commands {
+        return Err(value_error(format!(
+            "{}: trajectory.source = \"commands\" plays open-loop commands, which only \
+             rackfeederd does; rackfeeder simulate needs paper, waypoints or csv",
+            path.display()
+        )));
+    }
+    let params = cfg.params().map_err(config_err)?;
+    let plant_params = cfg.plant_params().map_err(config_err)?;
+    let (ctrl, plant) = cfg.run_settings().map_err(config_err)?;
+    let traj = cfg.trajectory(&params, None).map_err(config_err)?;
+    let out = PyDict::new(py);
+    out.set_item("params", PyParams { inner: params })?;
+    out.set_item("plant_params", plant_params.map(|inner| PyParams { inner }))?;
+    out.set_item("trajectory", PyTrajectory::new(traj))?;
+    out.set_item("controller", settings_to_py(py, &ctrl)?)?;
+    out.set_item("plant", settings_to_py(py, &plant)?)?;
+    Ok(out)
 }
 
 /// The controller settings from the dict of `rackfeeder.ControllerConfig`
@@ -126,7 +173,7 @@ pub fn plant_settings(d: &Bound<'_, PyDict>) -> PyResult<PlantSettings> {
 fn _controller_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
     let preset: Preset = serde::Deserialize::deserialize(toml::Value::String(name.into()))
         .map_err(|e: toml::de::Error| value_error(format!("preset: {}", e.message())))?;
-    to_py(py, &preset.config())
+    settings_to_py(py, &preset.config())
 }
 
 /// The schema: `{"controller": defaults, "kalman": defaults, "plant":
@@ -135,9 +182,9 @@ fn _controller_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, P
 fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
     let c = ControllerConfig::default();
-    out.set_item("controller", to_py(py, &c)?)?;
-    out.set_item("kalman", to_py(py, &c.kalman)?)?;
-    out.set_item("plant", to_py(py, &PlantSettings::default())?)?;
+    out.set_item("controller", settings_to_py(py, &c)?)?;
+    out.set_item("kalman", settings_to_py(py, &c.kalman)?)?;
+    out.set_item("plant", settings_to_py(py, &PlantSettings::default())?)?;
     let choices = PyDict::new(py);
     for (field, names) in choice_names() {
         choices.set_item(field, names)?;
@@ -149,5 +196,6 @@ fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_controller_preset, m)?)?;
     m.add_function(wrap_pyfunction!(_settings_schema, m)?)?;
+    m.add_function(wrap_pyfunction!(_load_run_config, m)?)?;
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! `rackfeeder-plant-sim --udp --config daemon.toml [--fault drop@100x3 ...]`
 //!
-//! The plant-simulator peer: the simulated plant of the config's `[sim]`
+//! The plant-simulator peer: the simulated plant of the config's `[plant]`
 //! section (design or truth) behind the UDP protocol, at
 //! the daemon's `udp.peer` address, answering the daemon at `udp.bind`.
 
@@ -64,7 +64,7 @@ fn main() -> ExitCode {
     }
     let y0 = p.traj.y_at_index(0)[0];
     let x0 = p.traj.x_at_index(0)[0];
-    // The plant and sensors of the config's [sim] section: the design or
+    // The plant and sensors of the config's [plant] section: the design or
     // truth plant, full-state sensors for observer "state", else the rig's
     // (y_S, x_K, gauge; velocities sent as NaN = not measured).
     let plant = match SimPlant::from_sim_config(
