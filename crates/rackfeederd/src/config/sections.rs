@@ -167,26 +167,29 @@ impl Default for RunSection {
     }
 }
 
+/// An error unless `v` lies in `range` (`unit` follows the range in the message).
+fn in_range<T: PartialOrd + std::fmt::Display>(
+    key: &str,
+    v: T,
+    range: std::ops::RangeInclusive<T>,
+    unit: &str,
+) -> Result<(), ConfigError> {
+    if range.contains(&v) {
+        Ok(())
+    } else {
+        let rule = format!("must be in {}..={}{unit}", range.start(), range.end());
+        err(key, v, &rule)
+    }
+}
+
 impl RtSection {
     /// Checks the period, spin, priority and CPU.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(500..=1_000_000).contains(&self.period_us) {
-            return err(
-                "rt.period_us",
-                self.period_us,
-                "must be in 500..=1000000 µs",
-            );
-        }
+        in_range("rt.period_us", self.period_us, 500..=1_000_000, " µs")?;
         if self.spin_us >= self.period_us {
             return err("rt.spin_us", self.spin_us, "must be < rt.period_us");
         }
-        if !(0..=99).contains(&self.priority) {
-            return err(
-                "rt.priority",
-                self.priority,
-                "must be in 0..=99 (0 = no SCHED_FIFO)",
-            );
-        }
+        in_range("rt.priority", self.priority, 0..=99, " (0 = no SCHED_FIFO)")?;
         if let Some(cpu) = self.cpu {
             let n = std::thread::available_parallelism().map_or(1, |n| n.get());
             if cpu >= n.max(libc::CPU_SETSIZE as usize).min(1024) {
@@ -231,14 +234,12 @@ impl SafetySection {
 impl TelemetrySection {
     /// Checks the ring capacity.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(16..=10_000_000).contains(&self.ring_capacity) {
-            return err(
-                "telemetry.ring_capacity",
-                self.ring_capacity,
-                "must be in 16..=10000000",
-            );
-        }
-        Ok(())
+        in_range(
+            "telemetry.ring_capacity",
+            self.ring_capacity,
+            16..=10_000_000,
+            "",
+        )
     }
 }
 

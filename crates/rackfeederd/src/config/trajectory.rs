@@ -55,6 +55,18 @@ pub struct TrajectorySection {
 }
 
 impl TrajectorySection {
+    /// The resolved `csv` path, which `source` needs.
+    fn csv_path(&self, base_dir: &Path, source: &str) -> Result<PathBuf, ConfigError> {
+        match &self.csv {
+            Some(p) => Ok(resolve(base_dir, p)),
+            None => err(
+                "trajectory.csv",
+                "(missing)",
+                &format!("source = {source:?} needs a csv path"),
+            ),
+        }
+    }
+
     /// The trajectory sampled at t_s. For source = "commands" it rests at
     /// `start` for as many samples as there are `commands` (read from the
     /// file if not given).
@@ -127,14 +139,7 @@ impl TrajectorySection {
                 })?
             }
             TrajSource::Csv => {
-                let Some(p) = &t.csv else {
-                    return err(
-                        "trajectory.csv",
-                        "(missing)",
-                        "source = \"csv\" needs a csv path",
-                    );
-                };
-                let path = resolve(base_dir, p);
+                let path = self.csv_path(base_dir, "csv")?;
                 let f = std::fs::File::open(&path)
                     .map_err(|e| ConfigError::read("trajectory.csv", &path, &e))?;
                 let traj = rf_traj::read_csv(std::io::BufReader::new(f)).map_err(|e| {
@@ -177,14 +182,7 @@ impl TrajectorySection {
         ctrl: &ControllerConfig,
     ) -> Result<Vec<[f64; 2]>, ConfigError> {
         let t = self;
-        let Some(p) = &t.csv else {
-            return err(
-                "trajectory.csv",
-                "(missing)",
-                "source = \"commands\" needs a csv path",
-            );
-        };
-        let path = resolve(base_dir, p);
+        let path = self.csv_path(base_dir, "commands")?;
         let text = std::fs::read_to_string(&path)
             .map_err(|e| ConfigError::read("trajectory.csv", &path, &e))?;
         let bad = |what: String| ConfigError::invalid("trajectory.csv", path.display(), what);

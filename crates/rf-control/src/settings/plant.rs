@@ -85,6 +85,19 @@ fn bad(field: &'static str, value: f64, rule: &'static str) -> ControlError {
     ControlError::InvalidConfig { field, value, rule }
 }
 
+/// An error (`rule`) if `field` is given (`value`) and its partner (`other`) not.
+fn needs(
+    field: &'static str,
+    value: Option<f64>,
+    other: Option<f64>,
+    rule: &'static str,
+) -> Result<(), ControlError> {
+    match (value, other) {
+        (Some(v), None) => Err(bad(field, v, rule)),
+        _ => Ok(()),
+    }
+}
+
 /// The longest measurement delay a simulation accepts \[samples\].
 pub const MAX_SIM_DELAY: usize = 10_000;
 
@@ -105,44 +118,43 @@ impl PlantSettings {
             ));
         }
         self.sensors().validate()?;
-        match (self.disturbance_v_1, self.disturbance_t_on) {
-            (Some(v), _) if !v.is_finite() => {
-                return Err(bad("disturbance_v_1", v, "finite, in m"));
-            }
-            (_, Some(t)) if t.is_nan() => {
-                return Err(bad(
-                    "disturbance_t_on",
-                    t,
-                    "a time in s (or infinity for never)",
-                ));
-            }
-            (None, Some(t)) => {
-                return Err(bad(
-                    "disturbance_t_on",
-                    t,
-                    "given together with disturbance_v_1",
-                ));
-            }
-            _ => {}
+        if let Some(v) = self.disturbance_v_1.filter(|v| !v.is_finite()) {
+            return Err(bad("disturbance_v_1", v, "finite, in m"));
         }
-        match (self.payload_waypoint, self.payload_m_K) {
-            (Some(0), _) => return Err(bad("payload_waypoint", 0.0, ">= 1")),
-            (Some(w), None) => {
-                return Err(bad(
-                    "payload_waypoint",
-                    w as f64,
-                    "given together with payload_m_K",
-                ));
-            }
-            (None, Some(m)) => {
-                return Err(bad(
-                    "payload_m_K",
-                    m,
-                    "given together with payload_waypoint",
-                ));
-            }
-            _ => {}
+        if let Some(t) = self.disturbance_t_on.filter(|t| t.is_nan()) {
+            return Err(bad(
+                "disturbance_t_on",
+                t,
+                "a time in s (or infinity for never)",
+            ));
         }
+        if self.payload_waypoint == Some(0) {
+            return Err(bad("payload_waypoint", 0.0, ">= 1"));
+        }
+        let waypoint = self.payload_waypoint.map(|w| w as f64);
+        let (t_on, v_1, m_K) = (
+            self.disturbance_t_on,
+            self.disturbance_v_1,
+            self.payload_m_K,
+        );
+        needs(
+            "disturbance_t_on",
+            t_on,
+            v_1,
+            "given together with disturbance_v_1",
+        )?;
+        needs(
+            "payload_waypoint",
+            waypoint,
+            m_K,
+            "given together with payload_m_K",
+        )?;
+        needs(
+            "payload_m_K",
+            m_K,
+            waypoint,
+            "given together with payload_waypoint",
+        )?;
         Ok(())
     }
 
