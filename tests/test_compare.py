@@ -121,7 +121,8 @@ def test_kalman_filter_converges_on_the_design_model(p: rf.Params, short: rf.Tra
     estimate follows the true state."""
     pytest.importorskip("scipy")
     ref = Reference.build(short, p)
-    plant = rf.Plant(p, modes=1, noise=False, delay_steps=2, y_S=0.0, x_K=0.45)
+    sensors = rf.SensorConfig(noise=False, delay_steps=2)
+    plant = rf.Plant(p, modes=1, sensors=sensors, y_S=0.0, x_K=0.45)
     kf = KalmanFilter(p, short.ts)
     meas = plant.measurement
     errs = []

@@ -29,7 +29,7 @@ def machine(m_K: float) -> rf.Params:
 
 
 def experiment(truth: rf.Params, seed: int, **plant_kw: object) -> rf.identify.Log:
-    plant = rf.Plant(truth, seed=seed, **plant_kw)  # type: ignore[arg-type]
+    plant = rf.Plant(truth, sensors=rf.SensorConfig(seed=seed), **plant_kw)  # type: ignore[arg-type]
     return ex.run(plant, ex.standard_design(NOMINAL))
 
 
@@ -106,7 +106,7 @@ def test_truth_plant_of_higher_order_and_delay_estimated_without_t_meas() -> Non
 
 def test_delay_from_t_meas_and_deflection_excitation() -> None:
     truth = machine(6.0)
-    plant = rf.Plant(truth, seed=3, delay_steps=2)
+    plant = rf.Plant(truth, sensors=rf.SensorConfig(seed=3, delay_steps=2))
     log = ex.run(plant, ex.standard_design(NOMINAL, kappas=(0.0, 1.0), hold=4.0, excite="deflect"))
     fit = rf.identify.fit(log, nominal=NOMINAL, free=["T_1y", "m_K", "E"])
     assert fit.lags["T_1y"].delay == 2 and fit.lags["T_1y"].delay_source == "t_meas"
@@ -214,7 +214,8 @@ def test_too_short_and_non_finite_logs(tmp_path: Path) -> None:
 
 
 def _small(segments: list[ex.Segment], seed: int = 2) -> rf.identify.Log:
-    return ex.run(rf.Plant(NOMINAL, seed=seed), ex.Design(tuple(segments), nominal=NOMINAL))
+    plant = rf.Plant(NOMINAL, sensors=rf.SensorConfig(seed=seed))
+    return ex.run(plant, ex.Design(tuple(segments), nominal=NOMINAL))
 
 
 def test_unexcited_parameters_are_named() -> None:
@@ -303,8 +304,15 @@ def test_designs_respect_the_limits_and_the_beam() -> None:
 
 def test_concatenated_runs_and_an_unmodelled_drive_is_flagged() -> None:
     truth = machine(6.0)
-    a = ex.run(rf.Plant(truth, seed=4), ex.Design((ex.Steps("y"),), nominal=NOMINAL))
-    plant = rf.Plant(truth, seed=5, drive="second_order", drive_omega=60.0, drive_zeta=0.7)
+    plant = rf.Plant(truth, sensors=rf.SensorConfig(seed=4))
+    a = ex.run(plant, ex.Design((ex.Steps("y"),), nominal=NOMINAL))
+    plant = rf.Plant(
+        truth,
+        sensors=rf.SensorConfig(seed=5),
+        drive="second_order",
+        drive_omega=60.0,
+        drive_zeta=0.7,
+    )
     b = ex.run(plant, ex.Design((ex.Steps("y"), ex.FreeDecay(0.3, hold=4.0)), nominal=NOMINAL))
     # Two runs in one file: t restarts, each run gets its own initial conditions.
     both = {c: np.concatenate([a[c], b[c]]) for c in a.columns}

@@ -22,6 +22,7 @@ SURFACES = [
     ("controller", rf.ControllerConfig),
     ("kalman", rf.KalmanTuning),
     ("plant", rf.PlantConfig),
+    ("sensors", rf.SensorConfig),
 ]
 
 
@@ -64,6 +65,22 @@ def test_every_choice_is_spelled_as_in_rust() -> None:
         for field, tp in h.items():
             if _literals(tp) is not None:
                 assert f"{section}.{field}" in SCHEMA["choices"], (section, field)
+
+
+def test_plant_takes_one_sensor_settings_object() -> None:
+    p = rf.Params.lab_rig()
+    quiet = rf.Plant(p, sensors=rf.SensorConfig.ideal(delay_steps=0), x_K=0.9)
+    as_dict = rf.Plant(p, sensors=dataclasses.asdict(rf.SensorConfig.ideal(2)), x_K=0.9)
+    assert quiet.delay_steps == 0 and as_dict.delay_steps == 2
+    m = quiet.step(0.1, 0.0)
+    assert m.y_S == quiet.state["y_S"]  # ideal: exact, no quantisation
+    assert rf.Plant(p).delay_steps == rf.SensorConfig().delay_steps == 1
+    with pytest.raises(ValueError, match="carriage"):
+        rf.Plant(p, sensors={"carriage": {"sigma": 1e-6}})
+    with pytest.raises(ValueError, match="delay_step"):
+        rf.Plant(p, sensors={"delay_step": 1})
+    with pytest.raises(TypeError, match="SensorConfig"):
+        rf.Plant(p, sensors=3)
 
 
 def test_the_presets_come_from_rust() -> None:

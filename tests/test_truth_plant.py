@@ -2,6 +2,7 @@
 against independent references: the closed form (5)-(7), scipy eigenvalues of
 the assembled matrices, the classical cantilever, and sample statistics."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,13 +14,10 @@ import rackfeeder as rf
 KAPPAS = [0.0, 0.2, 0.5, 0.8, 1.0]
 
 
-def quiet(p: rf.Params, modes: int = 3, **kw: object) -> rf.Plant:
+def quiet(p: rf.Params, modes: int = 3, delay_steps: int = 1, **kw: object) -> rf.Plant:
     """A plant with ideal sensors (no noise, no quantisation)."""
-    args: dict[str, object] = dict(
-        modes=modes, noise=False, quantum_y=0.0, quantum_x=0.0, quantum_gauge=0.0
-    )
-    args.update(kw)
-    return rf.Plant(p, **args)  # type: ignore[arg-type]
+    sensors = rf.SensorConfig.ideal(delay_steps=delay_steps)
+    return rf.Plant(p, sensors=sensors, modes=modes, **kw)  # type: ignore[arg-type]
 
 
 def closed_form(p: rf.Params, kappa: float) -> dict[str, float]:
@@ -111,7 +109,10 @@ def test_first_two_frequencies_converge_with_n(p: rf.Params, kappa: float) -> No
 
 def test_noise_statistics(p: rf.Params) -> None:
     n = 6000
-    plant = rf.Plant(p, modes=2, noise=True, delay_steps=0, seed=3, quantum_y=0.0, x_K=0.9)
+    sensors = dataclasses.replace(
+        rf.SensorConfig(), delay_steps=0, seed=3, carriage=rf.ChannelNoise(sigma=5e-6, quantum=0.0)
+    )
+    plant = rf.Plant(p, modes=2, sensors=sensors, x_K=0.9)
     plant.set_tip_deflection(0.005)
     ey, eg, ex = [], [], []
     for _ in range(n):
@@ -129,7 +130,7 @@ def test_noise_statistics(p: rf.Params) -> None:
 
 
 def test_quantisation_of_positions(p: rf.Params) -> None:
-    plant = rf.Plant(p, noise=False, delay_steps=0)
+    plant = rf.Plant(p, sensors=rf.SensorConfig(noise=False, delay_steps=0))
     for _ in range(50):
         m = plant.step(0.3, 0.1)
         for v in (m.y_S, m.x_K):
@@ -139,7 +140,7 @@ def test_quantisation_of_positions(p: rf.Params) -> None:
 
 def test_deterministic_for_a_seed(p: rf.Params) -> None:
     def run(seed: int) -> list[tuple[float, float, float]]:
-        plant = rf.Plant(p, seed=seed)
+        plant = rf.Plant(p, sensors=rf.SensorConfig(seed=seed))
         return [(m.y_S, m.x_K, m.v_1_gauge) for m in (plant.step(0.5, 0.1) for _ in range(100))]
 
     assert run(11) == run(11)
@@ -230,7 +231,7 @@ def test_errors_are_value_errors_with_clear_text(p: rf.Params) -> None:
     with pytest.raises(ValueError, match="ts"):
         rf.Plant(p, ts=-1.0)
     with pytest.raises(ValueError, match="gauge sigma"):
-        rf.Plant(p, sigma_gauge=-1.0)
+        rf.Plant(p, sensors=rf.SensorConfig(gauge=rf.ChannelNoise(sigma=-1.0, quantum=0.0)))
     with pytest.raises(rf.ParameterError):
         rf.Plant(p.replace(E=-1.0))
     with pytest.raises(TypeError):

@@ -47,8 +47,9 @@ __all__ += [
 
 # ---- plant (truth plant, sensors) ----
 from rackfeeder._rackfeeder import Measurement, Plant  # noqa: E402
+from rackfeeder.sensors import ChannelNoise, SensorConfig  # noqa: E402
 
-__all__ += ["Measurement", "Plant"]
+__all__ += ["ChannelNoise", "Measurement", "Plant", "SensorConfig"]
 
 # ---- closed loop (rf-control) ----
 from rackfeeder.simulation import (  # noqa: E402

@@ -294,10 +294,8 @@ class Plant:
         cls,
         params: Params | None = None,
         *,
+        sensors: Any = None,
         modes: int = 3,
-        noise: bool = True,
-        delay_steps: int = 1,
-        seed: int = 0,
         ts: float = 0.003,
         y_S: float = 0.0,
         x_K: float = 0.45,
@@ -305,12 +303,6 @@ class Plant:
         drive_omega: float | None = None,
         drive_zeta: float | None = None,
         substeps: int = 10,
-        sigma_y: float = 5e-06,
-        quantum_y: float = 1e-05,
-        sigma_x: float = 5e-06,
-        quantum_x: float = 1e-05,
-        sigma_gauge: float = 2e-05,
-        quantum_gauge: float = 0.0,
     ) -> Plant: ...
     def step(self, v_S: float, v_K: float) -> Measurement: ...
     @property

@@ -189,9 +189,7 @@ def run_python(
     plant = rf.Plant(
         case.plant_params(p),
         modes=case.modes,
-        noise=case.noise,
-        delay_steps=case.delay_steps,
-        seed=case.seed,
+        sensors=rf.SensorConfig(noise=case.noise, delay_steps=case.delay_steps, seed=case.seed),
         ts=traj.ts,
         y_S=y0,
         x_K=x0,

@@ -38,6 +38,7 @@ import numpy.typing as npt
 
 from rackfeeder._rackfeeder import Params, Plant
 from rackfeeder.identify import Log, modal_model
+from rackfeeder.sensors import SensorConfig
 from rackfeeder.trajectory import Limits
 
 FloatArray = npt.NDArray[np.float64]
@@ -370,7 +371,8 @@ def validation_report(
         truth = p0.replace(
             m_K=m_K, T_1y=0.9 * p0.T_1y, T_1x=1.12 * p0.T_1x, E=0.95 * p0.E, k_d=1.25 * p0.k_d
         )
-        log = run(Plant(truth, seed=seed + int(m_K), modes=modes), standard_design(p0))
+        plant = Plant(truth, sensors=SensorConfig(seed=seed + int(m_K)), modes=modes)
+        log = run(plant, standard_design(p0))
         res = identify_fit(log, nominal=p0)
         for k in res.free:
             tv, iv = getattr(truth, k), getattr(res.params, k)

@@ -2,7 +2,8 @@
 
 >>> import rackfeeder as rf
 >>> p = rf.Params.lab_rig()
->>> log = rf.experiments.run(rf.Plant(p, seed=1), rf.experiments.standard_design(p))
+>>> plant = rf.Plant(p, sensors=rf.SensorConfig(seed=1))
+>>> log = rf.experiments.run(plant, rf.experiments.standard_design(p))
 >>> fit = rf.identify.fit(log, nominal=p, free=["T_1y", "T_1x", "E", "k_d", "m_K"])
 >>> abs(fit.params.m_K / p.m_K - 1) < 0.05
 True
@@ -50,6 +51,7 @@ import numpy.typing as npt
 
 from rackfeeder._csvio import read_table
 from rackfeeder._rackfeeder import ParameterError, Params, Plant
+from rackfeeder.sensors import SensorConfig
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -654,7 +656,7 @@ def modal_model(p: Params, kappa: float, modes: int = 3) -> tuple[float, float]:
     :meth:`rackfeeder.Plant.matrices`; f_1 = |lambda| / (2 pi), zeta =
     -Re(lambda) / |lambda|. (The design model's :func:`rackfeeder.model.first_mode`
     uses the printed eq. (5) instead, which differs for 0 < kappa < 1.)"""
-    m = Plant(p, modes=modes, noise=False, x_K=0.0).matrices(kappa)
+    m = Plant(p, modes=modes, sensors=SensorConfig(noise=False), x_K=0.0).matrices(kappa)
     M, D, K = m["M_qq"], m["D"], m["K"]
     n = M.shape[0]
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, D)]])

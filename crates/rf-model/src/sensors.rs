@@ -27,7 +27,8 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
 /// One sensor channel's noise: standard deviation and quantum, both \[m\], >= 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ChannelNoise {
     /// Standard deviation σ of the additive white Gaussian noise \[m\].
     pub sigma: f64,
@@ -36,7 +37,8 @@ pub struct ChannelNoise {
 }
 
 /// Configuration of the [`Sensors`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct SensorConfig {
     /// Carriage position y_S (default σ 5 µm, quantum 10 µm).
     pub carriage: ChannelNoise,

@@ -10,8 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rf_model::plant::Plant;
 use rf_model::{
-    ChannelNoise, DeflectionShape, Drive, Measurement, Params, SensedPlant, SensorConfig,
-    TruthConfig, TruthPlant, MAX_MODES,
+    DeflectionShape, Drive, Measurement, Params, SensedPlant, TruthConfig, TruthPlant, MAX_MODES,
 };
 
 /// One measurement of the rig's sensors (noisy, quantised, delayed).
@@ -165,21 +164,18 @@ impl PyPlant {
 impl PyPlant {
     /// A plant at rest at (y_S, x_K). `params`: the plant's own `Params`
     /// (default `Params.lab_rig()`), possibly mismatched against the
-    /// controller's. Noise σ and quanta in metres (see docs/truth-plant.md).
+    /// controller's. `sensors`: a `rackfeeder.SensorConfig` (noise σ and
+    /// quanta in metres, delay, seed; default the rig's, see docs/truth-plant.md).
     #[new]
     #[pyo3(signature = (
-        params=None, *, modes=3, noise=true, delay_steps=1, seed=0, ts=0.003,
-        y_S=0.0, x_K=0.45, drive="first_order", drive_omega=None, drive_zeta=None,
-        substeps=10, sigma_y=5e-6, quantum_y=10e-6, sigma_x=5e-6, quantum_x=10e-6,
-        sigma_gauge=20e-6, quantum_gauge=0.0
+        params=None, *, sensors=None, modes=3, ts=0.003, y_S=0.0, x_K=0.45,
+        drive="first_order", drive_omega=None, drive_zeta=None, substeps=10
     ))]
     #[allow(non_snake_case)]
     fn new(
         params: Option<PyParams>,
+        sensors: Option<Bound<'_, PyAny>>,
         modes: usize,
-        noise: bool,
-        delay_steps: usize,
-        seed: u64,
         ts: f64,
         y_S: f64,
         x_K: f64,
@@ -187,12 +183,6 @@ impl PyPlant {
         drive_omega: Option<f64>,
         drive_zeta: Option<f64>,
         substeps: usize,
-        sigma_y: f64,
-        quantum_y: f64,
-        sigma_x: f64,
-        quantum_x: f64,
-        sigma_gauge: f64,
-        quantum_gauge: f64,
     ) -> PyResult<Self> {
         let p = params.map(|p| p.inner).unwrap_or_else(Params::lab_rig);
         let cfg = TruthConfig {
@@ -200,24 +190,8 @@ impl PyPlant {
             drive: drive_from(drive, drive_omega, drive_zeta)?,
             substeps,
         };
+        let sensors = crate::settings::sensor_config(sensors.as_ref())?;
         let plant = TruthPlant::new(p, cfg, y_S, x_K).map_err(model_err)?;
-        let sensors = SensorConfig {
-            carriage: ChannelNoise {
-                sigma: sigma_y,
-                quantum: quantum_y,
-            },
-            cage: ChannelNoise {
-                sigma: sigma_x,
-                quantum: quantum_x,
-            },
-            gauge: ChannelNoise {
-                sigma: sigma_gauge,
-                quantum: quantum_gauge,
-            },
-            delay_steps,
-            noise,
-            seed,
-        };
         let inner = SensedPlant::new(plant, sensors, ts).map_err(model_err)?;
         Ok(PyPlant { inner })
     }

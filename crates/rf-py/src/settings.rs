@@ -12,6 +12,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use rackfeederd::config::{ConfigError, DaemonConfig, TrajSource};
 use rf_control::settings::{choice_names, controller_from_table, from_table};
 use rf_control::{ControllerConfig, PlantSettings, Preset};
+use rf_model::SensorConfig;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -167,6 +168,35 @@ pub fn plant_settings(d: &Bound<'_, PyDict>) -> PyResult<PlantSettings> {
     Ok(s)
 }
 
+/// A settings object as a dict: a dict as it is, a dataclass through
+/// `dataclasses.asdict`.
+fn as_dict<'py>(what: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    if let Ok(d) = obj.cast::<PyDict>() {
+        return Ok(d.clone());
+    }
+    let py = obj.py();
+    let dc = py.import("dataclasses")?;
+    if dc.call_method1("is_dataclass", (obj,))?.is_truthy()? {
+        return Ok(dc.call_method1("asdict", (obj,))?.cast_into::<PyDict>()?);
+    }
+    Err(pyo3::exceptions::PyTypeError::new_err(format!(
+        "{what} must be a rackfeeder.SensorConfig or a dict, got {}",
+        obj.get_type().name()?
+    )))
+}
+
+/// The rig's sensor settings of `rf.Plant` (`None`: the rig's defaults), validated.
+pub fn sensor_config(obj: Option<&Bound<'_, PyAny>>) -> PyResult<SensorConfig> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(SensorConfig::default());
+    };
+    let d = as_dict("sensors", obj)?;
+    let s: SensorConfig =
+        from_table(&to_table("", &d)?).map_err(|e| value_error(format!("sensor setting {e}")))?;
+    s.validate().map_err(crate::errors::model_err)?;
+    Ok(s)
+}
+
 /// The settings of a preset (`"paper"` or `"robust"`) as a dict of
 /// `rackfeeder.ControllerConfig` fields.
 #[pyfunction]
@@ -177,7 +207,7 @@ fn _controller_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, P
 }
 
 /// The schema: `{"controller": defaults, "kalman": defaults, "plant":
-/// defaults, "choices": {"controller.observer": [...], ...}}`.
+/// defaults, "sensors": defaults, "choices": {"controller.observer": [...], ...}}`.
 #[pyfunction]
 fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
@@ -185,6 +215,7 @@ fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     out.set_item("controller", settings_to_py(py, &c)?)?;
     out.set_item("kalman", settings_to_py(py, &c.kalman)?)?;
     out.set_item("plant", settings_to_py(py, &PlantSettings::default())?)?;
+    out.set_item("sensors", settings_to_py(py, &SensorConfig::default())?)?;
     let choices = PyDict::new(py);
     for (field, names) in choice_names() {
         choices.set_item(field, names)?;
