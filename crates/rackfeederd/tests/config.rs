@@ -114,6 +114,16 @@ fn errors_are_typed_and_name_the_key_and_value() {
             "-1",
         ),
         ("[plant]\nsubsteps = 0\n", "plant.substeps", "0"),
+        (
+            "[plant]\nsigma = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]\n",
+            "plant.sigma",
+            "-1",
+        ),
+        (
+            "[plant]\ndisturbance_t_on = 1.0\n",
+            "plant.disturbance_t_on",
+            "1",
+        ),
     ] {
         match prepare(body) {
             Err(ConfigError::Invalid {

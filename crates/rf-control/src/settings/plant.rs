@@ -246,14 +246,14 @@ impl SensorConfig {
         for (s, q) in self.sigma.iter().zip(&self.quantum) {
             if !(s.is_finite() && *s >= 0.0) {
                 return Err(ControlError::InvalidConfig {
-                    field: "sensor.sigma",
+                    field: "sigma",
                     value: *s,
                     rule: "finite and >= 0",
                 });
             }
             if !(q.is_finite() && *q >= 0.0) {
                 return Err(ControlError::InvalidConfig {
-                    field: "sensor.quantum",
+                    field: "quantum",
                     value: *q,
                     rule: "finite and >= 0",
                 });
