@@ -86,8 +86,9 @@ def test_the_papers_tuning_is_not_robust_to_the_mismatch(paper):
     assert m["max_abs_e_y_rest"] > 0.1e-3
 
 
-#: A tuning robust over the whole mismatch box (longer horizon, more regularisation).
-ROBUST = modal(50, 0.5, mu=1e-5, reference="blended")
+#: The preset robust over the whole mismatch box (longer horizon, more regularisation):
+#: controller 3's structure with M = 50, eta = 0.5, mu = 1e-5.
+ROBUST = rf.ControllerConfig.robust()
 
 
 def test_the_robust_tuning_stays_bounded_over_the_mismatch_box(paper):
