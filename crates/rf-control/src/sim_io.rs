@@ -16,8 +16,8 @@
 use crate::control_loop::Input;
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::observer::ObserverKind;
-use crate::sim::{PayloadChange, PlantKind, SimConfig};
+use crate::settings::ObserverKind;
+use crate::settings::{PayloadChange, PlantKind, SimConfig};
 use rf_model::plant::{DesignPlant, Plant, PlantState};
 use rf_model::sensors::{ChannelNoise, SensorInput, Sensors, StateSensors};
 use rf_model::truth::{DeflectionShape, TruthPlant};
@@ -97,7 +97,7 @@ impl Plant for SimModel {
 }
 
 /// The six channels of the full-state path from its settings.
-fn state_channels(cfg: &crate::sim::SensorConfig) -> [ChannelNoise; 6] {
+fn state_channels(cfg: &crate::settings::SensorConfig) -> [ChannelNoise; 6] {
     std::array::from_fn(|i| ChannelNoise {
         sigma: cfg.sigma[i],
         quantum: cfg.quantum[i],

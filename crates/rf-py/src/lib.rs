@@ -14,6 +14,7 @@ mod model;
 mod mpc;
 mod plant;
 mod result;
+mod settings;
 mod traj;
 
 #[pymodule]
@@ -26,5 +27,6 @@ fn _rackfeeder(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::register(m)?;
     plant::register(m)?;
     result::register(m)?;
+    settings::register(m)?;
     Ok(())
 }

@@ -2,7 +2,8 @@
 
 >>> import rackfeeder as rf
 >>> p = rf.Params.lab_rig()
->>> log = rf.experiments.run(rf.Plant(p, seed=1), rf.experiments.standard_design(p))
+>>> plant = rf.Plant(p, sensors=rf.SensorConfig(seed=1))
+>>> log = rf.experiments.run(plant, rf.experiments.standard_design(p))
 >>> fit = rf.identify.fit(log, nominal=p, free=["T_1y", "T_1x", "E", "k_d", "m_K"])
 >>> abs(fit.params.m_K / p.m_K - 1) < 0.05
 True

@@ -14,6 +14,7 @@ from rackfeeder.identify.errors import IdentificationError, NotIdentifiableError
 from rackfeeder.identify.log import FloatArray
 from rackfeeder.identify.modal import ModalEstimate
 from rackfeeder.identify.numerics import covariance, jacobian
+from rackfeeder.sensors import SensorConfig
 
 
 def modal_model(p: Params, kappa: float, modes: int = 3) -> tuple[float, float]:
@@ -23,7 +24,7 @@ def modal_model(p: Params, kappa: float, modes: int = 3) -> tuple[float, float]:
     :meth:`rackfeeder.Plant.matrices`; f_1 = |lambda| / (2 pi), zeta =
     -Re(lambda) / |lambda|. (The design model's :func:`rackfeeder.model.first_mode`
     uses the printed eq. (5) instead, which differs for 0 < kappa < 1.)"""
-    m = Plant(p, modes=modes, noise=False, x_K=0.0).matrices(kappa)
+    m = Plant(p, modes=modes, sensors=SensorConfig(noise=False), x_K=0.0).matrices(kappa)
     M, D, K = m["M_qq"], m["D"], m["K"]
     n = M.shape[0]
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, D)]])
