@@ -201,7 +201,7 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     // The rig's sensors on the design plant (its gauge reads v_1) with
     // noise and a delay of two samples, the one-mode Kalman observer.
     let dir = tmpdir("fast-design-kalman");
-    let extra = "[controller]\nobserver = \"kalman\"\n\n[sim]\nrig_noise = true\ndelay_steps = 2\nseed = 5\n";
+    let extra = "[controller]\nobserver = \"kalman\"\n\n[plant]\nnoise = true\ndelay_steps = 2\nseed = 5\n";
     let cfg = config(&first_move_toml(extra), &dir);
     let p = cfg.prepare().unwrap();
     assert_eq!(p.ctrl.observer, rf_control::ObserverKind::Kalman);
