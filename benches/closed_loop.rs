@@ -2,13 +2,14 @@
 //! `Controller::cycle` in the middle of a move, frozen and planned
 //! scheduling, MPC off) and the throughput of a whole closed-loop
 //! simulation of the paper scenario (samples per second = 4129 samples
-//! divided by the time per run).
+//! divided by the time per run), and the truth plant N = 1, 3, 6 in closed
+//! loop with its two stage evaluations side by side.
 //!
 //! `cargo bench -p rf-benches --bench closed_loop`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use rf_benches::closed_loop::{at_sample, measure, paper};
-use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, Scheduling, SimConfig};
+use rf_benches::closed_loop::{at_sample, measure, modal_kalman, paper, truth_plant, truth_sim};
+use rf_control::{simulate, simulate_with_plant, ControllerConfig, Scheduling, SimConfig};
 use std::hint::black_box;
 
 fn cycle(c: &mut Criterion) {
@@ -56,20 +57,7 @@ fn simulation(c: &mut Criterion) {
             ControllerConfig::default(),
             SimConfig::default(),
         ),
-        (
-            "truth_plant_N3_modal_kalman",
-            ControllerConfig {
-                observer: ObserverKind::ModalKalman,
-                cage_inertia: rf_model::CageInertia::FromEnergy,
-                ..ControllerConfig::default()
-            },
-            SimConfig {
-                plant: PlantKind::Truth(rf_model::truth::TruthConfig::default()),
-                rig_noise: true,
-                delay_steps: 1,
-                ..SimConfig::default()
-            },
-        ),
+        ("truth_plant_N3_modal_kalman", modal_kalman(), truth_sim(3)),
     ] {
         g.bench_function(name, |b| {
             b.iter(|| black_box(simulate(&traj, &p, &cfg, &sim).expect("simulate")))
@@ -78,5 +66,35 @@ fn simulation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, cycle, simulation);
+/// The truth plant N = 1, 3, 6 in closed loop (modal Kalman, rig noise,
+/// one-sample delay), its stages evaluated from the polynomial coefficients
+/// (`coefficients`) and, side by side, by quadrature (`quadrature`, the
+/// original evaluation).
+fn truth_plants(c: &mut Criterion) {
+    let (p, traj) = paper();
+    let cfg = modal_kalman();
+    let mut g = c.benchmark_group("closed_loop_truth_plant");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(traj.len() as u64));
+    for modes in [1, 3, 6] {
+        let sim = truth_sim(modes);
+        for (evaluation, reference) in [("coefficients", false), ("quadrature", true)] {
+            let plant = truth_plant(modes, reference);
+            g.bench_function(format!("N{modes}_{evaluation}"), |b| {
+                b.iter_batched_ref(
+                    || plant.clone(),
+                    |plant| {
+                        black_box(
+                            simulate_with_plant(&traj, &p, &cfg, &sim, plant).expect("simulate"),
+                        )
+                    },
+                    BatchSize::LargeInput,
+                )
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, cycle, simulation, truth_plants);
 criterion_main!(benches);

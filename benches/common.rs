@@ -254,8 +254,11 @@ pub mod closed_loop {
     //! Fixtures of `benches/closed_loop.rs`: the paper scenario with
     //! `lab_rig` and a controller/plant pair positioned at a sample.
 
-    use rf_control::{Controller, ControllerConfig, StateMeasurement};
+    use rf_control::{
+        Controller, ControllerConfig, ObserverKind, PlantKind, SimConfig, StateMeasurement,
+    };
     use rf_model::plant::{DesignPlant, Plant};
+    use rf_model::truth::{TruthConfig, TruthPlant};
     use rf_model::Params;
     use rf_traj::Trajectory;
 
@@ -284,5 +287,45 @@ pub mod closed_loop {
                 .expect("step");
         }
         (ctrl, plant, traj)
+    }
+
+    /// The controller of the truth-plant runs: the modal Kalman observer
+    /// and the energy-consistent cage inertia.
+    pub fn modal_kalman() -> ControllerConfig {
+        ControllerConfig {
+            observer: ObserverKind::ModalKalman,
+            cage_inertia: rf_model::CageInertia::FromEnergy,
+            ..ControllerConfig::default()
+        }
+    }
+
+    /// The truth plant with `modes` Ritz functions (default sub-steps), rig
+    /// noise and a one-sample delay.
+    pub fn truth_sim(modes: usize) -> SimConfig {
+        SimConfig {
+            plant: PlantKind::Truth(truth_config(modes)),
+            rig_noise: true,
+            delay_steps: 1,
+            ..SimConfig::default()
+        }
+    }
+
+    /// The default truth-plant configuration with `modes` Ritz functions.
+    pub fn truth_config(modes: usize) -> TruthConfig {
+        TruthConfig {
+            modes,
+            ..TruthConfig::default()
+        }
+    }
+
+    /// The truth plant at the start of the paper scenario, stepping with the
+    /// polynomial coefficients (`reference = false`) or with the quadrature
+    /// at every stage (`reference = true`, the original evaluation).
+    pub fn truth_plant(modes: usize, reference: bool) -> TruthPlant {
+        let (p, traj) = paper();
+        let mut plant = TruthPlant::new(p, truth_config(modes), traj.y[0][0], traj.x[0][0])
+            .expect("truth plant");
+        plant.set_reference_evaluation(reference);
+        plant
     }
 }

@@ -43,3 +43,28 @@ fn model_evaluation_allocates_nothing() {
     assert!(acc.is_finite());
     assert_eq!(n, 0, "model evaluation allocated {n} times");
 }
+
+#[test]
+fn truth_plant_stepping_allocates_nothing() {
+    use rf_model::truth::{TruthConfig, TruthPlant, MAX_MODES};
+    let p = Params::lab_rig();
+    for modes in 1..=MAX_MODES {
+        let cfg = TruthConfig {
+            modes,
+            ..TruthConfig::default()
+        };
+        let mut plant = TruthPlant::new(p, cfg, 0.0, 0.3).unwrap();
+        plant.step(0.5, 0.2, 0.003).unwrap();
+        let (acc, n) = count_allocations(|| {
+            let mut acc = 0.0;
+            for i in 0..200 {
+                let v_cage = if i < 100 { 1.0 } else { -1.0 };
+                plant.step(1.0, v_cage, 0.003).unwrap();
+                acc += plant.state().y_K + plant.gauge_deflection() + plant.energy();
+            }
+            acc
+        });
+        assert!(acc.is_finite());
+        assert_eq!(n, 0, "N = {modes}: stepping allocated {n} times");
+    }
+}

@@ -1,0 +1,172 @@
+//! The truth plant's stage evaluation from polynomial coefficients against
+//! the quadrature evaluation it replaced (kept as the reference): matrix
+//! entries over κ ∈ [0, 1], a fast move in closed form of the inputs, and
+//! bit-identical repeatability.
+#![allow(non_snake_case)]
+
+use rf_model::plant::Plant;
+use rf_model::*;
+
+fn plant(p: Params, modes: usize, x_K: f64, reference: bool) -> TruthPlant {
+    let cfg = TruthConfig {
+        modes,
+        ..TruthConfig::default()
+    };
+    let mut tp = TruthPlant::new(p, cfg, 0.0, x_K).unwrap();
+    tp.set_reference_evaluation(reference);
+    tp
+}
+
+/// max |a − b| over the entries, relative to max |b|.
+fn rel_entries(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+    diff / scale
+}
+
+/// `lab_rig`, and with a heavy rotating cage (the θ_K terms matter).
+fn cages() -> [Params; 2] {
+    let base = Params::lab_rig();
+    let heavy = base.with("m_K", 14.0).and_then(|p| p.with("theta_K", 0.4));
+    [base, heavy.unwrap()]
+}
+
+#[test]
+fn coefficient_matrices_match_quadrature_over_kappa() {
+    for p in cages() {
+        for modes in 1..=MAX_MODES {
+            let fast = plant(p, modes, 0.0, false);
+            let quad = plant(p, modes, 0.0, true);
+            let mut worst = 0.0_f64;
+            for i in 0..=200 {
+                let kappa = i as f64 / 200.0;
+                let (a, b) = (fast.matrices(kappa).unwrap(), quad.matrices(kappa).unwrap());
+                for (x, y) in [
+                    (a.m_qq.as_slice(), b.m_qq.as_slice()),
+                    (a.m_qy.as_slice(), b.m_qy.as_slice()),
+                    (a.k.as_slice(), b.k.as_slice()),
+                    (a.d.as_slice(), b.d.as_slice()),
+                ] {
+                    worst = worst.max(rel_entries(x, y));
+                }
+                assert_eq!(a.m_yy, b.m_yy);
+            }
+            // Measured worst: 1.2e-12 (N = 6, heavy cage). The N = 6 basis has
+            // monomial coefficients of order 1e2..1e3 that cancel in K(κ).
+            assert!(
+                worst < 5e-12,
+                "N = {modes}, m_K = {}: matrices differ by {worst:e} (relative)",
+                p.m_K
+            );
+        }
+    }
+}
+
+#[test]
+fn payload_change_reaches_the_coefficients() {
+    let p = Params::lab_rig();
+    let mut fast = plant(p, 3, 0.5 * p.l, false);
+    let mut quad = plant(p, 3, 0.5 * p.l, true);
+    let before = fast.matrices(0.7).unwrap();
+    fast.set_payload(11.0).unwrap();
+    quad.set_payload(11.0).unwrap();
+    let (a, b) = (fast.matrices(0.7).unwrap(), quad.matrices(0.7).unwrap());
+    assert!(rel_entries(a.m_qq.as_slice(), before.m_qq.as_slice()) > 1e-3);
+    assert!(rel_entries(a.m_qq.as_slice(), b.m_qq.as_slice()) < 1e-12);
+    assert!(rel_entries(a.k.as_slice(), b.k.as_slice()) < 1e-12);
+    assert!(rel_entries(a.m_qy.as_slice(), b.m_qy.as_slice()) < 1e-12);
+}
+
+/// A fast move: the carriage to 2.5 m/s and back (sin² ramps of 0.3 s)
+/// while the cage climbs at 1.5 m/s and comes down again at −1.5 m/s.
+fn fast_move(k: usize) -> (f64, f64) {
+    let t = k as f64 * TS_DEFAULT;
+    let ramp = |s: f64| {
+        (std::f64::consts::FRAC_PI_2 * s.clamp(0.0, 1.0))
+            .sin()
+            .powi(2)
+    };
+    let v_S = 2.5 * (ramp(t / 0.3) - ramp((t - 0.6) / 0.3));
+    let v_K = if t < 0.6 {
+        1.5
+    } else if t < 1.2 {
+        -1.5
+    } else {
+        0.0
+    };
+    (v_S, v_K)
+}
+
+/// The largest |Δy_K| and |Δv(l)| over a fast move of 2 s, coefficients
+/// against quadrature.
+fn fast_move_difference(p: Params, modes: usize) -> (f64, f64, f64) {
+    let mut fast = plant(p, modes, 0.1 * p.l, false);
+    let mut quad = plant(p, modes, 0.1 * p.l, true);
+    let (mut dy, mut dtip, mut tip_max) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for k in 0..667 {
+        let (v_S, v_K) = fast_move(k);
+        fast.step(v_S, v_K, TS_DEFAULT).unwrap();
+        quad.step(v_S, v_K, TS_DEFAULT).unwrap();
+        dy = dy.max((fast.state().y_K - quad.state().y_K).abs());
+        dtip = dtip.max((fast.tip_deflection() - quad.tip_deflection()).abs());
+        tip_max = tip_max.max(quad.tip_deflection().abs());
+    }
+    (dy, dtip, tip_max)
+}
+
+#[test]
+fn fast_move_matches_the_quadrature_integrator() {
+    for p in cages() {
+        for modes in [1, 3, 6] {
+            let (dy, dtip, tip_max) = fast_move_difference(p, modes);
+            // The move deflects the beam visibly, so the check is not vacuous.
+            assert!(tip_max > 1e-3, "N = {modes}: max |v(l)| {tip_max}");
+            assert!(dy <= 1e-6, "N = {modes}: max |Δy_K| = {dy:e} m");
+            assert!(dtip <= 1e-6, "N = {modes}: max |Δv(l)| = {dtip:e} m");
+        }
+    }
+}
+
+#[test]
+#[ignore = "prints the differences of the fast move"]
+fn print_fast_move_differences() {
+    let p = Params::lab_rig();
+    for modes in 1..=MAX_MODES {
+        let (dy, dtip, tip_max) = fast_move_difference(p, modes);
+        println!("N = {modes}: max |Δy_K| {dy:.3e} m, max |Δv(l)| {dtip:.3e} m (max |v(l)| {tip_max:.3e} m)");
+    }
+}
+
+#[test]
+fn same_inputs_give_bit_identical_states() {
+    let p = Params::lab_rig();
+    for modes in [1, 3, 6] {
+        let mut a = plant(p, modes, 0.1 * p.l, false);
+        let mut b = plant(p, modes, 0.1 * p.l, false);
+        let mut c = None;
+        for k in 0..400 {
+            let (v_S, v_K) = fast_move(k);
+            a.step(v_S, v_K, TS_DEFAULT).unwrap();
+            b.step(v_S, v_K, TS_DEFAULT).unwrap();
+            if k == 150 {
+                c = Some(a.clone());
+            }
+            if let Some(c) = c.as_mut().filter(|_| k > 150) {
+                c.step(v_S, v_K, TS_DEFAULT).unwrap();
+            }
+        }
+        let bits = |s: TruthState| {
+            let mut v = vec![s.y_S, s.y_S_dot, s.y_S_ddot, s.x_K, s.x_K_dot];
+            v.extend(s.q);
+            v.extend(s.q_dot);
+            v.into_iter().map(f64::to_bits).collect::<Vec<_>>()
+        };
+        let (sa, sb, sc) = (a.truth_state(), b.truth_state(), c.unwrap().truth_state());
+        assert_ne!(sa.q[0], 0.0);
+        assert_eq!(bits(sa), bits(sb), "N = {modes}: two plants");
+        assert_eq!(bits(sa), bits(sc), "N = {modes}: a clone continued");
+    }
+}
