@@ -67,9 +67,10 @@ fn simulation(c: &mut Criterion) {
 }
 
 /// The truth plant N = 1, 3, 6 in closed loop (modal Kalman, rig noise,
-/// one-sample delay), its stages evaluated from the polynomial coefficients
-/// (`coefficients`) and, side by side, by quadrature (`quadrature`, the
-/// original evaluation).
+/// one-sample delay): the default plant (`coefficients`: stages from the
+/// polynomial coefficients, the stability guard's sub-steps) and, side by
+/// side, the original integrator (`quadrature`: quadrature at every stage,
+/// 10 sub-steps per 3 ms).
 fn truth_plants(c: &mut Criterion) {
     let (p, traj) = paper();
     let cfg = modal_kalman();

@@ -318,13 +318,20 @@ pub mod closed_loop {
         }
     }
 
-    /// The truth plant at the start of the paper scenario, stepping with the
-    /// polynomial coefficients (`reference = false`) or with the quadrature
-    /// at every stage (`reference = true`, the original evaluation).
+    /// Sub-steps of the original integrator per 3 ms (its default minimum).
+    pub const REFERENCE_SUBSTEPS: usize = 10;
+
+    /// The truth plant at the start of the paper scenario: the default plant
+    /// (`reference = false`: polynomial coefficients, the stability guard's
+    /// sub-steps), or the original integrator (`reference = true`:
+    /// quadrature at every stage, at least [`REFERENCE_SUBSTEPS`] sub-steps).
     pub fn truth_plant(modes: usize, reference: bool) -> TruthPlant {
         let (p, traj) = paper();
-        let mut plant = TruthPlant::new(p, truth_config(modes), traj.y[0][0], traj.x[0][0])
-            .expect("truth plant");
+        let mut cfg = truth_config(modes);
+        if reference {
+            cfg.substeps = REFERENCE_SUBSTEPS;
+        }
+        let mut plant = TruthPlant::new(p, cfg, traj.y[0][0], traj.x[0][0]).expect("truth plant");
         plant.set_reference_evaluation(reference);
         plant
     }

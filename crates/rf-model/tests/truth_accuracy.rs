@@ -1,15 +1,24 @@
 //! The truth plant's stage evaluation from polynomial coefficients against
-//! the quadrature evaluation it replaced (kept as the reference): matrix
-//! entries over κ ∈ [0, 1], a fast move in closed form of the inputs, and
-//! bit-identical repeatability.
+//! today's integrator (RK4 with 10 sub-steps, beam matrices by quadrature at
+//! every stage, kept as the reference): matrix entries over κ ∈ [0, 1], a
+//! fast move, and bit-identical repeatability.
 #![allow(non_snake_case)]
 
 use rf_model::plant::Plant;
 use rf_model::*;
 
+/// Today's integrator: RK4 with 10 sub-steps per 3 ms and the beam
+/// matrices by quadrature at every stage.
+const TODAY_SUBSTEPS: usize = 10;
+
 fn plant(p: Params, modes: usize, x_K: f64, reference: bool) -> TruthPlant {
+    plant_with(p, modes, TruthConfig::default().substeps, x_K, reference)
+}
+
+fn plant_with(p: Params, modes: usize, substeps: usize, x_K: f64, reference: bool) -> TruthPlant {
     let cfg = TruthConfig {
         modes,
+        substeps,
         ..TruthConfig::default()
     };
     let mut tp = TruthPlant::new(p, cfg, 0.0, x_K).unwrap();
@@ -100,11 +109,11 @@ fn fast_move(k: usize) -> (f64, f64) {
     (v_S, v_K)
 }
 
-/// The largest |Δy_K| and |Δv(l)| over a fast move of 2 s, coefficients
-/// against quadrature.
-fn fast_move_difference(p: Params, modes: usize) -> (f64, f64, f64) {
+/// The largest |Δy_K| and |Δv(l)| over a fast move of 2 s between the
+/// default plant and `reference` (quadrature, `substeps`), and max |v(l)|.
+fn fast_move_difference(p: Params, modes: usize, substeps: usize) -> (f64, f64, f64) {
     let mut fast = plant(p, modes, 0.1 * p.l, false);
-    let mut quad = plant(p, modes, 0.1 * p.l, true);
+    let mut quad = plant_with(p, modes, substeps, 0.1 * p.l, true);
     let (mut dy, mut dtip, mut tip_max) = (0.0_f64, 0.0_f64, 0.0_f64);
     for k in 0..667 {
         let (v_S, v_K) = fast_move(k);
@@ -121,7 +130,7 @@ fn fast_move_difference(p: Params, modes: usize) -> (f64, f64, f64) {
 fn fast_move_matches_the_quadrature_integrator() {
     for p in cages() {
         for modes in [1, 3, 6] {
-            let (dy, dtip, tip_max) = fast_move_difference(p, modes);
+            let (dy, dtip, tip_max) = fast_move_difference(p, modes, TODAY_SUBSTEPS);
             // The move deflects the beam visibly, so the check is not vacuous.
             assert!(tip_max > 1e-3, "N = {modes}: max |v(l)| {tip_max}");
             assert!(dy <= 1e-6, "N = {modes}: max |Δy_K| = {dy:e} m");
@@ -134,9 +143,15 @@ fn fast_move_matches_the_quadrature_integrator() {
 #[ignore = "prints the differences of the fast move"]
 fn print_fast_move_differences() {
     let p = Params::lab_rig();
+    println!("| N | sub-steps used | max |Δy_K| vs today (10) | vs 400 sub-steps | max |Δv(l)| vs today | max |v(l)| |");
+    println!("|---|---|---|---|---|---|");
     for modes in 1..=MAX_MODES {
-        let (dy, dtip, tip_max) = fast_move_difference(p, modes);
-        println!("N = {modes}: max |Δy_K| {dy:.3e} m, max |Δv(l)| {dtip:.3e} m (max |v(l)| {tip_max:.3e} m)");
+        let used = plant(p, modes, 0.0, false).substeps_for(TS_DEFAULT);
+        let (dy, dtip, tip_max) = fast_move_difference(p, modes, TODAY_SUBSTEPS);
+        let (dy_fine, _, _) = fast_move_difference(p, modes, 400);
+        println!(
+            "| {modes} | {used} | {dy:.1e} m | {dy_fine:.1e} m | {dtip:.1e} m | {tip_max:.3} m |"
+        );
     }
 }
 

@@ -466,11 +466,21 @@ fn halving_the_substep_changes_a_fast_move_by_less_than_1_percent() {
         (e_max, v_max)
     };
     for modes in [1, 3, 6] {
-        let base = TruthConfig::default().substeps;
-        let (e1, v1) = run(modes, base);
-        let (e2, v2) = run(modes, 2 * base);
-        assert!(rel(e1, e2) < 1e-2, "N={modes}: max |y_K err| {e1} vs {e2}");
-        assert!(rel(v1, v2) < 1e-2, "N={modes}: max |v(x_K)| {v1} vs {v2}");
+        // The sub-steps the default plant uses (the stability guard's), and 10.
+        let used =
+            truth(p, modes, TruthConfig::default().substeps, 0.1 * p.l).substeps_for(TS_DEFAULT);
+        for base in [used, 10] {
+            let (e1, v1) = run(modes, base);
+            let (e2, v2) = run(modes, 2 * base);
+            assert!(
+                rel(e1, e2) < 1e-2,
+                "N={modes}, {base} sub-steps: max |y_K err| {e1} vs {e2}"
+            );
+            assert!(
+                rel(v1, v2) < 1e-2,
+                "N={modes}, {base} sub-steps: max |v(x_K)| {v1} vs {v2}"
+            );
+        }
     }
 }
 
