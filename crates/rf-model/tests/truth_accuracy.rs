@@ -185,3 +185,41 @@ fn same_inputs_give_bit_identical_states() {
         assert_eq!(bits(sa), bits(sc), "N = {modes}: a clone continued");
     }
 }
+
+/// The RK4 amplification factor R(z) = 1 + z + z²/2 + z³/6 + z⁴/24.
+fn rk4_amplification(z: nalgebra::Complex<f64>) -> f64 {
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    (one + z * (one + z * (one / 2.0 + z * (one / 6.0 + z / 24.0)))).norm()
+}
+
+#[test]
+fn the_stability_guard_keeps_every_beam_eigenvalue_in_the_rk4_region() {
+    // Frozen κ, cage still: ż = A z with A = [[0, I], [−M⁻¹K, −M⁻¹D]]; its
+    // eigenvalues times the sub-step the plant uses must lie in
+    // |R(hλ)| <= 1, on a κ grid 10× finer than the guard's.
+    for p in cages() {
+        for modes in 1..=MAX_MODES {
+            let tp = plant(p, modes, 0.0, false);
+            let h = TS_DEFAULT / tp.substeps_for(TS_DEFAULT) as f64;
+            let mut worst = 0.0_f64;
+            for i in 0..=200 {
+                let bm = tp.matrices(i as f64 / 200.0).unwrap();
+                let minv = bm.m_qq.clone().try_inverse().unwrap();
+                let n = modes;
+                let mut a = nalgebra::DMatrix::<f64>::zeros(2 * n, 2 * n);
+                a.view_mut((0, n), (n, n))
+                    .copy_from(&nalgebra::DMatrix::identity(n, n));
+                a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &bm.k));
+                a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &bm.d));
+                for lam in a.complex_eigenvalues().iter() {
+                    worst = worst.max(rk4_amplification(lam * h));
+                }
+            }
+            assert!(
+                worst <= 1.0,
+                "N = {modes}, m_K = {}: |R(hλ)| = {worst} at h = {h:e} s",
+                p.m_K
+            );
+        }
+    }
+}

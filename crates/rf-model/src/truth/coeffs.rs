@@ -43,6 +43,8 @@ pub(super) struct Coeffs<const N: usize> {
     d: SMatrix<f64, N, N>,
     /// `cage[j]`: coefficient of ξ^j of P(ξ) \[1/m\].
     cage: [SMatrix<f64, N, N>; NCAGE],
+    /// `l / m` for m = 0..NCAGE (m = 0 unused): the weights of P(ξ) q.
+    l_over: [f64; NCAGE],
 }
 
 /// Σ_j c_j ξ^j for vector coefficients (Horner).
@@ -87,7 +89,12 @@ impl<const N: usize> Coeffs<N> {
                 cage[e] += phi[1][j] * phi[1][k].transpose() * (basis.length() / e as f64);
             }
         }
+        let mut l_over = [0.0; NCAGE];
+        for (m, w) in l_over.iter_mut().enumerate().skip(1) {
+            *w = basis.length() / m as f64;
+        }
         Ok(Coeffs {
+            l_over,
             l: basis.length(),
             nc,
             ncage,
@@ -104,10 +111,36 @@ impl<const N: usize> Coeffs<N> {
         })
     }
 
-    /// d^kφ/dx^k at ξ.
+    /// d^kφ/dx^k at ξ (degree nc − 1 − k).
     #[inline(always)]
     fn phi(&self, k: usize, xi: f64) -> SVector<f64, N> {
-        horner_vec(&self.phi[k][..self.nc], xi)
+        horner_vec(&self.phi[k][..self.nc - k], xi)
+    }
+
+    /// P(ξ) q without forming P: with B_j the ξ^j coefficient of φ′ and
+    /// β_k = B_kᵀ q, P(ξ) q = Σ_j B_j Σ_k β_k l ξ^(j+k+1) / (j+k+1).
+    #[inline(always)]
+    fn cage_integral_times(&self, xi: f64, q: &SVector<f64, N>) -> SVector<f64, N> {
+        let nb = self.nc - 1;
+        let mut beta = [0.0; NCOEF];
+        for (b, c) in beta.iter_mut().zip(&self.phi[1][..nb]) {
+            *b = c.dot(q);
+        }
+        let mut pow = [0.0; NCAGE];
+        pow[0] = 1.0;
+        for m in 1..self.ncage {
+            pow[m] = pow[m - 1] * xi;
+        }
+        let mut out = SVector::<f64, N>::zeros();
+        for (j, c) in self.phi[1][..nb].iter().enumerate() {
+            let mut gamma = 0.0;
+            for (k, b) in beta[..nb].iter().enumerate() {
+                let m = j + k + 1;
+                gamma += b * pow[m] * self.l_over[m];
+            }
+            out += c * gamma;
+        }
+        out
     }
 
     /// P(ξ) = ∫₀^{ξ l} φ′φ′ᵀ dx.
@@ -137,7 +170,7 @@ impl<const N: usize> Coeffs<N> {
     ) -> SVector<f64, N> {
         let u = self.m_beam_inv * r;
         let alpha = horner_vec(&self.minv_phi[0][..self.nc], xi);
-        let beta = horner_vec(&self.minv_phi[1][..self.nc], xi);
+        let beta = horner_vec(&self.minv_phi[1][..self.nc - 1], xi);
         let (g11, g12, g22) = (a.dot(&alpha), a.dot(&beta), b.dot(&beta));
         let (w0, w1) = (p.m_K * a.dot(&u), p.theta_K * b.dot(&u));
         let (s00, s01) = (1.0 + p.m_K * g11, p.m_K * g12);
@@ -180,9 +213,10 @@ impl<const N: usize> BeamModel for Coeffs<N> {
         let d3 = self.phi(3, xi);
         let s_k = 2.0 * xkd * b.dot(&qd) + xkd * xkd * c.dot(&q) + xkdd * b.dot(&q);
         let s_t = 2.0 * xkd * c.dot(&qd) + xkd * xkd * d3.dot(&q) + xkdd * c.dot(&q);
-        let k = self.stiffness(p, xi);
+        let q = q.into_owned();
+        let kq = self.k0 * q - self.cage_integral_times(xi, &q) * (p.m_K * p.g);
         let my = self.my_beam + a * p.m_K;
-        let rhs = -(my * ydd) - self.d * qd - k * q - a * (p.m_K * s_k) - b * (p.theta_K * s_t);
+        let rhs = -(my * ydd) - self.d * qd - kq - a * (p.m_K * s_k) - b * (p.theta_K * s_t);
         let qdd = self.solve_mass(p, xi, &a, &b, &rhs);
         dx.fixed_rows_mut::<N>(IQD).copy_from(&qdd);
     }

@@ -126,8 +126,8 @@ pub struct TruthConfig {
 
 impl Default for TruthConfig {
     /// N = 3, first-order drive, 1 sub-step: as many as the stability guard
-    /// needs (`lab_rig`, t_s = 3 ms: 1 for N = 1, 2; 2 for N = 3; 6 for
-    /// N = 4; 20 for N = 5; 62 for N = 6). On a fast move (carriage
+    /// needs (`lab_rig`, t_s = 3 ms: 1 for N = 1, 2; 2 for N = 3; 4 for
+    /// N = 4; 16 for N = 5; 48 for N = 6). On a fast move (carriage
     /// 2.5 m/s, cage ±1.5 m/s, |v(l)| up to 43 mm) y_K then differs from
     /// 10 and from 400 sub-steps by at most 1.2e-7 m (N = 2), 7.5e-9 m
     /// (N = 3), 2e-13 m (N = 6); see `tests/truth_accuracy.rs`.

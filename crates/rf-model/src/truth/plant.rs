@@ -14,6 +14,15 @@ use crate::params::Params;
 use crate::plant::{check_height, check_step_inputs, Plant, PlantState};
 use nalgebra::{DMatrix, DVector};
 
+/// The radius of the closed left half-disk inside RK4's stability region
+/// |1 + z + z²/2 + z³/6 + z⁴/24| <= 1 is 2.6156 (on the imaginary axis the
+/// region reaches 2√2, on the real axis 2.785); the guard keeps h|λ| below
+/// 2.6.
+pub(super) const RK4_RADIUS: f64 = 2.6;
+
+/// Intervals of the κ grid the stability guard bounds |λ| on.
+const GUARD_KAPPAS: usize = 20;
+
 /// The truth plant (see the module docs). Implements [`Plant`].
 #[derive(Debug, Clone)]
 pub struct TruthPlant {
@@ -69,22 +78,22 @@ impl TruthPlant {
         self.reference = on;
     }
 
-    /// The RK4 stability guard: 2 / |λ|max, with |λ|max bounding the fastest
-    /// eigenvalue of the clamped beam (max(ω, k_d ω_el²)-style bound over
-    /// κ ∈ {0, ¼, ½, ¾, 1}) and of the drives.
+    /// The RK4 stability guard: r / |λ|max, with |λ|max bounding the
+    /// fastest eigenvalue of the clamped beam (max(ω, k_d ω_el²)-style bound
+    /// over 21 κ in \[0, 1\]) and of the drives, and r = [`RK4_RADIUS`].
     fn compute_h_max(&self) -> Result<f64, ModelError> {
         let mut lam: f64 = 1.0 / self.p.T_1y;
         lam = lam.max(1.0 / self.p.T_1x);
         if let Drive::SecondOrder { omega, zeta } = self.cfg.drive {
             lam = lam.max(omega * (zeta + (zeta * zeta + 1.0).sqrt()) * 2.0);
         }
-        for kappa in [0.0, 0.25, 0.5, 0.75, 1.0] {
-            let bm = self.matrices(kappa)?;
+        for i in 0..=GUARD_KAPPAS {
+            let bm = self.matrices(i as f64 / GUARD_KAPPAS as f64)?;
             let w2_max = max_gen_eig(&bm.k, &bm.m_qq)?;
             let d_max = max_gen_eig(&bm.d, &bm.m_qq)?;
             lam = lam.max(w2_max.max(0.0).sqrt()).max(d_max);
         }
-        Ok(2.0 / lam)
+        Ok(RK4_RADIUS / lam)
     }
 
     /// The configuration.
