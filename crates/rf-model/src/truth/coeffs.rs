@@ -26,25 +26,86 @@ const NCAGE: usize = 2 * MAX_MODES + 2;
 #[derive(Debug, Clone)]
 pub(super) struct Coeffs<const N: usize> {
     l: f64,
-    /// Coefficients used of φ (degree max(3, N + 1) + 1).
-    nc: usize,
-    /// Coefficients used of P.
-    ncage: usize,
     /// `phi[k][j]`: coefficient of ξ^j of d^kφ/dx^k, k = 0..=3.
     phi: [[SVector<f64, N>; NCOEF]; 4],
-    /// `minv_phi[k][j]`: M_beam⁻¹ `phi[k][j]`, k = 0, 1.
-    minv_phi: [[SVector<f64, N>; NCOEF]; 2],
     m_beam: SMatrix<f64, N, N>,
-    m_beam_inv: SMatrix<f64, N, N>,
     my_beam: SVector<f64, N>,
     /// K_el + K_g0 \[N/m\].
     k0: SMatrix<f64, N, N>,
-    /// D = k_d K_el \[N s/m\].
-    d: SMatrix<f64, N, N>,
     /// `cage[j]`: coefficient of ξ^j of P(ξ) \[1/m\].
     cage: [SMatrix<f64, N, N>; NCAGE],
     /// `l / m` for m = 0..NCAGE (m = 0 unused): the weights of P(ξ) q.
     l_over: [f64; NCAGE],
+    /// The same data as plain arrays for the stage (matrices by columns).
+    hot: Hot<N>,
+}
+
+/// The stage's data as plain arrays: fixed-length loops the compiler
+/// unrolls and vectorises.
+#[derive(Debug, Clone)]
+struct Hot<const N: usize> {
+    phi: [[[f64; N]; NCOEF]; 4],
+    minv_phi: [[[f64; N]; NCOEF]; 2],
+    m_beam_inv: [[f64; N]; N],
+    my_beam: [f64; N],
+    k0: [[f64; N]; N],
+    d: [[f64; N]; N],
+}
+
+/// Σ_j c_j ξ^j for vector coefficients (Horner), arrays.
+#[inline(always)]
+fn horner_arr<const N: usize>(c: &[[f64; N]], xi: f64) -> [f64; N] {
+    let (last, rest) = c.split_last().expect("at least one coefficient");
+    let mut acc = *last;
+    for cj in rest.iter().rev() {
+        for i in 0..N {
+            acc[i] = acc[i] * xi + cj[i];
+        }
+    }
+    acc
+}
+
+#[inline(always)]
+fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..N {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// m v for m stored by columns (a sum of scaled columns: independent lanes).
+#[inline(always)]
+fn matvec<const N: usize>(cols: &[[f64; N]; N], v: &[f64; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for (col, vj) in cols.iter().zip(v) {
+        for i in 0..N {
+            out[i] += col[i] * vj;
+        }
+    }
+    out
+}
+
+fn columns<const N: usize>(m: &SMatrix<f64, N, N>) -> [[f64; N]; N] {
+    let mut c = [[0.0; N]; N];
+    for (j, col) in c.iter_mut().enumerate() {
+        for (i, e) in col.iter_mut().enumerate() {
+            *e = m[(i, j)];
+        }
+    }
+    c
+}
+
+fn arrays<const N: usize, const K: usize>(
+    c: &[[SVector<f64, N>; NCOEF]; K],
+) -> [[[f64; N]; NCOEF]; K] {
+    let mut out = [[[0.0; N]; NCOEF]; K];
+    for (o, ci) in out.iter_mut().zip(c) {
+        for (oj, cj) in o.iter_mut().zip(ci) {
+            *oj = (*cj).into();
+        }
+    }
+    out
 }
 
 /// Σ_j c_j ξ^j for vector coefficients (Horner).
@@ -55,12 +116,16 @@ fn horner_vec<const N: usize>(c: &[SVector<f64, N>], xi: f64) -> SVector<f64, N>
 }
 
 impl<const N: usize> Coeffs<N> {
+    /// Coefficients used of φ: degree max(3, N + 1), φ₁ being a cubic.
+    const NC: usize = if N + 2 > 4 { N + 2 } else { 4 };
+    /// Coefficients used of P (degree 2 (NC − 2) + 1).
+    const NP: usize = 2 * Self::NC - 2;
+
     /// The coefficients from the basis and κ-independent matrices of `quad`.
     fn new(quad: &Quadrature) -> Result<Self, ModelError> {
         let basis = &quad.basis;
         debug_assert_eq!(basis.modes(), N);
-        let nc = (N + 2).max(4);
-        let ncage = 2 * nc - 2;
+        let nc = Self::NC;
         let mut phi = [[SVector::<f64, N>::zeros(); NCOEF]; 4];
         for (k, phi_k) in phi.iter_mut().enumerate() {
             for (j, c) in phi_k.iter_mut().enumerate() {
@@ -93,52 +158,63 @@ impl<const N: usize> Coeffs<N> {
         for (m, w) in l_over.iter_mut().enumerate().skip(1) {
             *w = basis.length() / m as f64;
         }
+        let my_beam: SVector<f64, N> = quad.my_beam.fixed_rows::<N>(0).into_owned();
+        let k0: SMatrix<f64, N, N> = (quad.k_el + quad.k_g0)
+            .fixed_view::<N, N>(0, 0)
+            .into_owned();
+        let d: SMatrix<f64, N, N> = quad.d.fixed_view::<N, N>(0, 0).into_owned();
+        let hot = Hot {
+            phi: arrays(&phi),
+            minv_phi: arrays(&minv_phi),
+            m_beam_inv: columns(&m_beam_inv),
+            my_beam: my_beam.into(),
+            k0: columns(&k0),
+            d: columns(&d),
+        };
         Ok(Coeffs {
             l_over,
             l: basis.length(),
-            nc,
-            ncage,
             phi,
-            minv_phi,
             m_beam,
-            m_beam_inv,
-            my_beam: quad.my_beam.fixed_rows::<N>(0).into_owned(),
-            k0: (quad.k_el + quad.k_g0)
-                .fixed_view::<N, N>(0, 0)
-                .into_owned(),
-            d: quad.d.fixed_view::<N, N>(0, 0).into_owned(),
+            my_beam,
+            k0,
             cage,
+            hot,
         })
     }
 
     /// d^kφ/dx^k at ξ (degree nc − 1 − k).
     #[inline(always)]
     fn phi(&self, k: usize, xi: f64) -> SVector<f64, N> {
-        horner_vec(&self.phi[k][..self.nc - k], xi)
+        horner_vec(&self.phi[k][..Self::NC - k], xi)
     }
 
     /// P(ξ) q without forming P: with B_j the ξ^j coefficient of φ′ and
     /// β_k = B_kᵀ q, P(ξ) q = Σ_j B_j Σ_k β_k l ξ^(j+k+1) / (j+k+1).
     #[inline(always)]
-    fn cage_integral_times(&self, xi: f64, q: &SVector<f64, N>) -> SVector<f64, N> {
-        let nb = self.nc - 1;
+    fn cage_integral_times(&self, xi: f64, q: &[f64; N]) -> [f64; N] {
+        let nb = Self::NC - 1;
+        let b1 = &self.hot.phi[1];
         let mut beta = [0.0; NCOEF];
-        for (b, c) in beta.iter_mut().zip(&self.phi[1][..nb]) {
-            *b = c.dot(q);
+        for k in 0..nb {
+            beta[k] = dot(&b1[k], q);
         }
-        let mut pow = [0.0; NCAGE];
-        pow[0] = 1.0;
-        for m in 1..self.ncage {
-            pow[m] = pow[m - 1] * xi;
+        // w_m = l ξ^m / m, m = 1..NP − 1.
+        let mut w = [0.0; NCAGE];
+        let mut pow = 1.0;
+        for (wm, lm) in w[1..Self::NP].iter_mut().zip(&self.l_over[1..]) {
+            pow *= xi;
+            *wm = pow * lm;
         }
-        let mut out = SVector::<f64, N>::zeros();
-        for (j, c) in self.phi[1][..nb].iter().enumerate() {
+        let mut out = [0.0; N];
+        for j in 0..nb {
             let mut gamma = 0.0;
-            for (k, b) in beta[..nb].iter().enumerate() {
-                let m = j + k + 1;
-                gamma += b * pow[m] * self.l_over[m];
+            for k in 0..nb {
+                gamma += beta[k] * w[j + k + 1];
             }
-            out += c * gamma;
+            for i in 0..N {
+                out[i] += b1[j][i] * gamma;
+            }
         }
         out
     }
@@ -146,7 +222,7 @@ impl<const N: usize> Coeffs<N> {
     /// P(ξ) = ∫₀^{ξ l} φ′φ′ᵀ dx.
     #[inline(always)]
     fn cage_integral(&self, xi: f64) -> SMatrix<f64, N, N> {
-        let (last, rest) = self.cage[..self.ncage]
+        let (last, rest) = self.cage[..Self::NP]
             .split_last()
             .expect("at least one coefficient");
         rest.iter().rev().fold(*last, |acc, cj| acc * xi + cj)
@@ -164,21 +240,26 @@ impl<const N: usize> Coeffs<N> {
         &self,
         p: &Params,
         xi: f64,
-        a: &SVector<f64, N>,
-        b: &SVector<f64, N>,
-        r: &SVector<f64, N>,
-    ) -> SVector<f64, N> {
-        let u = self.m_beam_inv * r;
-        let alpha = horner_vec(&self.minv_phi[0][..self.nc], xi);
-        let beta = horner_vec(&self.minv_phi[1][..self.nc - 1], xi);
-        let (g11, g12, g22) = (a.dot(&alpha), a.dot(&beta), b.dot(&beta));
-        let (w0, w1) = (p.m_K * a.dot(&u), p.theta_K * b.dot(&u));
+        a: &[f64; N],
+        b: &[f64; N],
+        r: &[f64; N],
+    ) -> [f64; N] {
+        let h = &self.hot;
+        let u = matvec(&h.m_beam_inv, r);
+        let alpha = horner_arr(&h.minv_phi[0][..Self::NC], xi);
+        let beta = horner_arr(&h.minv_phi[1][..Self::NC - 1], xi);
+        let (g11, g12, g22) = (dot(a, &alpha), dot(a, &beta), dot(b, &beta));
+        let (w0, w1) = (p.m_K * dot(a, &u), p.theta_K * dot(b, &u));
         let (s00, s01) = (1.0 + p.m_K * g11, p.m_K * g12);
         let (s10, s11) = (p.theta_K * g12, 1.0 + p.theta_K * g22);
-        let det = s00 * s11 - s01 * s10;
-        let z0 = (s11 * w0 - s01 * w1) / det;
-        let z1 = (s00 * w1 - s10 * w0) / det;
-        u - alpha * z0 - beta * z1
+        let inv_det = 1.0 / (s00 * s11 - s01 * s10);
+        let z0 = (s11 * w0 - s01 * w1) * inv_det;
+        let z1 = (s00 * w1 - s10 * w0) * inv_det;
+        let mut out = u;
+        for i in 0..N {
+            out[i] -= alpha[i] * z0 + beta[i] * z1;
+        }
+        out
     }
 
     /// Padded (M_qq, M_qy, K) at cage height `xk` (as
@@ -204,21 +285,36 @@ impl<const N: usize> BeamModel for Coeffs<N> {
     #[inline]
     fn accelerate(&self, p: &Params, stage: [f64; 4], x: &StateVec, dx: &mut StateVec) {
         let [xk, xkd, xkdd, ydd] = stage;
-        let q = x.fixed_rows::<N>(IQ);
-        let qd = x.fixed_rows::<N>(IQD);
+        let h = &self.hot;
+        let mut q = [0.0; N];
+        let mut qd = [0.0; N];
+        for i in 0..N {
+            q[i] = x[IQ + i];
+            qd[i] = x[IQD + i];
+        }
         let xi = xk / self.l;
-        let a = self.phi(0, xi);
-        let b = self.phi(1, xi);
-        let c = self.phi(2, xi);
-        let d3 = self.phi(3, xi);
-        let s_k = 2.0 * xkd * b.dot(&qd) + xkd * xkd * c.dot(&q) + xkdd * b.dot(&q);
-        let s_t = 2.0 * xkd * c.dot(&qd) + xkd * xkd * d3.dot(&q) + xkdd * c.dot(&q);
-        let q = q.into_owned();
-        let kq = self.k0 * q - self.cage_integral_times(xi, &q) * (p.m_K * p.g);
-        let my = self.my_beam + a * p.m_K;
-        let rhs = -(my * ydd) - self.d * qd - kq - a * (p.m_K * s_k) - b * (p.theta_K * s_t);
+        let a = horner_arr(&h.phi[0][..Self::NC], xi);
+        let b = horner_arr(&h.phi[1][..Self::NC - 1], xi);
+        let c = horner_arr(&h.phi[2][..Self::NC - 2], xi);
+        let d3 = horner_arr(&h.phi[3][..Self::NC - 3], xi);
+        let s_k = 2.0 * xkd * dot(&b, &qd) + xkd * xkd * dot(&c, &q) + xkdd * dot(&b, &q);
+        let s_t = 2.0 * xkd * dot(&c, &qd) + xkd * xkd * dot(&d3, &q) + xkdd * dot(&c, &q);
+        let k0q = matvec(&h.k0, &q);
+        let pq = self.cage_integral_times(xi, &q);
+        let dqd = matvec(&h.d, &qd);
+        let (mkg, fk, ft) = (p.m_K * p.g, p.m_K * s_k, p.theta_K * s_t);
+        let mut rhs = [0.0; N];
+        for i in 0..N {
+            rhs[i] = -(h.my_beam[i] + a[i] * p.m_K) * ydd
+                - dqd[i]
+                - (k0q[i] - pq[i] * mkg)
+                - a[i] * fk
+                - b[i] * ft;
+        }
         let qdd = self.solve_mass(p, xi, &a, &b, &rhs);
-        dx.fixed_rows_mut::<N>(IQD).copy_from(&qdd);
+        for (i, v) in qdd.iter().enumerate() {
+            dx[IQD + i] = *v;
+        }
     }
 
     fn kappa_matrices(&self, p: &Params, xk: f64) -> (Mat, Vec6, Mat) {
