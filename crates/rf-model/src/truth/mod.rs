@@ -40,7 +40,8 @@
 //!
 //! The quadrature evaluation at every stage (8-point Gauss-Legendre on
 //! \[0, x_K\], a 6×6 Cholesky factorisation) is kept as the reference the
-//! coefficients are tested against ([`TruthPlant::set_reference_evaluation`]).
+//! coefficients are tested against (`TruthPlant::set_reference_evaluation`,
+//! doc-hidden).
 //!
 //! # Files
 //!

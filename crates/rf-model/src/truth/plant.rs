@@ -70,8 +70,9 @@ impl TruthPlant {
 
     /// Evaluates the beam matrices by quadrature at every RK4 stage (`true`)
     /// instead of from their polynomial coefficients (`false`, the
-    /// default): the original evaluation, about ten times slower, kept as the
-    /// reference of the accuracy tests and of the closed-loop benchmark.
+    /// default): the original evaluation, several times slower per stage,
+    /// kept as the reference of the accuracy tests and of the closed-loop
+    /// benchmark.
     /// Also switches [`Self::matrices`] and everything derived from it.
     #[doc(hidden)]
     pub fn set_reference_evaluation(&mut self, on: bool) {

@@ -5,7 +5,7 @@
 //! The plant steps with the polynomial coefficients of [`super::coeffs`];
 //! this quadrature evaluation is the independent reference they are tested
 //! against, and the plant can still step with it
-//! ([`super::TruthPlant::set_reference_evaluation`]) so that a benchmark can
+//! (`TruthPlant::set_reference_evaluation`, doc-hidden) so that a benchmark can
 //! measure both in one run.
 
 use super::basis::{gauss_legendre, RitzBasis, NQ_BEAM};
