@@ -27,6 +27,23 @@ impl Default for ArmijoConfig {
     }
 }
 
+/// How the input bounds `u_min ≤ u_j ≤ u_max` are treated (see the
+/// [crate documentation](crate), "Bounds").
+///
+/// Serialised as `"penalty"` or `"active_set"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundTreatment {
+    /// The quadratic penalty (40)-(41) as an extra residual row (the paper's
+    /// treatment; bounds are soft and may be violated).
+    #[default]
+    Penalty,
+    /// The box-constrained Gauss-Newton step: the linearised problem with
+    /// hard bounds, solved by at most `active_set_passes` active-set passes
+    /// in the N × N system. The returned inputs never violate the bounds.
+    ActiveSet,
+}
+
 /// Parameters of [`TerminalMpc`](crate::TerminalMpc).
 ///
 /// | field | rule | meaning |
@@ -37,6 +54,8 @@ impl Default for ArmijoConfig {
 /// | `iterations` | `>= 1` | Gauss-Newton iterations per sample (paper: 1) |
 /// | `u_min`, `u_max` | finite, `u_min < u_max` | input bounds of (40) |
 /// | `penalty_weight` | finite, `> 0` | weight w of g1, g2 in (40) |
+/// | `bounds` | `ActiveSet` needs `mu > 0` | [`BoundTreatment`] of the bounds |
+/// | `active_set_passes` | `>= 1` | budget of active-set passes per iteration |
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MpcConfig {
     /// Regularisation μ of (29). `0` gives the exact pseudo-inverse (30)
@@ -54,10 +73,16 @@ pub struct MpcConfig {
     pub u_max: Option<f64>,
     /// Weight w of the quadratic penalties g1 = w (u − u_max)², g2 = w (u_min − u)².
     pub penalty_weight: f64,
+    /// Penalty (40)-(41) or hard bounds by an active-set solve.
+    pub bounds: BoundTreatment,
+    /// Maximum active-set passes (N × N solves) per Gauss-Newton iteration
+    /// with [`BoundTreatment::ActiveSet`], `>= 1`.
+    pub active_set_passes: u32,
 }
 
 impl Default for MpcConfig {
-    /// μ = 1e-9, η = 1, no Armijo, one iteration, no bounds, w = 1.
+    /// μ = 1e-9, η = 1, no Armijo, one iteration, no bounds, w = 1, penalty
+    /// treatment of bounds, 8 active-set passes.
     fn default() -> Self {
         Self {
             mu: 1e-9,
@@ -67,6 +92,8 @@ impl Default for MpcConfig {
             u_min: None,
             u_max: None,
             penalty_weight: 1.0,
+            bounds: BoundTreatment::Penalty,
+            active_set_passes: 8,
         }
     }
 }
@@ -120,11 +147,27 @@ impl MpcConfig {
                 "finite and > 0",
             ));
         }
+        if self.active_set_passes == 0 {
+            return Err(invalid("active_set_passes", 0.0, ">= 1"));
+        }
+        if self.uses_active_set() && self.mu <= 0.0 {
+            return Err(invalid("mu", self.mu, "> 0 with bounds = active_set"));
+        }
         Ok(())
     }
 
-    /// `true` when at least one input bound is set (the penalty (40)-(41) is on).
+    /// `true` when at least one input bound is set.
     pub fn has_bounds(&self) -> bool {
         self.u_min.is_some() || self.u_max.is_some()
+    }
+
+    /// `true` when bounds are set and treated by the penalty (40)-(41).
+    pub fn uses_penalty(&self) -> bool {
+        self.has_bounds() && self.bounds == BoundTreatment::Penalty
+    }
+
+    /// `true` when bounds are set and treated as hard bounds (active set).
+    pub fn uses_active_set(&self) -> bool {
+        self.has_bounds() && self.bounds == BoundTreatment::ActiveSet
     }
 }

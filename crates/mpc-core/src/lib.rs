@@ -158,7 +158,7 @@ mod model;
 mod mpc;
 mod warm;
 
-pub use config::{ArmijoConfig, MpcConfig};
+pub use config::{ArmijoConfig, BoundTreatment, MpcConfig};
 pub use error::MpcError;
 pub use model::{LtvModel, PredictionModel, Structure};
 pub use mpc::{predict_terminal, StepInfo, TerminalMpc};
