@@ -331,6 +331,18 @@ def test_singular_s_raises_solver_error() -> None:
 # ---- property test: the minimum-norm step (30) for random systems ----
 
 
+def jacobian_lpv(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """J = dphi_M/du of a stage-wise model by the chain rule, (n, M)."""
+    m, n = b.shape
+    jac = np.empty((n, m))
+    for i in range(m):
+        c = b[i]
+        for k in range(i + 1, m):
+            c = a[k] @ c
+        jac[:, i] = c
+    return jac
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -342,14 +354,64 @@ def test_min_norm_step_property(seed: int, m: int, n: int) -> None:
     a = np.eye(n) + 0.1 * rng.standard_normal((m, n, n))
     b = rng.standard_normal((m, n))
     x0, xd, u = rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(m)
-    jac = np.empty((n, m))
-    for i in range(m):
-        c = b[i]
-        for k in range(i + 1, m):
-            c = a[k] @ c
-        jac[:, i] = c
+    jac = jacobian_lpv(a, b)
     assume(np.linalg.cond(jac) < 1e6 and np.max(np.abs(jac)) < 1e6)
     v, _ = rf.TerminalMpc(n=n, horizon=m, mu=0.0).step(x0, a, b, u, xd)
     e = simulate(a, b, x0, u) - xd
     ref = -np.linalg.pinv(jac) @ e
     assert np.max(np.abs((v - u) - ref)) <= 1e-7 * max(np.max(np.abs(ref)), 1e-300)
+
+
+# ---- hard bounds (bounds="active_set") against scipy's bounded least squares ----
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.sampled_from([10, 25, 40]),
+    frac=st.sampled_from([0.9, 0.5, 0.2]),
+    lpv=st.booleans(),
+)
+def test_active_set_step_is_the_box_qp_optimum(seed: int, m: int, frac: float, lpv: bool) -> None:
+    """One step with hard bounds = scipy.optimize.lsq_linear (BVLS, an exact
+    active-set solver) on min 1/2 |e + J du|^2 + mu/2 |du|^2 over the box."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(seed)
+    a, b = schedule(m) if lpv else plant(0.5)
+    a3 = a if lpv else np.broadcast_to(a, (m, 4, 4))
+    b2 = b if lpv else np.broadcast_to(b, (m, 4))
+    x0 = np.array([0.0, 0.01, 0.1, 0.0]) * rng.standard_normal(4)
+    xd = np.array([0.5 + rng.random(), 0.0, 0.0, 0.0])
+    u = 0.3 * rng.standard_normal(m)
+    free, _ = rf.TerminalMpc(n=4, horizon=m).step(x0, a, b, u, xd)
+    hi = frac * np.max(np.abs(free))
+    mu = 1e-6
+    mpc = rf.TerminalMpc(
+        n=4, horizon=m, mu=mu, u_min=-hi, u_max=hi, bounds="active_set", active_set_passes=400
+    )
+    v, info = mpc.step(x0, a, b, u, xd)
+    assert info.bounds_converged
+    assert np.all(v <= hi) and np.all(v >= -hi)
+    u_box = np.clip(u, -hi, hi)  # the step starts from u_init projected onto the box
+    jac = jacobian_lpv(a3, b2)
+    e = simulate(a, b, x0, u_box) - xd
+    big = np.vstack([jac, np.sqrt(mu) * np.eye(m)])
+    rhs = np.concatenate([-e, np.zeros(m)])
+    ref = lsq_linear(big, rhs, bounds=(-hi - u_box, hi - u_box), method="bvls", tol=1e-15).x
+    scale = hi
+    assert np.max(np.abs((v - u_box) - ref)) <= 1e-7 * scale, (
+        info,
+        np.max(np.abs(v - u_box - ref)),
+    )
+
+
+def test_bounds_option_is_checked_and_reported() -> None:
+    with pytest.raises(ValueError, match='bounds = "hard" is not one of'):
+        rf.TerminalMpc(n=4, horizon=10, bounds="hard")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="mu"):
+        rf.TerminalMpc(n=4, horizon=10, mu=0.0, u_max=1.0, bounds="active_set")
+    mpc = rf.TerminalMpc(n=4, horizon=10, u_max=1.0, bounds="active_set")
+    assert mpc.bounds == "active_set" and mpc.active_set_passes == 64
+    assert 'bounds="active_set"' in repr(mpc)
+    assert rf.TerminalMpc(n=4, horizon=10).bounds == "penalty"

@@ -44,6 +44,31 @@ pub enum BoundTreatment {
     ActiveSet,
 }
 
+impl BoundTreatment {
+    /// Every treatment, in declaration order.
+    pub const ALL: [BoundTreatment; 2] = [BoundTreatment::Penalty, BoundTreatment::ActiveSet];
+
+    /// The name used by serde and [`FromStr`](std::str::FromStr): `"penalty"`, `"active_set"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundTreatment::Penalty => "penalty",
+            BoundTreatment::ActiveSet => "active_set",
+        }
+    }
+}
+
+impl std::str::FromStr for BoundTreatment {
+    type Err = String;
+
+    /// Parses [`BoundTreatment::name`]; the error lists the valid names.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| format!("bounds = {s:?} is not one of \"penalty\", \"active_set\""))
+    }
+}
+
 /// Parameters of [`TerminalMpc`](crate::TerminalMpc).
 ///
 /// | field | rule | meaning |
@@ -82,7 +107,7 @@ pub struct MpcConfig {
 
 impl Default for MpcConfig {
     /// μ = 1e-9, η = 1, no Armijo, one iteration, no bounds, w = 1, penalty
-    /// treatment of bounds, 8 active-set passes.
+    /// treatment of bounds, 64 active-set passes.
     fn default() -> Self {
         Self {
             mu: 1e-9,
@@ -93,7 +118,7 @@ impl Default for MpcConfig {
             u_max: None,
             penalty_weight: 1.0,
             bounds: BoundTreatment::Penalty,
-            active_set_passes: 8,
+            active_set_passes: 64,
         }
     }
 }

@@ -48,6 +48,61 @@
 //! η is fixed, or found by Armijo backtracking on J with a bounded number of
 //! trials ([`ArmijoConfig`]).
 //!
+//! ## Bounds
+//!
+//! [`MpcConfig::bounds`] selects how u_min ≤ u_j ≤ u_max are treated:
+//!
+//! - [`BoundTreatment::Penalty`] (default, the paper): the penalty row
+//!   (40)-(41) above. Soft: a step may leave the box and is pulled back over
+//!   the following iterations (see "Numerical notes").
+//! - [`BoundTreatment::ActiveSet`]: hard bounds. `v` is first projected onto
+//!   the box; each Gauss-Newton iteration then takes the exact minimiser of
+//!   the linearised, regularised problem over the box
+//!
+//! ```text
+//!     min_Δu  P(Δu) = ½|e + J Δu|² + ½μ|Δu|²
+//!     s.t.    l ≤ Δu ≤ h,   l_j = u_min − v_j ≤ 0 ≤ h_j = u_max − v_j,
+//! ```
+//!
+//! (without bounds its minimiser is (30): −Jᵀ(μI + S)⁻¹ e). It is a
+//! bounded-variable least-squares problem, solved by a primal active-set
+//! method (Lawson-Hanson/Stark-Parker BVLS) in which every linear solve is
+//! the N × N system of (29) restricted to the free inputs F, with the held
+//! inputs A (Δu_j at l_j or h_j) moved to the right-hand side:
+//!
+//! ```text
+//!     (μI + S_F) λ = e + J_A Δu_A,   S_F = Σ_{j∈F} c_j c_jᵀ,   z_F = −J_Fᵀ λ
+//! ```
+//!
+//! (z_F minimises P over the free inputs). Start: Δu = 0, inputs with v_j
+//! already on a bound held (the shifted previous plan (32) thus warm-starts
+//! the active set). Each pass solves once, then
+//!
+//! - if z_F leaves the box: Δu_F moves toward z_F as far as the box allows
+//!   (ratio test) and the input that reaches its bound is held
+//!   (S_F −= c cᵀ, a rank-one update);
+//! - else Δu_F = z_F, and the held input whose multiplier has the wrong sign
+//!   the most is released (the gradient of P is μ (Δu_j − w_j), w_j = −c_jᵀ λ:
+//!   an input held at h_j needs w_j ≥ h_j, at l_j w_j ≤ l_j); if none, the
+//!   KKT conditions hold and Δu is the exact optimum (`StepInfo::bounds_converged`).
+//!
+//! Every pass keeps Δu feasible and does not increase P, so a step cut off
+//! by [`MpcConfig::active_set_passes`] is feasible and no worse than Δu = 0
+//! (|e + J Δu| ≤ |e|); the next sample continues from its held inputs. One
+//! pass gives (30) exactly when no bound binds. μ > 0 is required (S_F may be
+//! singular). The line search of (31) then runs on ½|e|² with J Δu;
+//! v + η Δu stays in the box for every η ∈ (0, 1] (convexity) and is clamped
+//! against rounding.
+//!
+//! Cost per iteration with hard bounds, on top of the rows below: the
+//! initial S_F (≤ 2N²M), then per pass one N × N Cholesky (≈ N³/3 + 2N²), the
+//! ratio test or the multiplier check (≈ 2NM) and a rank-one update (2N²);
+//! finally J Δu (2NM). The worst case, fixed at construction, is about
+//! `active_set_passes` · (2NM + N³/3 + 4N²) + 2N²M + 2NM flops. A cold start in
+//! which k inputs end up on a bound needs at least k + 1 passes (one input is
+//! held per pass); a warm-started loop needs few (see
+//! `benches/bounds_regulation.py`).
+//!
 //! ## Use
 //!
 //! ```
@@ -96,6 +151,8 @@
 //! | `traj`, `traj_cand` | 2·N·(M+1) | trajectory of the iterate and of a line-search trial (nonlinear models) |
 //! | `du` | M | Δu of (30) |
 //! | `grad_z` | M | ∂z/∂u, the penalty row |
+//! | `bound_state` | M (bytes) | the active set of the hard-bounds passes |
+//! | `free_value` | M | z_F = −J_Fᵀ λ of a hard-bounds pass |
 //! | `chol` | (N+1)² | μI + S and its Cholesky factor, in place |
 //! | `lambda` | N+1 | r, then λ of (29) |
 //!

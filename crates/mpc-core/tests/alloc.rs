@@ -4,7 +4,7 @@ mod common;
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use common::*;
-use mpc_core::{shift, ArmijoConfig, LtvModel, MpcConfig, TerminalMpc};
+use mpc_core::{shift, ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, TerminalMpc};
 use nalgebra::{Vector2, Vector4};
 
 #[global_allocator]
@@ -12,7 +12,7 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 const STEPS: usize = 10_000;
 
-fn configs() -> [MpcConfig; 3] {
+fn configs() -> [MpcConfig; 4] {
     let base = MpcConfig::default();
     [
         base,
@@ -27,6 +27,14 @@ fn configs() -> [MpcConfig; 3] {
             iterations: 2,
             u_min: Some(-0.5),
             u_max: Some(0.5),
+            ..base
+        },
+        MpcConfig {
+            armijo: Some(ArmijoConfig::default()),
+            iterations: 2,
+            u_min: Some(-0.5),
+            u_max: Some(0.5),
+            bounds: BoundTreatment::ActiveSet,
             ..base
         },
     ]

@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use mpc_core::{shift, ArmijoConfig, LtvModel, MpcConfig, StepInfo, TerminalMpc};
+use mpc_core::{shift, ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, StepInfo, TerminalMpc};
 use nalgebra::{Vector2, Vector4};
 
 fn bits(v: &[f64]) -> Vec<u64> {
@@ -64,6 +64,14 @@ fn two_lpv_runs_are_bit_identical() {
     let first = run_lpv(cfg);
     let second = run_lpv(cfg);
     assert!(first == second, "runs differ");
+    let hard = MpcConfig {
+        bounds: BoundTreatment::ActiveSet,
+        ..cfg
+    };
+    assert!(
+        run_lpv(hard) == run_lpv(hard),
+        "runs with hard bounds differ"
+    );
 }
 
 #[test]
@@ -104,6 +112,14 @@ fn simd_and_portable_paths_are_bit_identical() {
             iterations: 3,
             u_min: Some(-0.2),
             u_max: Some(0.2),
+            ..MpcConfig::default()
+        },
+        MpcConfig {
+            armijo: Some(ArmijoConfig::default()),
+            iterations: 3,
+            u_min: Some(-0.2),
+            u_max: Some(0.2),
+            bounds: BoundTreatment::ActiveSet,
             ..MpcConfig::default()
         },
     ];

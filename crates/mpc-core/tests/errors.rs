@@ -4,7 +4,9 @@
 mod common;
 
 use common::*;
-use mpc_core::{ArmijoConfig, LtvModel, MpcConfig, MpcError, PredictionModel, TerminalMpc};
+use mpc_core::{
+    ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, MpcError, PredictionModel, TerminalMpc,
+};
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 
 fn invalid_field(cfg: MpcConfig) -> &'static str {
@@ -78,6 +80,29 @@ fn every_config_rule_is_checked() {
             "penalty_weight"
         );
     }
+    assert_eq!(
+        invalid_field(MpcConfig {
+            active_set_passes: 0,
+            ..ok
+        }),
+        "active_set_passes"
+    );
+    // Hard bounds need μ > 0 (S_F may be singular); without bounds μ = 0 stays valid.
+    let hard = MpcConfig {
+        u_max: Some(1.0),
+        bounds: BoundTreatment::ActiveSet,
+        ..ok
+    };
+    assert_eq!(invalid_field(MpcConfig { mu: 0.0, ..hard }), "mu");
+    assert!(TerminalMpc::<4>::new(
+        10,
+        MpcConfig {
+            mu: 0.0,
+            bounds: BoundTreatment::ActiveSet,
+            ..ok
+        }
+    )
+    .is_ok());
     for (lo, hi) in [(1.0, 1.0), (2.0, -2.0)] {
         let e = TerminalMpc::<4>::new(
             10,
@@ -315,4 +340,19 @@ fn stage_index_out_of_range() {
     assert!(model.stage(5).is_none());
     assert_eq!(model.stages(), 5);
     assert_eq!(PredictionModel::stages(&model), 5);
+}
+
+#[test]
+fn bound_treatment_names_parse_and_match_serde() {
+    for b in BoundTreatment::ALL {
+        assert_eq!(b.name().parse::<BoundTreatment>(), Ok(b));
+        let json = format!("\"{}\"", b.name());
+        assert_eq!(serde_json::to_string(&b).unwrap(), json);
+        assert_eq!(serde_json::from_str::<BoundTreatment>(&json).unwrap(), b);
+    }
+    let err = "hard".parse::<BoundTreatment>().unwrap_err();
+    assert!(
+        err.contains("\"hard\"") && err.contains("active_set"),
+        "{err}"
+    );
 }

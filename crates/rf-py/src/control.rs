@@ -23,11 +23,7 @@ use rf_model::CageInertia;
 pub fn control_err(e: ControlError) -> PyErr {
     match e {
         ControlError::Model(m) => crate::errors::model_err(m),
-        ControlError::Mpc(m @ mpc_core::MpcError::NotPositiveDefinite { .. })
-        | ControlError::Mpc(m @ mpc_core::MpcError::NonFinite { .. }) => {
-            SolverError::new_err(m.to_string())
-        }
-        ControlError::Mpc(m) => value_error(m.to_string()),
+        ControlError::Mpc(m) => crate::errors::mpc_err(m),
         ControlError::Trajectory(t) => value_error(t.to_string()),
         other @ (ControlError::NonFiniteMeasurement { .. }
         | ControlError::MeasuredKappaOutOfRange { .. }) => SolverError::new_err(other.to_string()),
@@ -145,6 +141,7 @@ pub fn controller_config(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
             u_min: f.get("u_min")?,
             u_max: f.get("u_max")?,
             penalty_weight: f.get("penalty_weight")?.unwrap_or(def.mpc.penalty_weight),
+            ..def.mpc
         },
         mpc_enabled: f.get("mpc")?.unwrap_or(true),
         scheduling: f.choice(

@@ -3,6 +3,10 @@
 //! - `ParameterError(ValueError)`: invalid physical parameters or files.
 //! - `SolverError(RuntimeError)`: a numerical failure at run time (e.g. a
 //!   singular Cholesky factor in an MPC step).
+//! - `MpcError` (one mapping, [`mpc_err`], for `TerminalMpc.step` and
+//!   `rf.simulate`): a failed factorisation or a non-finite computed value
+//!   is a `SolverError`; invalid settings, lengths or stage indices a
+//!   `ValueError`.
 //! - Other bad input (κ outside [0, 1], wrong shapes, non-finite arrays) is a
 //!   plain `ValueError`.
 
@@ -58,6 +62,21 @@ pub fn traj_err(e: rf_traj::TrajError) -> PyErr {
     match e {
         E::InvalidLimit { .. } | E::InvalidBeamLength(_) => ParameterError::new_err(msg),
         E::Io(_) => pyo3::exceptions::PyOSError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}
+
+/// Maps an MPC error, for every caller (`TerminalMpc` and the closed loop):
+/// `NotPositiveDefinite` (μI + S singular) and `NonFinite` become
+/// `SolverError` — the binding checks every argument finite before the
+/// core sees it, so a non-finite value there is computed (a model that
+/// overflows or returns NaN), a failure at run time; invalid settings,
+/// bounds, lengths and stage indices become `ValueError`.
+pub fn mpc_err(e: mpc_core::MpcError) -> PyErr {
+    use mpc_core::MpcError as E;
+    let msg = e.to_string();
+    match e {
+        E::NotPositiveDefinite { .. } | E::NonFinite { .. } => SolverError::new_err(msg),
         _ => PyValueError::new_err(msg),
     }
 }

@@ -5,25 +5,18 @@
 //! generic in Rust) over the compiled sizes [`SIZES`]. The step itself runs
 //! with the GIL released.
 
-use mpc_core::{ArmijoConfig, LtvModel, MpcConfig, MpcError, StepInfo};
+use mpc_core::{ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, MpcError, StepInfo};
 use nalgebra::{SMatrix, SVector};
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::convert::dims_str;
-use crate::errors::{value_error, SolverError};
+use crate::errors::{mpc_err as to_py, value_error};
 
 /// The state dimensions n compiled into the extension.
 const SIZES: &str = "2, 4, 6, 8";
 
 type Arr<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
-
-fn to_py(e: MpcError) -> PyErr {
-    match e {
-        MpcError::NotPositiveDefinite { .. } => SolverError::new_err(e.to_string()),
-        _ => value_error(e.to_string()),
-    }
-}
 
 /// The data of `a` in row-major (C) order, checked finite; `what` names the
 /// argument in errors.
@@ -219,6 +212,15 @@ pub struct PyMpcInfo {
     /// Some iteration found no Armijo-acceptable step.
     #[pyo3(get)]
     line_search_failed: bool,
+    /// Active-set passes of the last iteration (0 unless bounds="active_set").
+    #[pyo3(get)]
+    bound_passes: u32,
+    /// Inputs held at a bound by the last direction (active set only).
+    #[pyo3(get)]
+    active_bounds: u32,
+    /// False if some iteration's active set did not settle within the pass budget.
+    #[pyo3(get)]
+    bounds_converged: bool,
 }
 
 impl From<StepInfo> for PyMpcInfo {
@@ -235,7 +237,18 @@ impl From<StepInfo> for PyMpcInfo {
             delta_u_norm: i.delta_u_norm,
             penalty_active: i.penalty_active,
             line_search_failed: i.line_search_failed,
+            bound_passes: i.bound_passes,
+            active_bounds: i.active_bounds,
+            bounds_converged: i.bounds_converged,
         }
+    }
+}
+
+fn py_bool(b: bool) -> &'static str {
+    if b {
+        "True"
+    } else {
+        "False"
     }
 }
 
@@ -245,7 +258,8 @@ impl PyMpcInfo {
         format!(
             "MpcInfo(cost_before={:e}, cost_after={:e}, eta={}, trials={}, iterations={}, \
              residual_norm={:e}, terminal_error_norm={:e}, penalty={:e}, delta_u_norm={:e}, \
-             penalty_active={}, line_search_failed={})",
+             penalty_active={}, line_search_failed={}, bound_passes={}, active_bounds={}, \
+             bounds_converged={})",
             self.cost_before,
             self.cost_after,
             self.eta,
@@ -255,12 +269,11 @@ impl PyMpcInfo {
             self.terminal_error_norm,
             self.penalty,
             self.delta_u_norm,
-            if self.penalty_active { "True" } else { "False" },
-            if self.line_search_failed {
-                "True"
-            } else {
-                "False"
-            },
+            py_bool(self.penalty_active),
+            py_bool(self.line_search_failed),
+            self.bound_passes,
+            self.active_bounds,
+            py_bool(self.bounds_converged),
         )
     }
 }
@@ -278,7 +291,8 @@ pub struct PyTerminalMpc {
 impl PyTerminalMpc {
     #[new]
     #[pyo3(signature = (n, horizon, mu=1e-9, eta=1.0, armijo=false, iterations=1, u_min=None,
-        u_max=None, penalty_weight=1.0, armijo_max_trials=10, armijo_c1=1e-4, armijo_rho=0.5))]
+        u_max=None, penalty_weight=1.0, armijo_max_trials=10, armijo_c1=1e-4, armijo_rho=0.5,
+        bounds="penalty", active_set_passes=64))]
     fn new(
         n: usize,
         horizon: usize,
@@ -292,7 +306,10 @@ impl PyTerminalMpc {
         armijo_max_trials: u32,
         armijo_c1: f64,
         armijo_rho: f64,
+        bounds: &str,
+        active_set_passes: u32,
     ) -> PyResult<Self> {
+        let bounds: BoundTreatment = bounds.parse().map_err(value_error)?;
         let config = MpcConfig {
             mu,
             eta,
@@ -305,6 +322,8 @@ impl PyTerminalMpc {
             u_min,
             u_max,
             penalty_weight,
+            bounds,
+            active_set_passes,
         };
         let core = match n {
             2 => Core::N2(Box::new(Inner::new(horizon, config).map_err(to_py)?)),
@@ -408,24 +427,33 @@ impl PyTerminalMpc {
         self.config.penalty_weight
     }
 
+    /// Treatment of the bounds: "penalty" or "active_set".
+    #[getter]
+    fn bounds(&self) -> &'static str {
+        self.config.bounds.name()
+    }
+
+    #[getter]
+    fn active_set_passes(&self) -> u32 {
+        self.config.active_set_passes
+    }
+
     fn __repr__(&self) -> String {
         let opt = |x: Option<f64>| x.map_or("None".to_string(), |v| v.to_string());
         format!(
             "TerminalMpc(n={}, horizon={}, mu={}, eta={}, armijo={}, iterations={}, u_min={}, \
-             u_max={}, penalty_weight={})",
+             u_max={}, penalty_weight={}, bounds=\"{}\", active_set_passes={})",
             self.n,
             self.horizon,
             self.config.mu,
             self.config.eta,
-            if self.config.armijo.is_some() {
-                "True"
-            } else {
-                "False"
-            },
+            py_bool(self.config.armijo.is_some()),
             self.config.iterations,
             opt(self.config.u_min),
             opt(self.config.u_max),
-            self.config.penalty_weight
+            self.config.penalty_weight,
+            self.config.bounds.name(),
+            self.config.active_set_passes
         )
     }
 }

@@ -1,6 +1,8 @@
 //! Hard input bounds: the box-constrained Gauss-Newton direction by
 //! active-set passes in the N × N system (crate docs, "Bounds").
 
+#![allow(clippy::needless_range_loop)] // fixed-size index loops over N, as in the kernels
+
 use nalgebra::SVector;
 
 use super::direction::non_finite_du;
@@ -8,10 +10,10 @@ use super::{Direction, StepInfo, TerminalMpc};
 use crate::kernels::{add_outer, axpy, col, dot};
 use crate::MpcError;
 
-/// Where an input stands in the active set of a pass.
+/// Where an input stands in the active set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Side {
-    /// Strictly inside its box: Δu_j = −c_jᵀ λ.
+    /// Free: Δu_j moves toward −c_jᵀ λ.
     Free,
     /// Held at u_min: Δu_j = u_min − v_j.
     Lower,
@@ -38,15 +40,10 @@ impl<const N: usize> TerminalMpc<N> {
         }
     }
 
-    /// The minimiser Δu of ½|e + J Δu|² + ½μ|Δu|² subject to
+    /// The minimiser Δu of P(Δu) = ½|e + J Δu|² + ½μ|Δu|² subject to
     /// u_min ≤ v + Δu ≤ u_max into `self.du`, by at most
-    /// `active_set_passes` passes; `v` must lie in the box.
-    ///
-    /// Pass k solves (μI + S_F) λ = e + J_A Δu_A for the active set of pass
-    /// k − 1 (pass 1: every input free), then classifies every input by its
-    /// unconstrained value w_j = −c_jᵀ λ. An unchanged classification
-    /// satisfies the KKT conditions: the optimum. Otherwise (budget spent)
-    /// Δu = clamp(w) of the last pass: feasible, not optimal.
+    /// `active_set_passes` primal active-set passes (bounded-variable least
+    /// squares, crate docs "Bounds"); `v` must lie in the box.
     #[inline(always)]
     pub(super) fn box_direction(
         &mut self,
@@ -55,37 +52,79 @@ impl<const N: usize> TerminalMpc<N> {
         info: &mut StepInfo,
     ) -> Result<Direction<N>, MpcError> {
         let (lo, hi) = self.box_bounds();
-        let mut s_free = self.s_ee;
-        let mut rhs = *col(e);
-        self.bound_state.fill(Side::Free);
+        let tol = self.release_tolerance();
+        let e = col(e);
+        // Start at Δu = 0; inputs on a bound are held there.
+        let mut s_free = [[0.0; N]; N];
+        let mut j_active = [0.0; N];
+        for ((c, side), (du, &vj)) in self
+            .jac
+            .iter()
+            .zip(self.bound_state.iter_mut())
+            .zip(self.du.iter_mut().zip(v.iter()))
+        {
+            *du = 0.0;
+            *side = if vj >= hi {
+                Side::Upper
+            } else if vj <= lo {
+                Side::Lower
+            } else {
+                add_outer(&mut s_free, c);
+                Side::Free
+            };
+        }
         let mut passes = 0;
         let mut converged = false;
-        let mut jdu;
-        loop {
+        while passes < self.config.active_set_passes {
+            // The optimum over the free inputs: (μI + S_F) λ = e + J_A Δu_A,
+            // Δu_F = −J_Fᵀ λ.
+            let mut rhs = *e;
+            for (r, a) in rhs.iter_mut().zip(j_active.iter()) {
+                *r += a;
+            }
             self.load_block(&s_free, &rhs, N);
             self.solve_system(N)?;
             passes += 1;
             let mut lam = [0.0; N];
             lam.copy_from_slice(&self.lambda[..N]);
-            let pass = self.classify(&lam, v, lo, hi);
-            jdu = pass.jdu;
-            if !pass.changed {
-                converged = true;
-                break;
-            }
-            if passes == self.config.active_set_passes {
-                break;
-            }
-            s_free = pass.s_free;
-            rhs = *col(e);
-            for (r, a) in rhs.iter_mut().zip(pass.j_active.iter()) {
-                *r += a;
+            match self.ratio_test(&lam, v, lo, hi) {
+                Some((j, alpha)) => {
+                    // Move toward it as far as the box allows and hold the
+                    // input that reaches its bound.
+                    self.move_free(alpha, lo, hi, v);
+                    let (side, bound) = if self.free_value[j] > hi - v[j] {
+                        (Side::Upper, hi - v[j])
+                    } else {
+                        (Side::Lower, lo - v[j])
+                    };
+                    self.du[j] = bound;
+                    self.bound_state[j] = side;
+                    let c = self.jac[j];
+                    outer_update(&mut s_free, &c, -1.0);
+                    axpy(&mut j_active, &c, bound);
+                }
+                None => {
+                    // Feasible: take it; release the held input whose
+                    // multiplier has the wrong sign the most, if any.
+                    self.move_free(1.0, lo, hi, v);
+                    let Some(j) = self.most_violated(&lam, v, lo, hi, tol) else {
+                        converged = true;
+                        break;
+                    };
+                    self.bound_state[j] = Side::Free;
+                    let c = self.jac[j];
+                    outer_update(&mut s_free, &c, 1.0);
+                    axpy(&mut j_active, &c, -self.du[j]);
+                }
             }
         }
 
+        // J Δu and |Δu| of the result.
+        let mut jdu = [0.0; N];
         let mut du_sq = 0.0;
         let mut finite = true;
-        for &d in &self.du {
+        for (c, &d) in self.jac.iter().zip(self.du.iter()) {
+            axpy(&mut jdu, c, d);
             du_sq += d * d;
             finite &= d.is_finite();
         }
@@ -102,74 +141,122 @@ impl<const N: usize> TerminalMpc<N> {
             .filter(|&&s| s != Side::Free)
             .count() as u32;
         let mut sl_e = [0.0; N];
-        for (s, j) in sl_e.iter_mut().zip(jdu.iter()) {
-            *s = -j;
+        let mut slope = 0.0;
+        for r in 0..N {
+            sl_e[r] = -jdu[r];
+            slope += e[r] * jdu[r];
         }
-        Ok(Direction {
-            sl_e,
-            slope: -dot(e, &sl_e),
-        })
+        Ok(Direction { sl_e, slope })
     }
 
-    /// One classification: Δu = clamp(−Jᵀ λ) into `du`, the sides into
-    /// `bound_state`, and the next pass's S_F and J_A Δu_A.
+    /// Multiplier-sign tolerance on w − bound: 1e-12 · (1 + |u_min| + |u_max|)
+    /// over the bounds that are set.
     #[inline(always)]
-    fn classify(&mut self, lam: &[f64; N], v: &[f64], lo: f64, hi: f64) -> Pass<N> {
-        let mut pass = Pass {
-            s_free: [[0.0; N]; N],
-            j_active: [0.0; N],
-            jdu: [0.0; N],
-            changed: false,
-        };
-        let mut j_free = [0.0; N];
-        for ((c, side), (du, &vj)) in self
+    fn release_tolerance(&self) -> f64 {
+        1e-12
+            * (1.0
+                + self.config.u_min.map_or(0.0, f64::abs)
+                + self.config.u_max.map_or(0.0, f64::abs))
+    }
+
+    /// z_j = −c_jᵀ λ for the free inputs into `free_value`, and the first
+    /// free input (smallest step α ∈ [0, 1), lowest index on ties) that the
+    /// segment Δu → z leaves the box at, or `None` if z is feasible.
+    #[inline(always)]
+    fn ratio_test(&mut self, lam: &[f64; N], v: &[f64], lo: f64, hi: f64) -> Option<(usize, f64)> {
+        let mut alpha = 1.0;
+        let mut hit = None;
+        for (j, ((c, &side), (z, (&x, &vj)))) in self
             .jac
             .iter()
-            .zip(self.bound_state.iter_mut())
-            .zip(self.du.iter_mut().zip(v.iter()))
+            .zip(self.bound_state.iter())
+            .zip(self.free_value.iter_mut().zip(self.du.iter().zip(v.iter())))
+            .enumerate()
         {
+            if side != Side::Free {
+                continue;
+            }
             let w = -dot(c, lam);
+            *z = w;
             let (l, h) = (lo - vj, hi - vj);
-            let new = if w >= h {
-                Side::Upper
-            } else if w <= l {
-                Side::Lower
+            let a = if w > h {
+                (h - x) / (w - x)
+            } else if w < l {
+                (l - x) / (w - x)
             } else {
-                Side::Free
+                continue;
             };
-            pass.changed |= new != *side;
-            *side = new;
-            match new {
-                Side::Free => {
-                    *du = w;
-                    add_outer(&mut pass.s_free, c);
-                    axpy(&mut j_free, c, w);
-                }
-                Side::Upper => {
-                    *du = h;
-                    axpy(&mut pass.j_active, c, h);
-                }
-                Side::Lower => {
-                    *du = l;
-                    axpy(&mut pass.j_active, c, l);
-                }
+            if a < alpha {
+                alpha = a;
+                hit = Some(j);
             }
         }
-        for ((j, f), a) in pass.jdu.iter_mut().zip(j_free).zip(pass.j_active) {
-            *j = f + a;
+        hit.map(|j| (j, alpha.max(0.0)))
+    }
+
+    /// Δu_F ← Δu_F + α (z_F − Δu_F), kept in the box against rounding.
+    #[inline(always)]
+    fn move_free(&mut self, alpha: f64, lo: f64, hi: f64, v: &[f64]) {
+        for ((&side, &z), (x, &vj)) in self
+            .bound_state
+            .iter()
+            .zip(self.free_value.iter())
+            .zip(self.du.iter_mut().zip(v.iter()))
+        {
+            if side == Side::Free {
+                let moved = if alpha == 1.0 {
+                    z
+                } else {
+                    *x + alpha * (z - *x)
+                };
+                *x = moved.max(lo - vj).min(hi - vj);
+            }
         }
-        pass
+    }
+
+    /// The held input whose KKT condition fails the most (by more than
+    /// `tol`): at u_max it needs w_j = −c_jᵀ λ ≥ Δu_j, at u_min w_j ≤ Δu_j
+    /// (the gradient of P is μ (Δu_j − w_j)).
+    #[inline(always)]
+    fn most_violated(
+        &self,
+        lam: &[f64; N],
+        v: &[f64],
+        lo: f64,
+        hi: f64,
+        tol: f64,
+    ) -> Option<usize> {
+        let mut worst = tol;
+        let mut pick = None;
+        for (j, ((c, &side), &vj)) in self
+            .jac
+            .iter()
+            .zip(self.bound_state.iter())
+            .zip(v.iter())
+            .enumerate()
+        {
+            let viol = match side {
+                Side::Free => continue,
+                Side::Upper => (hi - vj) + dot(c, lam),
+                Side::Lower => -dot(c, lam) - (lo - vj),
+            };
+            if viol > worst {
+                worst = viol;
+                pick = Some(j);
+            }
+        }
+        pick
     }
 }
 
-/// The result of one classification.
-struct Pass<const N: usize> {
-    /// S_F = Σ_{j free} c_j c_jᵀ.
-    s_free: [[f64; N]; N],
-    /// J_A Δu_A = Σ_{j at a bound} c_j Δu_j.
-    j_active: [f64; N],
-    /// J Δu.
-    jdu: [f64; N],
-    /// Some input changed its side.
-    changed: bool,
+/// `S += sign · c cᵀ` (sign = ±1: hold or release an input).
+#[inline(always)]
+fn outer_update<const N: usize>(s: &mut [[f64; N]; N], c: &SVector<f64, N>, sign: f64) {
+    let c = col(c);
+    for j in 0..N {
+        let cj = sign * c[j];
+        for r in 0..N {
+            s[j][r] += c[r] * cj;
+        }
+    }
 }

@@ -46,6 +46,8 @@ pub struct TerminalMpc<const N: usize> {
     /// Active set of the box-constrained direction: free, at the lower or
     /// at the upper bound, M.
     bound_state: Vec<active_set::Side>,
+    /// −J_Fᵀ λ of the free inputs in an active-set pass, M.
+    free_value: Vec<f64>,
     /// Row-major (N+1)² workspace: μI + S, then its Cholesky factor.
     chol: Vec<f64>,
     /// Right-hand side r = [e; z], then λ of (29), N + 1.
@@ -202,6 +204,7 @@ impl<const N: usize> TerminalMpc<N> {
             grad_z: vec![0.0; horizon],
             du: vec![0.0; horizon],
             bound_state: vec![active_set::Side::Free; horizon],
+            free_value: vec![0.0; horizon],
             chol: vec![0.0; (N + 1) * (N + 1)],
             lambda: vec![0.0; N + 1],
             s_ee: [[0.0; N]; N],
