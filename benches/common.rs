@@ -14,7 +14,7 @@ pub mod mpc {
 
     use std::time::{Duration, Instant};
 
-    use mpc_core::{ArmijoConfig, LtvModel, MpcConfig, StepInfo, TerminalMpc};
+    use mpc_core::{ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, StepInfo, TerminalMpc};
     use nalgebra::{Matrix4, Vector4};
 
     /// Sampling time of the fixtures \[s\].
@@ -38,13 +38,28 @@ pub mod mpc {
         pub penalty: bool,
         /// Armijo backtracking on.
         pub armijo: bool,
+        /// The same bounds as `penalty`, as hard bounds (`BoundTreatment::ActiveSet`).
+        pub hard: bool,
     }
 
     impl Case {
-        /// `lti_plain`, `lpv_penalty_armijo`, ...
+        /// The LTI case with hard bounds (active set) at horizon `m`.
+        pub fn active_set(m: usize) -> Case {
+            Case {
+                m,
+                lpv: false,
+                penalty: false,
+                armijo: false,
+                hard: true,
+            }
+        }
+
+        /// `lti_plain`, `lpv_penalty_armijo`, `lti_active_set`, ...
         pub fn name(&self) -> String {
             let mut s = String::from(if self.lpv { "lpv" } else { "lti" });
-            if !self.penalty && !self.armijo {
+            if self.hard {
+                s.push_str("_active_set");
+            } else if !self.penalty && !self.armijo {
                 s.push_str("_plain");
             }
             if self.penalty {
@@ -69,6 +84,7 @@ pub mod mpc {
                             lpv,
                             penalty,
                             armijo,
+                            hard: false,
                         });
                     }
                 }
@@ -85,7 +101,23 @@ pub mod mpc {
     /// v += ηΔu 2; LTI: c ← A c and d ← A d 2(2n² − n); LTV: P b_i 2n² − n
     /// and P ← P A_i 2n³ − n². (No separate forward pass for linear models:
     /// φ_M = A^M x_0 + J u or P x_0 + J u.)
+    ///
+    /// With hard bounds (`case.hard`) `trials` is the number of active-set
+    /// passes and the count is the estimate of the crate docs ("Bounds"):
+    /// the initial S_F 2n²M, per pass 2nM + n³/3 + 4n², J Δu 2nM.
     pub fn flops(case: Case, trials: u32, violations: usize) -> u64 {
+        if case.hard {
+            let (n, m) = (4u64, case.m as u64);
+            let plain = Case {
+                hard: false,
+                ..case
+            };
+            let passes = u64::from(trials);
+            return flops(plain, 0, 0)
+                + 2 * n * n * m
+                + passes * (2 * n * m + n * n * n / 3 + 4 * n * n)
+                + 2 * n * m;
+        }
         let n = 4u64;
         let m = case.m as u64;
         let d = if case.penalty { n + 1 } else { n };
@@ -172,7 +204,7 @@ pub mod mpc {
             let mut cfg = MpcConfig::default();
             let mut u_init = vec![0.0; m];
             let mut violations = 0;
-            if case.penalty {
+            if case.penalty || case.hard {
                 cfg.u_min = Some(-bound);
                 cfg.u_max = Some(bound);
                 cfg.penalty_weight = 10.0;
@@ -181,6 +213,9 @@ pub mod mpc {
             }
             if case.armijo {
                 cfg.armijo = Some(ArmijoConfig::default());
+            }
+            if case.hard {
+                cfg.bounds = BoundTreatment::ActiveSet;
             }
             Self {
                 case,

@@ -1,5 +1,6 @@
 //! Per-step latency of the terminal-error MPC (mpc-core), n = 4,
-//! M ∈ {25, 50, 100, 200}, LTI / LPV, with and without penalty and Armijo.
+//! M ∈ {25, 50, 100, 200}, LTI / LPV, with and without penalty and Armijo,
+//! and LTI with hard bounds (active set) at M ∈ {25, 100}.
 //!
 //! Only the step is timed: the model update (one `set_all` for LTI, M
 //! `set_stage` for LPV, new matrices every step) runs between the timed calls.
@@ -15,7 +16,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rf_benches::mpc::{flops, timer_overhead, Case, Fixture};
 
-/// (case, flops, trials, per-iteration sample means in seconds).
+/// (case, flops, trials (active-set passes with hard bounds), per-iteration sample means in seconds).
 type Row = (String, u64, u32, Vec<f64>);
 
 thread_local! {
@@ -28,10 +29,18 @@ fn bench(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_millis(1200))
         .sample_size(50);
-    for case in Case::all(&[25, 50, 100, 200]) {
+    let cases = Case::all(&[25, 50, 100, 200])
+        .into_iter()
+        .chain([Case::active_set(25), Case::active_set(100)]);
+    for case in cases {
         let mut fx = Fixture::new(case);
         let info = fx.step();
-        let f = flops(case, info.trials, fx.violations);
+        let trials = if case.hard {
+            info.bound_passes
+        } else {
+            info.trials
+        };
+        let f = flops(case, trials, fx.violations);
         let id = BenchmarkId::new(case.name(), format!("M{}_{}flop", case.m, f));
         let mut samples = vec![];
         group.bench_function(id, |bch| {
@@ -45,12 +54,8 @@ fn bench(c: &mut Criterion) {
             })
         });
         SUMMARY.with(|s| {
-            s.borrow_mut().push((
-                format!("{}/M{}", case.name(), case.m),
-                f,
-                info.trials,
-                samples,
-            ))
+            s.borrow_mut()
+                .push((format!("{}/M{}", case.name(), case.m), f, trials, samples))
         });
     }
     group.finish();

@@ -43,8 +43,9 @@ impl<const N: usize> TerminalMpc<N> {
     /// The minimiser Δu of P(Δu) = ½|e + J Δu|² + ½μ|Δu|² subject to
     /// u_min ≤ v + Δu ≤ u_max into `self.du`, by at most
     /// `active_set_passes` primal active-set passes (bounded-variable least
-    /// squares, crate docs "Bounds"); `v` must lie in the box.
-    #[inline(always)]
+    /// squares, crate docs "Bounds"); `v` must lie in the box. Out of line
+    /// (see `run_portable`).
+    #[inline(never)]
     pub(super) fn box_direction(
         &mut self,
         e: &SVector<f64, N>,

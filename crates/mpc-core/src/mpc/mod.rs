@@ -346,8 +346,11 @@ impl<const N: usize> TerminalMpc<N> {
         self.run_portable(model, x0, x_d, v)
     }
 
-    /// The step as a loop of named sub-steps (every one `inline(always)`, so
-    /// that the AVX2 copy compiles all of them for AVX2).
+    /// The step as a loop of named sub-steps (each `inline(always)`, so that
+    /// the AVX2 copy compiles them for AVX2 — except the hard-bounds
+    /// direction, kept out of line so that the other paths compile as
+    /// compactly as a single body did; without FMA its result is the same
+    /// bits either way).
     #[inline(always)]
     fn run_portable<P: PredictionModel<N> + ?Sized>(
         &mut self,
