@@ -212,3 +212,42 @@ fn closed_loop_with_binding_bounds_keeps_the_invariants_and_settles() {
         );
     }
 }
+
+/// A nonlinear model (pendulum swing-up towards θ = 2 rad with a torque
+/// bound far below what one horizon needs): every iterate stays in the box,
+/// Armijo never lets the cost rise, and the first iteration's direction is
+/// the box-QP optimum of the model linearised along the predicted
+/// trajectory (same reference as above, J from the step itself).
+#[test]
+fn nonlinear_model_keeps_bounds_and_descends() {
+    let m = 40;
+    let pend = Pendulum::new(m);
+    let x_d = nalgebra::Vector2::new(2.0, 0.0);
+    let (lo, hi) = (-1.5, 1.5);
+    for iterations in [1, 4] {
+        let cfg = MpcConfig {
+            mu: 1e-4,
+            iterations,
+            armijo: Some(ArmijoConfig::default()),
+            active_set_passes: 200,
+            ..hard(lo, hi, 1e-4)
+        };
+        let mut mpc = TerminalMpc::<2>::new(m, cfg).unwrap();
+        let u0 = vec![0.5; m];
+        let mut v = vec![0.0; m];
+        let info = mpc
+            .step(&pend, &nalgebra::Vector2::zeros(), &u0, &x_d, &mut v)
+            .unwrap();
+        assert!(v.iter().all(|&x| (lo..=hi).contains(&x)));
+        assert!(info.cost_after < info.cost_before, "{info:?}");
+        assert!(info.bounds_converged && info.active_bounds > 0, "{info:?}");
+        if iterations == 1 {
+            // The direction before the step width: Δu of the last iteration.
+            let x0 = nalgebra::Vector2::zeros();
+            let e = mpc_core::predict_terminal(&pend, &x0, &u0).unwrap() - x_d;
+            let du_ref = reference(mpc.jacobian(), &e, &u0, lo, hi, 1e-4, 1e-13);
+            let err = rel_err(mpc.delta_u(), &du_ref);
+            assert!(err < 1e-7, "{err:e}");
+        }
+    }
+}
