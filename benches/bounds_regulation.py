@@ -10,6 +10,8 @@ Rows:
 - ``penalty``: our step with the penalty (40)-(41) (w = 1, one Gauss-Newton iteration);
 - ``penalty + Armijo``: the same with Armijo backtracking;
 - ``active_set``: our step with hard bounds (``bounds="active_set"``);
+- ``active_set, weighted e`` / ``penalty + Armijo, w. e``: the same steps with the terminal
+  error weighted by a state scaling of the prediction model (velocities times M t_s);
 - ``OSQP, same problem``: OSQP on the same linearised terminal-error problem as the
   active-set step, min 1/2 |e + J du|^2 + mu/2 |du|^2 over the box (a reference);
 - ``OSQP, tracking QP``: the condensed QP-MPC of the comparison (stage cost Q, r of
@@ -88,6 +90,20 @@ class Ours:
             return float(v[0]), {"converged": 0.0, "error": 1.0}
         self.u = rf.TerminalMpc.shift(v, 0.0)
         return float(v[0]), {"converged": float(info.bounds_converged), "error": 0.0}
+
+
+class OursWeighted(Ours):
+    """``Ours`` with the terminal error weighted: the prediction model in the scaled state
+    D x, D = diag(1, 1, tau, tau), tau = M t_s, so that |e|^2 weighs a velocity error as
+    the distance it covers in one horizon (a fixed choice, not tuned on these segments)."""
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, **kw: object) -> None:
+        tau = M * TS
+        self.d = np.array([1.0, 1.0, tau, tau])
+        super().__init__(np.diag(self.d) @ a @ np.diag(1.0 / self.d), self.d * b, **kw)  # type: ignore[arg-type]
+
+    def __call__(self, x: np.ndarray) -> tuple[float, dict[str, float]]:
+        return super().__call__(self.d * x)
 
 
 class OsqpSame:
@@ -182,7 +198,7 @@ class OsqpTracking:
 
 def run(
     name: str,
-    law: Ours | OsqpSame | OsqpTracking,
+    law: Ours | OursWeighted | OsqpSame | OsqpTracking,
     a: np.ndarray,
     b: np.ndarray,
     c: np.ndarray,
@@ -236,13 +252,15 @@ def main() -> None:
     steps = int(round(args.seconds / TS))
     for lo, hi in RANGES:
         starts = offsets(args.segments, lo, hi)
-        laws: list[tuple[str, Ours | OsqpSame | OsqpTracking]] = [
+        laws: list[tuple[str, Ours | OursWeighted | OsqpSame | OsqpTracking]] = [
             ("penalty", Ours(a, b)),
             ("penalty, mu 1e-6", Ours(a, b, mu=1e-6)),
             ("penalty + Armijo", Ours(a, b, mu=1e-6, armijo=True)),
             ("active_set", Ours(a, b, bounds="active_set")),
             ("active_set, 8 passes", Ours(a, b, bounds="active_set", active_set_passes=8)),
             ("active_set, mu 1e-6", Ours(a, b, mu=1e-6, bounds="active_set")),
+            ("active_set, weighted e", OursWeighted(a, b, bounds="active_set")),
+            ("penalty + Armijo, w. e", OursWeighted(a, b, mu=1e-6, armijo=True)),
             ("OSQP, same problem", OsqpSame(a, b)),
             ("OSQP, tracking QP", OsqpTracking(p, a, b)),
         ]
