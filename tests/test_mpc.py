@@ -415,3 +415,65 @@ def test_bounds_option_is_checked_and_reported() -> None:
     assert mpc.bounds == "active_set" and mpc.active_set_passes == 64
     assert 'bounds="active_set"' in repr(mpc)
     assert rf.TerminalMpc(n=4, horizon=10).bounds == "penalty"
+
+
+def _bounds_benchmark():  # type: ignore[no-untyped-def]
+    """benches/bounds_regulation.py as a module (benches/ is not a package)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benches" / "bounds_regulation.py"
+    spec = importlib.util.spec_from_file_location("bounds_regulation", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_hard_bounds_regulation_solves_each_step_and_settles() -> None:
+    """The peer benchmark's loop (benches/bounds_regulation.py): along a regulation in
+    which the bounds bind, every active-set step attains the optimum of its box problem
+    (scipy's BVLS on the same J, e, mu; compared by objective, the problem being
+    ill-conditioned at mu = 1e-9), and the weighted active-set step settles from an
+    offset out of reach of one horizon without leaving the box."""
+    from scipy.optimize import lsq_linear
+
+    br = _bounds_benchmark()
+    p = rf.Params.lab_rig()
+    a, b = br.discrete_model(p, br.KAPPA, br.TS, "euler")
+    b = np.asarray(b, dtype=float).reshape(-1)
+    c = np.asarray(rf.model.state_space(p, br.KAPPA)[2], dtype=float).reshape(-1)
+    m, mu = br.M, br.MU
+    jac = jacobian_lpv(np.broadcast_to(a, (m, 4, 4)), np.broadcast_to(b, (m, 4)))
+    a_m = np.linalg.matrix_power(a, m)
+    big = np.vstack([jac, np.sqrt(mu) * np.eye(m)])
+    ours = br.Ours(a, b, bounds="active_set")
+    x = np.array([0.07, 0.0, 0.0, 0.0])
+    held = 0
+    for _ in range(120):
+        u0 = ours.u.copy()
+        v, info = ours.mpc.step(x, a, b, u0, np.zeros(4))
+        ours.u = rf.TerminalMpc.shift(v, 0.0)
+        e = a_m @ x + jac @ u0
+        ref = lsq_linear(
+            big,
+            np.concatenate([-e, np.zeros(m)]),
+            bounds=(-br.U_MAX - u0, br.U_MAX - u0),
+            method="bvls",
+            tol=1e-15,
+        ).x
+
+        def objective(du: np.ndarray, e: np.ndarray = e) -> float:
+            return float(0.5 * np.sum((e + jac @ du) ** 2) + 0.5 * mu * du @ du)
+
+        assert info.bounds_converged
+        assert np.all(np.abs(v) <= br.U_MAX)
+        # relative to the cost at du = 0, with a floor at rounding level (|e| ~ 1e-10 m)
+        assert objective(v - u0) <= objective(ref) + 1e-9 * objective(np.zeros(m)) + 1e-20
+        held += info.active_bounds > 0
+        x = a @ x + b * v[0]
+    assert held >= 5, held
+    row = br.run("w", br.OursWeighted(a, b, bounds="active_set"), a, b, c, np.array([-0.8]), 700)
+    assert row.settled == 1 and row.peak_command <= br.U_MAX
