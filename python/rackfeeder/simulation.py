@@ -78,7 +78,9 @@ class ControllerConfig:
     ``ts`` [s] sampling time; ``horizon`` M [samples]; ``mu`` regularisation of
     (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
     ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
-    penalty bounds (40)-(41) with ``penalty_weight``; ``mpc=False`` =
+    bounds on v_S with ``bounds`` "penalty" ((40)-(41) with ``penalty_weight``,
+    soft: the paper) or "active_set" (hard bounds, at most ``active_set_passes``
+    active-set passes per step; needs mu > 0); ``mpc=False`` =
     feedforward only; ``scheduling`` "frozen" (measured kappa over the horizon,
     the paper) or "planned"; ``discretization`` "euler" (42) or "zoh";
     ``warm_start`` "reference" (35) or "shift" (32); ``reference`` "paper"
@@ -106,6 +108,8 @@ class ControllerConfig:
     u_min: float | None = _C["u_min"]
     u_max: float | None = _C["u_max"]
     penalty_weight: float = _C["penalty_weight"]
+    bounds: Literal["penalty", "active_set"] = _C["bounds"]
+    active_set_passes: int = _C["active_set_passes"]
     mpc: bool = _C["mpc"]
     scheduling: Literal["frozen", "planned"] = _C["scheduling"]
     discretization: Literal["euler", "zoh"] = _C["discretization"]
@@ -159,7 +163,7 @@ class PlantConfig:
     ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
     ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
     positions and the foot strain gauge); ``substeps`` RK4 steps per sample
-    (the truth plant uses at least 10). ``noise`` switches on the rig's sensor
+    of the design plant (the truth plant picks its own from its stability guard). ``noise`` switches on the rig's sensor
     noise and quantisation (positions sigma 5 um with 10 um steps, deflection
     sigma 20 um, velocities sigma 1 mm/s); ``sigma`` and ``quantum`` replace
     the six standard deviations / steps of [y_S, v_1, y_S', v_1', x_K, x_K']

@@ -2,7 +2,7 @@
 
 use super::observer::{KalmanTuning, ObserverKind};
 use crate::error::ControlError;
-use mpc_core::{ArmijoConfig, MpcConfig};
+use mpc_core::{ArmijoConfig, BoundTreatment, MpcConfig};
 use rf_model::CageInertia;
 use serde::{Deserialize, Serialize};
 
@@ -88,7 +88,7 @@ impl Preset {
 ///
 /// One flat set of keys, spelled the same in Rust, in the daemon's
 /// `[controller]` table and in Python's `rackfeeder.ControllerConfig`. The
-/// MPC's numerical settings (`mu` … `penalty_weight`) become an
+/// MPC's numerical settings (`mu` … `active_set_passes`) become an
 /// [`MpcConfig`] through [`ControllerConfig::mpc_config`].
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -112,6 +112,11 @@ pub struct ControllerConfig {
     pub u_max: Option<f64>,
     /// Weight w of the penalties g1, g2 (40).
     pub penalty_weight: f64,
+    /// How `u_min`/`u_max` act: the penalty (40)-(41) (the paper, soft) or
+    /// hard bounds by active-set passes in the N × N system.
+    pub bounds: BoundTreatment,
+    /// The most active-set passes per Gauss-Newton step (`bounds = "active_set"`).
+    pub active_set_passes: u32,
     /// MPC on; off = feedforward u_d only (for comparison).
     pub mpc: bool,
     /// Scheduling of the prediction model.
@@ -153,6 +158,8 @@ impl Default for ControllerConfig {
             u_min: None,
             u_max: None,
             penalty_weight: mpc.penalty_weight,
+            bounds: mpc.bounds,
+            active_set_passes: mpc.active_set_passes,
             mpc: true,
             scheduling: Scheduling::Frozen,
             discretization: Discretization::Euler,
@@ -212,6 +219,8 @@ impl ControllerConfig {
             u_min: self.u_min,
             u_max: self.u_max,
             penalty_weight: self.penalty_weight,
+            bounds: self.bounds,
+            active_set_passes: self.active_set_passes,
         }
     }
 

@@ -32,8 +32,9 @@ pub struct PlantSettings {
     pub kind: PlantModel,
     /// Ritz functions N of the truth plant (1..=6).
     pub modes: usize,
-    /// RK4 sub-steps per sample (the truth plant uses at least 10, and more
-    /// if its stability guard needs them).
+    /// RK4 sub-steps per sample of the design plant. The truth plant picks
+    /// its own from its stability guard (see `rf_model::truth`), which keeps
+    /// it within 1e-6 m of a ten-times finer integration.
     pub substeps: usize,
     /// The rig's sensor noise and quantisation on (the documented levels of
     /// [`SensorConfig::RIG`] and of the rig sensors).
@@ -181,7 +182,6 @@ impl PlantSettings {
             PlantModel::Design => PlantKind::Design,
             PlantModel::Truth => PlantKind::Truth(TruthConfig {
                 modes: self.modes,
-                substeps: self.substeps.max(10),
                 ..TruthConfig::default()
             }),
         }
