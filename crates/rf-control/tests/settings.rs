@@ -166,7 +166,10 @@ fn plant_settings_resolve_to_the_run_description() {
     .unwrap();
     let sim = s.sim_config(None).unwrap();
     match sim.plant {
-        rf_control::PlantKind::Truth(t) => assert_eq!((t.modes, t.substeps), (2, 10)),
+        rf_control::PlantKind::Truth(t) => assert_eq!(
+            (t.modes, t.substeps),
+            (2, rf_model::truth::TruthConfig::default().substeps)
+        ),
         other => panic!("{other:?}"),
     }
     assert_eq!(sim.sensors, rf_control::SensorConfig::RIG);

@@ -16,7 +16,7 @@
 //!
 //! The carriage position y_S(t) and the cage height x_K(t) = κ(t) l are
 //! inputs to the beam, produced by the drives' inner velocity loops. From
-//! the Lagrangian of the brief (issue 5), the beam's equations are
+//! the Lagrangian (docs/truth-plant.md), the beam's equations are
 //!
 //! M_qq(κ) q̈ + D q̇ + K(κ) q = −M_qy(κ) ÿ_S − m_K a s_K − θ_K b s_θ,
 //!

@@ -172,7 +172,7 @@ impl TruthPlant {
         c.dot(&self.q()) / c[0]
     }
 
-    /// The total mechanical energy T + V of the Lagrangian (issue 5) \[J\]:
+    /// The total mechanical energy T + V of the Lagrangian \[J\]:
     /// the kinetic energy of the carriage, beam, cage (horizontal and
     /// rotation) and end mass, and the bending/geometric potential ½ qᵀK(κ)q.
     /// The cage's vertical kinetic energy ½ m_K ẋ_K² is not in T (nor in the
