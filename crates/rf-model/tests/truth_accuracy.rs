@@ -1,14 +1,18 @@
-//! The truth plant's stage evaluation from polynomial coefficients against
-//! today's integrator (RK4 with 10 sub-steps, beam matrices by quadrature at
-//! every stage, kept as the reference): matrix entries over κ ∈ [0, 1], a
-//! fast move, and bit-identical repeatability.
+//! The truth plant (stages from polynomial coefficients; RK4 for N <= 4,
+//! the Rosenbrock-W method ROS34PW2 for N = 5, 6) against today's
+//! integrator (RK4 with at least 10 sub-steps and the stability guard's,
+//! beam matrices by quadrature at every stage, kept as the reference):
+//! matrix entries over κ ∈ [0, 1], a fast move, free decay of the stiff
+//! beams, the stability of both integrators and bit-identical
+//! repeatability.
 #![allow(non_snake_case)]
 
 use rf_model::plant::Plant;
+use rf_model::truth::Integrator;
 use rf_model::*;
 
-/// Today's integrator: RK4 with 10 sub-steps per 3 ms and the beam
-/// matrices by quadrature at every stage.
+/// Today's integrator: RK4 with 10 sub-steps per 3 ms (or the stability
+/// guard's, if more) and the beam matrices by quadrature at every stage.
 const TODAY_SUBSTEPS: usize = 10;
 
 fn plant(p: Params, modes: usize, x_K: f64, reference: bool) -> TruthPlant {
@@ -129,7 +133,7 @@ fn fast_move_difference(p: Params, modes: usize, substeps: usize) -> (f64, f64, 
 #[test]
 fn fast_move_matches_the_quadrature_integrator() {
     for p in cages() {
-        for modes in [1, 3, 6] {
+        for modes in [1, 3, 5, 6] {
             let (dy, dtip, tip_max) = fast_move_difference(p, modes, TODAY_SUBSTEPS);
             // The move deflects the beam visibly, so the check is not vacuous.
             assert!(tip_max > 1e-3, "N = {modes}: max |v(l)| {tip_max}");
@@ -143,14 +147,16 @@ fn fast_move_matches_the_quadrature_integrator() {
 #[ignore = "prints the differences of the fast move"]
 fn print_fast_move_differences() {
     let p = Params::lab_rig();
-    println!("| N | sub-steps used | max |Δy_K| vs today (10) | vs 400 sub-steps | max |Δv(l)| vs today | max |v(l)| |");
-    println!("|---|---|---|---|---|---|");
+    println!("| N | integrator, sub-steps | today's sub-steps | max |Δy_K| vs today | vs RK4 400 sub-steps | max |Δv(l)| vs today | max |v(l)| |");
+    println!("|---|---|---|---|---|---|---|");
     for modes in 1..=MAX_MODES {
-        let used = plant(p, modes, 0.0, false).substeps_for(TS_DEFAULT);
+        let tp = plant(p, modes, 0.0, false);
+        let (integrator, used) = tp.integrator_for(TS_DEFAULT);
+        let today = plant_with(p, modes, TODAY_SUBSTEPS, 0.0, true).substeps_for(TS_DEFAULT);
         let (dy, dtip, tip_max) = fast_move_difference(p, modes, TODAY_SUBSTEPS);
         let (dy_fine, _, _) = fast_move_difference(p, modes, 400);
         println!(
-            "| {modes} | {used} | {dy:.1e} m | {dy_fine:.1e} m | {dtip:.1e} m | {tip_max:.3} m |"
+            "| {modes} | {integrator:?}, {used} | {today} | {dy:.1e} m | {dy_fine:.1e} m | {dtip:.1e} m | {tip_max:.3} m |"
         );
     }
 }
@@ -199,8 +205,14 @@ fn the_stability_guard_keeps_every_beam_eigenvalue_in_the_rk4_region() {
     // |R(hλ)| <= 1, on a κ grid 10× finer than the guard's.
     for p in cages() {
         for modes in 1..=MAX_MODES {
-            let tp = plant(p, modes, 0.0, false);
-            let h = TS_DEFAULT / tp.substeps_for(TS_DEFAULT) as f64;
+            let mut tp = plant(p, modes, 0.0, false);
+            tp.set_integrator(Some(Integrator::Rk4));
+            let (integrator, n) = tp.integrator_for(TS_DEFAULT);
+            assert_eq!(
+                (integrator, n),
+                (Integrator::Rk4, tp.substeps_for(TS_DEFAULT))
+            );
+            let h = TS_DEFAULT / n as f64;
             let mut worst = 0.0_f64;
             for i in 0..=200 {
                 let bm = tp.matrices(i as f64 / 200.0).unwrap();
@@ -220,6 +232,84 @@ fn the_stability_guard_keeps_every_beam_eigenvalue_in_the_rk4_region() {
                 "N = {modes}, m_K = {}: |R(hλ)| = {worst} at h = {h:e} s",
                 p.m_K
             );
+        }
+    }
+}
+
+/// The eigenvalues of the frozen-κ beam (cage still) at `kappa`:
+/// ż = A z, A = [[0, I], [−M⁻¹K, −M⁻¹D]].
+fn beam_eigenvalues(tp: &TruthPlant, kappa: f64) -> Vec<nalgebra::Complex<f64>> {
+    let bm = tp.matrices(kappa).unwrap();
+    let n = tp.modes();
+    let minv = bm.m_qq.clone().try_inverse().unwrap();
+    let mut a = nalgebra::DMatrix::<f64>::zeros(2 * n, 2 * n);
+    a.view_mut((0, n), (n, n))
+        .copy_from(&nalgebra::DMatrix::identity(n, n));
+    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &bm.k));
+    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &bm.d));
+    a.complex_eigenvalues().iter().copied().collect()
+}
+
+#[test]
+fn the_default_plant_takes_the_implicit_step_where_rk4_is_stiff() {
+    let p = Params::lab_rig();
+    for modes in 1..=MAX_MODES {
+        let tp = plant(p, modes, 0.0, false);
+        let (integrator, n) = tp.integrator_for(TS_DEFAULT);
+        let rk4 = tp.substeps_for(TS_DEFAULT);
+        if modes >= 5 {
+            // The stiff overdamped mode: a real eigenvalue far beyond what
+            // RK4 with the W-method's sub-step could take.
+            let stiff = beam_eigenvalues(&tp, 0.0)
+                .iter()
+                .map(|l| l.re)
+                .fold(0.0_f64, f64::min);
+            assert!(
+                stiff * TS_DEFAULT / (n as f64) < -5.0,
+                "N = {modes}: {stiff}"
+            );
+            assert_eq!(integrator, Integrator::RosenbrockW, "N = {modes}");
+            assert!(n < rk4, "N = {modes}: {n} vs {rk4} RK4 sub-steps");
+        } else {
+            assert_eq!((integrator, n), (Integrator::Rk4, rk4), "N = {modes}");
+        }
+    }
+}
+
+#[test]
+fn stiff_beams_decay_freely_as_with_the_original_integrator() {
+    // The deflected beam at rest (static tip load, every mode excited,
+    // the stiff one included), carriage and cage still, released: the
+    // Rosenbrock-W plant against today's integrator over 1 s at six κ.
+    for p in cages() {
+        for modes in [5, 6] {
+            for kappa in [0.0, 0.2, 0.4, 0.6, 0.8, 1.0] {
+                let mut fast = plant(p, modes, kappa * p.l, false);
+                let mut quad = plant_with(p, modes, TODAY_SUBSTEPS, kappa * p.l, true);
+                assert_eq!(fast.integrator_for(TS_DEFAULT).0, Integrator::RosenbrockW);
+                let delta = 0.02;
+                for tp in [&mut fast, &mut quad] {
+                    tp.set_tip_deflection(delta, DeflectionShape::StaticTipLoad)
+                        .unwrap();
+                }
+                let mut worst = 0.0_f64;
+                for _ in 0..333 {
+                    fast.step(0.0, 0.0, TS_DEFAULT).unwrap();
+                    quad.step(0.0, 0.0, TS_DEFAULT).unwrap();
+                    // The physical deflections (the Ritz coordinates of the
+                    // higher functions partly cancel each other).
+                    for x in [0.25, 0.5, 0.75, 1.0].map(|f| f * p.l) {
+                        worst = worst.max((fast.deflection_at(x) - quad.deflection_at(x)).abs());
+                    }
+                    worst = worst.max((fast.state().y_K - quad.state().y_K).abs());
+                }
+                // Measured worst: 1.5e-7 m (N = 5, 6, κ = 0.4, lab_rig).
+                assert!(
+                    worst <= 1e-6,
+                    "N = {modes}, κ = {kappa}, m_K = {}: {worst:e} m",
+                    p.m_K
+                );
+            }
         }
     }
 }

@@ -228,6 +228,8 @@ fn cage_still_matches_frozen_kappa_model() {
     let p = Params::lab_rig();
     for (modes, kappa) in [(3, 0.6), (6, 0.25)] {
         let mut tp = truth(p, modes, 10, kappa * p.l);
+        // The reference below is RK4 with the same sub-steps.
+        tp.set_integrator(Some(truth::Integrator::Rk4));
         let sub = tp.substeps_for(TS_DEFAULT);
         let bm = tp.matrices(kappa).unwrap();
         let mut x = vec![0.0; 2 + 2 * modes];

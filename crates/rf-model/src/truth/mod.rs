@@ -59,6 +59,7 @@ mod coeffs;
 mod eigen;
 mod plant;
 mod reference;
+mod rosenbrock;
 mod state;
 
 pub use basis::RitzBasis;
@@ -109,6 +110,17 @@ pub enum Drive {
         /// Damping ratio ζ \[-\].
         zeta: f64,
     },
+}
+
+/// The integration scheme of a [`TruthPlant`] step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical RK4 with the stability guard's sub-steps.
+    Rk4,
+    /// ROS34PW2, a linearly implicit Rosenbrock-W method of order 3
+    /// (L-stable: the stiff overdamped modes of N >= 5 do not limit its
+    /// step).
+    RosenbrockW,
 }
 
 /// Configuration of the [`TruthPlant`].

@@ -5,9 +5,10 @@ use super::basis::RitzBasis;
 use super::coeffs::{with_coeffs, Fast};
 use super::eigen::{gen_eig_hz, max_gen_eig};
 use super::reference::Quadrature;
+use super::rosenbrock::{cage_motion, Solver, Tableau, STAGES};
 use super::{
-    BeamMatrices, BeamModel, Drive, Mat, StateVec, TruthConfig, TruthState, Vec6, IQ, IQD, IX, IXD,
-    IY, IYD, IYDD, MAX_MODES,
+    BeamMatrices, BeamModel, Drive, Integrator, Mat, StateVec, TruthConfig, TruthState, Vec6, IQ,
+    IQD, IX, IXD, IY, IYD, IYDD, MAX_MODES,
 };
 use crate::error::ModelError;
 use crate::params::Params;
@@ -19,6 +20,15 @@ use nalgebra::{DMatrix, DVector};
 /// region reaches 2√2, on the real axis 2.785); the guard keeps h|λ| below
 /// 2.6.
 pub(super) const RK4_RADIUS: f64 = 2.6;
+
+/// h λ_slow of the Rosenbrock-W method's sub-step (see
+/// [`TruthPlant::integrator_for`]): its local error on a rate λ is of order
+/// (hλ)⁴, 6e-6 relative per sub-step at 0.05.
+pub(super) const W_RATE_STEP: f64 = 0.05;
+
+/// The cost of a Rosenbrock-W stage (the RK4 stage plus the solve) in RK4
+/// stages, measured on N = 5, 6.
+pub(super) const W_STAGE_COST: f64 = 1.5;
 
 /// Intervals of the κ grid the stability guard bounds |λ| on.
 const GUARD_KAPPAS: usize = 20;
@@ -35,6 +45,11 @@ pub struct TruthPlant {
     /// Step with the quadrature evaluation instead (the reference).
     reference: bool,
     h_max: f64,
+    /// The largest sub-step of the Rosenbrock-W method (accuracy rule).
+    h_w: f64,
+    /// The integrator chosen by the caller (`None`: the cheaper one).
+    integrator: Option<Integrator>,
+    tab: Tableau,
     pub(super) x: StateVec,
     pub(super) last_v_S: f64,
     t: f64,
@@ -55,11 +70,15 @@ impl TruthPlant {
             fast,
             reference: false,
             h_max: f64::INFINITY,
+            h_w: f64::INFINITY,
+            integrator: None,
+            tab: Tableau::ros34pw2(),
             x: StateVec::zeros(),
             last_v_S: 0.0,
             t: 0.0,
         };
         plant.h_max = plant.compute_h_max()?;
+        plant.h_w = plant.compute_h_w()?;
         plant.set_state(&TruthState {
             y_S,
             x_K,
@@ -97,6 +116,56 @@ impl TruthPlant {
         Ok(RK4_RADIUS / lam)
     }
 
+    /// The Rosenbrock-W method's sub-step rule: [`W_RATE_STEP`] / λ_slow,
+    /// with λ_slow the fastest rate the motion is made of rather than the
+    /// fastest rate of the system: the drives' lags 1/T_1y, 1/T_1x (or the
+    /// second-order drive's ω (ζ + √(ζ² + 1)), integrated explicitly by the
+    /// method) and the first bending frequency ω₁ over 21 κ. The stiff
+    /// higher modes are in the method's Jacobian and do not limit it.
+    fn compute_h_w(&self) -> Result<f64, ModelError> {
+        let mut lam: f64 = (1.0 / self.p.T_1y).max(1.0 / self.p.T_1x);
+        if let Drive::SecondOrder { omega, zeta } = self.cfg.drive {
+            lam = lam.max(omega * (zeta + (zeta * zeta + 1.0).sqrt()));
+        }
+        for i in 0..=GUARD_KAPPAS {
+            let w1 = self.frequencies(i as f64 / GUARD_KAPPAS as f64)?[0];
+            lam = lam.max(2.0 * std::f64::consts::PI * w1);
+        }
+        Ok(W_RATE_STEP / lam)
+    }
+
+    /// The integrator and number of sub-steps a step of `dt` seconds uses.
+    ///
+    /// RK4 takes [`Self::substeps_for`]`(dt)` sub-steps (the stability guard);
+    /// the Rosenbrock-W method (ROS34PW2, linearly implicit, L-stable) takes
+    /// max(config.substeps, ⌈dt / h_w⌉) with the accuracy rule h_w of the
+    /// slow rates, independent of the stiff modes. Unless fixed by
+    /// [`Self::set_integrator`] the plant takes the cheaper one (a W stage
+    /// costs about [`W_STAGE_COST`] RK4 stages): RK4 for `lab_rig` with
+    /// N = 1..4, ROS34PW2 with N = 5, 6, where RK4 needs 16 and 48
+    /// sub-steps per 3 ms for stability alone.
+    pub fn integrator_for(&self, dt: f64) -> (Integrator, usize) {
+        let rk4 = self.substeps_for(dt);
+        let guard = (dt / self.h_w).ceil();
+        let w = if guard.is_finite() && guard > self.cfg.substeps as f64 {
+            guard as usize
+        } else {
+            self.cfg.substeps
+        };
+        match self.integrator {
+            Some(Integrator::Rk4) => (Integrator::Rk4, rk4),
+            Some(Integrator::RosenbrockW) => (Integrator::RosenbrockW, w),
+            None if (w as f64) * W_STAGE_COST < rk4 as f64 => (Integrator::RosenbrockW, w),
+            None => (Integrator::Rk4, rk4),
+        }
+    }
+
+    /// Fixes the integrator (`None`: the cheaper one, the default; see
+    /// [`Self::integrator_for`]).
+    pub fn set_integrator(&mut self, integrator: Option<Integrator>) {
+        self.integrator = integrator;
+    }
+
     /// The configuration.
     pub fn config(&self) -> &TruthConfig {
         &self.cfg
@@ -127,8 +196,9 @@ impl TruthPlant {
         self.h_max
     }
 
-    /// The number of RK4 sub-steps a step of `dt` seconds uses:
-    /// max(config.substeps, ⌈dt / max_substep⌉).
+    /// The number of RK4 sub-steps a step of `dt` seconds needs:
+    /// max(config.substeps, ⌈dt / max_substep⌉) (used when the plant
+    /// integrates with RK4, see [`Self::integrator_for`]).
     pub fn substeps_for(&self, dt: f64) -> usize {
         let guard = (dt / self.h_max).ceil();
         if guard.is_finite() && guard > self.cfg.substeps as f64 {
@@ -230,6 +300,55 @@ impl TruthPlant {
         dx
     }
 
+    /// `n` ROS34PW2 steps of `h` from `x` with q̈ from `beam` (see
+    /// [`super::rosenbrock`]).
+    #[allow(clippy::too_many_arguments)]
+    fn rosenbrock<B: BeamModel>(
+        &self,
+        beam: &B,
+        tab: &Tableau,
+        mut x: StateVec,
+        v_S: f64,
+        v_K: f64,
+        h: f64,
+        n: usize,
+    ) -> Result<StateVec, ModelError> {
+        let p = &self.p;
+        for _ in 0..n {
+            let xk = x[IX].clamp(0.0, p.l);
+            let (m, _, k) = beam.kappa_matrices(p, xk);
+            let shapes = [0, 1, 2, 3].map(|i| self.quad.basis.vec(i, xk));
+            let (xkd, xkdd) = (x[IXD], (v_K - x[IXD]) / p.T_1x);
+            let cage = cage_motion(&shapes, xkd, xkdd, p.m_K, p.theta_K);
+            let solver = Solver::new(
+                tab,
+                h,
+                m,
+                &self.quad.d,
+                k,
+                cage,
+                self.cfg.drive,
+                p.T_1y,
+                p.T_1x,
+            )?;
+            let mut u = [StateVec::zeros(); STAGES];
+            for i in 0..STAGES {
+                let mut y = x;
+                let mut r = StateVec::zeros();
+                for (j, uj) in u[..i].iter().enumerate() {
+                    y += uj * tab.a[i][j];
+                    r += uj * (tab.c[i][j] / h);
+                }
+                r += self.deriv(beam, &y, v_S, v_K);
+                u[i] = solver.solve(&r);
+            }
+            for (ui, mi) in u.iter().zip(&tab.m) {
+                x += ui * *mi;
+            }
+        }
+        Ok(x)
+    }
+
     /// `n` RK4 steps of `h` from `x` with q̈ from `beam`.
     fn rk4<B: BeamModel>(
         &self,
@@ -252,17 +371,26 @@ impl TruthPlant {
 }
 
 impl Plant for TruthPlant {
-    /// Advances by `dt` with RK4, [`TruthPlant::substeps_for`]`(dt)` sub-steps.
-    /// On error (bad input, the cage leaves the beam, a non-finite state) the
-    /// plant is unchanged.
+    /// Advances by `dt` with the integrator and sub-steps of
+    /// [`TruthPlant::integrator_for`]`(dt)`. On error (bad input, the cage
+    /// leaves the beam, a non-finite state) the plant is unchanged.
     fn step(&mut self, v_S: f64, v_K: f64, dt: f64) -> Result<(), ModelError> {
         check_step_inputs(v_S, v_K, dt)?;
-        let n = self.substeps_for(dt);
-        let h = dt / n as f64;
-        let x = if self.reference {
-            self.rk4(&self.quad, self.x, v_S, v_K, h, n)
+        let (integrator, n) = if self.reference {
+            // The original integrator: RK4 with the guard's sub-steps.
+            (Integrator::Rk4, self.substeps_for(dt))
         } else {
-            with_coeffs!(&self.fast, c => self.rk4(c, self.x, v_S, v_K, h, n))
+            self.integrator_for(dt)
+        };
+        let h = dt / n as f64;
+        let x = match (self.reference, integrator) {
+            (true, _) => self.rk4(&self.quad, self.x, v_S, v_K, h, n),
+            (false, Integrator::Rk4) => {
+                with_coeffs!(&self.fast, c => self.rk4(c, self.x, v_S, v_K, h, n))
+            }
+            (false, Integrator::RosenbrockW) => with_coeffs!(&self.fast, c => {
+                self.rosenbrock(c, &self.tab, self.x, v_S, v_K, h, n)
+            })?,
         };
         check_height(x[IX], self.p.l)?;
         if let Some(bad) = x.iter().find(|v| !v.is_finite()) {
