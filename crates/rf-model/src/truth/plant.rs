@@ -300,8 +300,8 @@ impl TruthPlant {
         dx
     }
 
-    /// `n` ROS34PW2 steps of `h` from `x` with q̈ from `beam` (see
-    /// [`super::rosenbrock`]).
+    /// `n` ROS34PW2 steps of `h` from `x` with q̈ from `beam`, the
+    /// Jacobian frozen at `x` (see [`super::rosenbrock`]).
     #[allow(clippy::too_many_arguments)]
     fn rosenbrock<B: BeamModel>(
         &self,
@@ -314,23 +314,23 @@ impl TruthPlant {
         n: usize,
     ) -> Result<StateVec, ModelError> {
         let p = &self.p;
+        let xk = x[IX].clamp(0.0, p.l);
+        let (m, _, k) = beam.kappa_matrices(p, xk);
+        let shapes = [0, 1, 2, 3].map(|i| self.quad.basis.vec(i, xk));
+        let (xkd, xkdd) = (x[IXD], (v_K - x[IXD]) / p.T_1x);
+        let cage = cage_motion(&shapes, xkd, xkdd, p.m_K, p.theta_K);
+        let solver = Solver::new(
+            tab,
+            h,
+            m,
+            &self.quad.d,
+            k,
+            cage,
+            self.cfg.drive,
+            p.T_1y,
+            p.T_1x,
+        )?;
         for _ in 0..n {
-            let xk = x[IX].clamp(0.0, p.l);
-            let (m, _, k) = beam.kappa_matrices(p, xk);
-            let shapes = [0, 1, 2, 3].map(|i| self.quad.basis.vec(i, xk));
-            let (xkd, xkdd) = (x[IXD], (v_K - x[IXD]) / p.T_1x);
-            let cage = cage_motion(&shapes, xkd, xkdd, p.m_K, p.theta_K);
-            let solver = Solver::new(
-                tab,
-                h,
-                m,
-                &self.quad.d,
-                k,
-                cage,
-                self.cfg.drive,
-                p.T_1y,
-                p.T_1x,
-            )?;
             let mut u = [StateVec::zeros(); STAGES];
             for i in 0..STAGES {
                 let mut y = x;

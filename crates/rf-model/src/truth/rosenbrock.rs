@@ -21,7 +21,7 @@
 //! y_{n+1} = y_n + Σ m_i u_i.
 //!
 //! The commands are constant over a sample, so f is autonomous there. J is
-//! the Jacobian of the frozen linear parts at the start of the step: the
+//! the Jacobian of the frozen linear parts at the start of the sample: the
 //! first-order drives (−1/T_1y, −1/T_1x) and the beam
 //! \[\[0, I\], \[−M⁻¹K, −M⁻¹D\]\] at the cage height of the step's start;
 //! including the cage-motion coupling, which is linear in (q, q̇) too: with
@@ -29,20 +29,21 @@
 //! G = 2ẋ_K (m_K a bᵀ + θ_K b cᵀ) to the damping and
 //! H = m_K a (ẋ_K² c + ẍ_K b)ᵀ + θ_K b (ẋ_K² d + ẍ_K c)ᵀ to the stiffness
 //! (both large in the directions of small modal mass, so they belong in J
-//! as much as D and K). The change of κ, ẋ_K, ẍ_K within the step is left
+//! as much as D and K). The change of κ, ẋ_K, ẍ_K within the sample is left
 //! out of J, which a W-method allows without losing its order. The beam
 //! block of the solve is
 //!
 //! S u_v = g (M r_v − g (K + H) r_q), u_q = g (r_q + u_v),
 //! S = M + g (D + G) + g² (K + H),
 //!
-//! with r_v = M⁻¹ × force (the stage's q̈): one LU factorisation of a fixed
-//! 6×6 matrix per sub-step (padded: unused modes have S = I), a pair of
-//! triangular solves per stage. Nothing is allocated.
+//! with r_v = M⁻¹ × force (the stage's q̈). J is frozen over the sample
+//! (its sub-steps share it): once per sample the fixed 6×6 matrices
+//! P = g S⁻¹ M and Q = −g² S⁻¹ (K + H) (padded: unused modes have S = I,
+//! P = g I, Q = 0), then u_v = P r_v + Q r_q, two matrix-vector products
+//! per stage. Nothing is allocated.
 
 use super::{Drive, Mat, StateVec, Vec6, IQ, IQD, IX, IXD, IY, IYD, IYDD, MAX_MODES};
 use crate::error::ModelError;
-use nalgebra::{Const, LU};
 
 /// Number of stages.
 pub(super) const STAGES: usize = 4;
@@ -135,21 +136,19 @@ impl Tableau {
     }
 }
 
-/// The solve (I/g − J) u = r of one step: the factorised beam block and
-/// the frozen matrices.
+/// The solve (I/g − J) u = r of one sample: the beam block as two fixed
+/// matrices, u_v = P r_v + Q r_q with P = g S⁻¹ M and Q = −g² S⁻¹ (K + H).
 pub(super) struct Solver {
     g: f64,
-    m: Mat,
-    /// K + H.
-    k: Mat,
-    lu: LU<f64, Const<MAX_MODES>, Const<MAX_MODES>>,
+    p: Mat,
+    q: Mat,
     /// 1/(1/g + 1/T) of the first-order lags (carriage, cage).
     lag_y: Option<f64>,
     lag_x: f64,
 }
 
 impl Solver {
-    /// The solver for the sub-step `h` from the beam at the step's start:
+    /// The solver for the sub-step `h` from the beam at the sample's start:
     /// the padded M, D, K, the linear cage-motion terms (G, H) and the
     /// time constants of the lags.
     #[allow(clippy::too_many_arguments)]
@@ -167,18 +166,14 @@ impl Solver {
         let g = tab.gamma * h;
         let k = k + h_cage;
         let s = m + (d + g_cage) * g + k * (g * g);
-        let lu = s.lu();
-        if !lu.is_invertible() {
-            return Err(ModelError::Singular(
-                "M + g(D + G) + g²(K + H) of the truth plant's implicit step",
-            ));
-        }
+        let s_inv = s.lu().try_inverse().ok_or(ModelError::Singular(
+            "M + g(D + G) + g²(K + H) of the truth plant's implicit step",
+        ))?;
         let lag = |t: f64| 1.0 / (1.0 / g + 1.0 / t);
         Ok(Solver {
             g,
-            m,
-            k,
-            lu,
+            p: s_inv * m * g,
+            q: s_inv * k * (-g * g),
             lag_y: match drive {
                 Drive::FirstOrder => Some(lag(t_1y)),
                 Drive::SecondOrder { .. } => None,
@@ -207,13 +202,7 @@ impl Solver {
         u[IX] = g * (r[IX] + u[IXD]);
         let rq: Vec6 = r.fixed_rows::<MAX_MODES>(IQ).into_owned();
         let rv: Vec6 = r.fixed_rows::<MAX_MODES>(IQD).into_owned();
-        let rhs = (self.m * rv - self.k * rq * g) * g;
-        // Invertible (checked in `new`); a NaN state is reported as
-        // divergence by the caller.
-        let uv = self
-            .lu
-            .solve(&rhs)
-            .unwrap_or_else(|| Vec6::from_element(f64::NAN));
+        let uv = self.p * rv + self.q * rq;
         let uq = (rq + uv) * g;
         u.fixed_rows_mut::<MAX_MODES>(IQ).copy_from(&uq);
         u.fixed_rows_mut::<MAX_MODES>(IQD).copy_from(&uv);
