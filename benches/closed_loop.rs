@@ -3,13 +3,14 @@
 //! scheduling, MPC off) and the throughput of a whole closed-loop
 //! simulation of the paper scenario (samples per second = 4129 samples
 //! divided by the time per run), and the truth plant N = 1, 3, 6 in closed
-//! loop with its two stage evaluations side by side.
+//! loop, the default plant and the original integrator side by side.
 //!
 //! `cargo bench -p rf-benches --bench closed_loop`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use rf_benches::closed_loop::{at_sample, measure, modal_kalman, paper, truth_plant, truth_sim};
 use rf_control::{simulate, simulate_with_plant, ControllerConfig, Scheduling, SimConfig};
+use rf_model::truth::Integrator;
 use std::hint::black_box;
 
 fn cycle(c: &mut Criterion) {
@@ -68,9 +69,11 @@ fn simulation(c: &mut Criterion) {
 
 /// The truth plant N = 1, 3, 6 in closed loop (modal Kalman, rig noise,
 /// one-sample delay): the default plant (`coefficients`: stages from the
-/// polynomial coefficients, the stability guard's sub-steps) and, side by
-/// side, the original integrator (`quadrature`: quadrature at every stage,
-/// 10 sub-steps per 3 ms).
+/// polynomial coefficients, RK4 with the stability guard's sub-steps for
+/// N = 1, 3, the Rosenbrock-W method ROS34PW2 for N = 6) and, side by side,
+/// the original integrator (`quadrature`: quadrature at every stage, RK4
+/// with max(10, guard) sub-steps per 3 ms); for N = 6 also the coefficients
+/// with RK4 (`coefficients_rk4`: 48 sub-steps, the stiff mode's guard).
 fn truth_plants(c: &mut Criterion) {
     let (p, traj) = paper();
     let cfg = modal_kalman();
@@ -79,8 +82,16 @@ fn truth_plants(c: &mut Criterion) {
     g.throughput(Throughput::Elements(traj.len() as u64));
     for modes in [1, 3, 6] {
         let sim = truth_sim(modes);
-        for (evaluation, reference) in [("coefficients", false), ("quadrature", true)] {
-            let plant = truth_plant(modes, reference);
+        let mut variants = vec![
+            ("coefficients", truth_plant(modes, false)),
+            ("quadrature", truth_plant(modes, true)),
+        ];
+        if modes == 6 {
+            let mut rk4 = truth_plant(modes, false);
+            rk4.set_integrator(Some(Integrator::Rk4));
+            variants.push(("coefficients_rk4", rk4));
+        }
+        for (evaluation, plant) in variants {
             g.bench_function(format!("N{modes}_{evaluation}"), |b| {
                 b.iter_batched_ref(
                     || plant.clone(),

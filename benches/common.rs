@@ -322,9 +322,10 @@ pub mod closed_loop {
     pub const REFERENCE_SUBSTEPS: usize = 10;
 
     /// The truth plant at the start of the paper scenario: the default plant
-    /// (`reference = false`: polynomial coefficients, the stability guard's
-    /// sub-steps), or the original integrator (`reference = true`:
-    /// quadrature at every stage, at least [`REFERENCE_SUBSTEPS`] sub-steps).
+    /// (`reference = false`: polynomial coefficients, the integrator and
+    /// sub-steps of `TruthPlant::integrator_for`), or the original
+    /// integrator (`reference = true`: quadrature at every stage, RK4 with
+    /// at least [`REFERENCE_SUBSTEPS`] sub-steps and the guard's).
     pub fn truth_plant(modes: usize, reference: bool) -> TruthPlant {
         let (p, traj) = paper();
         let mut cfg = truth_config(modes);

@@ -313,3 +313,43 @@ fn stiff_beams_decay_freely_as_with_the_original_integrator() {
         }
     }
 }
+
+#[test]
+fn second_order_drive_on_the_stiff_beam_matches_the_original_integrator() {
+    // The drive's states are outside the W-method's Jacobian: its rate
+    // enters the sub-step rule instead.
+    let p = Params::lab_rig();
+    let cfg = TruthConfig {
+        modes: 6,
+        drive: Drive::SecondOrder {
+            omega: 2.0 * std::f64::consts::PI * 15.0,
+            zeta: 0.4,
+        },
+        ..TruthConfig::default()
+    };
+    let mut fast = TruthPlant::new(p, cfg, 0.0, 0.1 * p.l).unwrap();
+    let mut quad = TruthPlant::new(
+        p,
+        TruthConfig {
+            substeps: TODAY_SUBSTEPS,
+            ..cfg
+        },
+        0.0,
+        0.1 * p.l,
+    )
+    .unwrap();
+    quad.set_reference_evaluation(true);
+    let (integrator, n) = fast.integrator_for(TS_DEFAULT);
+    assert_eq!(integrator, Integrator::RosenbrockW);
+    let (mut dy, mut tip_max) = (0.0_f64, 0.0_f64);
+    for k in 0..667 {
+        let (v_S, v_K) = fast_move(k);
+        fast.step(v_S, v_K, TS_DEFAULT).unwrap();
+        quad.step(v_S, v_K, TS_DEFAULT).unwrap();
+        dy = dy.max((fast.state().y_K - quad.state().y_K).abs());
+        dy = dy.max((fast.tip_deflection() - quad.tip_deflection()).abs());
+        tip_max = tip_max.max(quad.tip_deflection().abs());
+    }
+    assert!(tip_max > 1e-3, "max |v(l)| {tip_max}");
+    assert!(dy <= 1e-6, "{n} sub-steps: max |Δy_K|, |Δv(l)| = {dy:e} m");
+}

@@ -48,8 +48,19 @@
 //! `basis` (Ritz functions, Gauss-Legendre), `reference` (the quadrature of
 //! the beam matrices), `coeffs` (their polynomial coefficients and the
 //! stage evaluation), `eigen` (symmetric pencils), `plant` (construction,
-//! stability guard, matrices and frequencies, RK4), `state` (state access,
-//! outputs, energy).
+//! stability guard, matrices and frequencies, RK4, the choice of
+//! integrator), `rosenbrock` (the linearly implicit step for the stiff
+//! beams), `state` (state access, outputs, energy).
+//!
+//! # Integrators
+//!
+//! With N >= 5 Ritz functions the highest mode is overdamped and stiff
+//! (≈ −3.8e4 1/s for `lab_rig`, N = 6): RK4 needs 48 sub-steps per 3 ms
+//! for stability alone. The plant then steps with ROS34PW2, a linearly
+//! implicit Rosenbrock-W method (L-stable, order 3) whose Jacobian holds
+//! the frozen beam; its sub-step follows from the slow rates only
+//! ([`TruthPlant::integrator_for`]). Both integrators evaluate the same
+//! equations of motion.
 //!
 //! Stepping is allocation-free: the state is a fixed vector padded to 6
 //! modes (unused modes stay exactly zero) and every matrix is fixed-size.
@@ -130,20 +141,23 @@ pub struct TruthConfig {
     pub modes: usize,
     /// The carriage's inner velocity loop.
     pub drive: Drive,
-    /// Minimum number of RK4 sub-steps per call of
+    /// Minimum number of sub-steps per call of
     /// [`Plant::step`](crate::plant::Plant::step) (>= 1).
     /// The plant uses more if the step would otherwise exceed the RK4
-    /// stability guard, see [`TruthPlant::substeps_for`].
+    /// stability guard or the Rosenbrock-W accuracy rule, see
+    /// [`TruthPlant::integrator_for`].
     pub substeps: usize,
 }
 
 impl Default for TruthConfig {
-    /// N = 3, first-order drive, 1 sub-step: as many as the stability guard
-    /// needs (`lab_rig`, t_s = 3 ms: 1 for N = 1, 2; 2 for N = 3; 4 for
-    /// N = 4; 16 for N = 5; 48 for N = 6). On a fast move (carriage
-    /// 2.5 m/s, cage ±1.5 m/s, |v(l)| up to 43 mm) y_K then differs from
-    /// 10 and from 400 sub-steps by at most 1.2e-7 m (N = 2), 7.5e-9 m
-    /// (N = 3), 2e-13 m (N = 6); see `tests/truth_accuracy.rs`.
+    /// N = 3, first-order drive, 1 sub-step: as many as the integrator
+    /// needs (`lab_rig`, t_s = 3 ms: RK4 with the stability guard's 1 for
+    /// N = 1, 2; 2 for N = 3; 4 for N = 4; ROS34PW2 with 3 for N = 5, 6,
+    /// where RK4 would need 16 and 48). On a fast move (carriage 2.5 m/s,
+    /// cage ±1.5 m/s, |v(l)| up to 43 mm) y_K then differs from RK4 with
+    /// 10 (or the guard's) and with 400 sub-steps by at most 1.2e-7 m
+    /// (N = 2), 7.5e-9 m (N = 3), 1.1e-7 m (N = 5, 6); see
+    /// `tests/truth_accuracy.rs`.
     fn default() -> Self {
         TruthConfig {
             modes: 3,

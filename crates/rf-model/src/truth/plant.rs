@@ -23,11 +23,17 @@ pub(super) const RK4_RADIUS: f64 = 2.6;
 
 /// h λ_slow of the Rosenbrock-W method's sub-step (see
 /// [`TruthPlant::integrator_for`]): its local error on a rate λ is of order
-/// (hλ)⁴, 6e-6 relative per sub-step at 0.05.
+/// (hλ)⁴, 6e-6 relative per sub-step at 0.05. For `lab_rig` (λ_slow =
+/// 1/T_1y = 50 1/s) that is 3 sub-steps per 3 ms; with 2 the fast move of
+/// `tests/truth_accuracy.rs` ended 1.4e-6 m from RK4 in v(l), with 3
+/// 3.6e-7 m (third order: ×8 per halving).
 pub(super) const W_RATE_STEP: f64 = 0.05;
 
-/// The cost of a Rosenbrock-W stage (the RK4 stage plus the solve) in RK4
-/// stages, measured on N = 5, 6.
+/// The cost of a Rosenbrock-W stage (the RK4 stage plus the solve and its
+/// share of the per-sample Jacobian) in RK4 stages, roughly, from a profile
+/// of N = 6 in closed loop. The choice it makes for `lab_rig` holds for any
+/// value between 4/3 and 16/3 (N = 4: 4 RK4 sub-steps against 3 W; N = 5:
+/// 16 against 3).
 pub(super) const W_STAGE_COST: f64 = 1.5;
 
 /// Intervals of the κ grid the stability guard bounds |λ| on.
@@ -141,7 +147,7 @@ impl TruthPlant {
     /// max(config.substeps, ⌈dt / h_w⌉) with the accuracy rule h_w of the
     /// slow rates, independent of the stiff modes. Unless fixed by
     /// [`Self::set_integrator`] the plant takes the cheaper one (a W stage
-    /// costs about [`W_STAGE_COST`] RK4 stages): RK4 for `lab_rig` with
+    /// costs about 1.5 RK4 stages): RK4 for `lab_rig` with
     /// N = 1..4, ROS34PW2 with N = 5, 6, where RK4 needs 16 and 48
     /// sub-steps per 3 ms for stability alone.
     pub fn integrator_for(&self, dt: f64) -> (Integrator, usize) {
