@@ -118,6 +118,12 @@ fn fast_move(k: usize) -> (f64, f64) {
 fn fast_move_difference(p: Params, modes: usize, substeps: usize) -> (f64, f64, f64) {
     let mut fast = plant(p, modes, 0.1 * p.l, false);
     let mut quad = plant_with(p, modes, substeps, 0.1 * p.l, true);
+    fast_move_between(&mut fast, &mut quad)
+}
+
+/// The largest |Δy_K| and |Δv(l)| between `fast` and `quad` over the fast
+/// move, and max |v(l)| of `quad`.
+fn fast_move_between(fast: &mut TruthPlant, quad: &mut TruthPlant) -> (f64, f64, f64) {
     let (mut dy, mut dtip, mut tip_max) = (0.0_f64, 0.0_f64, 0.0_f64);
     for k in 0..667 {
         let (v_S, v_K) = fast_move(k);
@@ -341,15 +347,8 @@ fn second_order_drive_on_the_stiff_beam_matches_the_original_integrator() {
     quad.set_reference_evaluation(true);
     let (integrator, n) = fast.integrator_for(TS_DEFAULT);
     assert_eq!(integrator, Integrator::RosenbrockW);
-    let (mut dy, mut tip_max) = (0.0_f64, 0.0_f64);
-    for k in 0..667 {
-        let (v_S, v_K) = fast_move(k);
-        fast.step(v_S, v_K, TS_DEFAULT).unwrap();
-        quad.step(v_S, v_K, TS_DEFAULT).unwrap();
-        dy = dy.max((fast.state().y_K - quad.state().y_K).abs());
-        dy = dy.max((fast.tip_deflection() - quad.tip_deflection()).abs());
-        tip_max = tip_max.max(quad.tip_deflection().abs());
-    }
+    let (dy, dtip, tip_max) = fast_move_between(&mut fast, &mut quad);
+    let dy = dy.max(dtip);
     assert!(tip_max > 1e-3, "max |v(l)| {tip_max}");
     assert!(dy <= 1e-6, "{n} sub-steps: max |Δy_K|, |Δv(l)| = {dy:e} m");
 }
