@@ -309,7 +309,7 @@ fn stiff_beams_decay_freely_as_with_the_original_integrator() {
                     }
                     worst = worst.max((fast.state().y_K - quad.state().y_K).abs());
                 }
-                // Measured worst: 1.5e-7 m (N = 5, 6, κ = 0.4, lab_rig).
+                // Measured worst: 4.4e-7 m (N = 6, κ = 0.8, heavy cage).
                 assert!(
                     worst <= 1e-6,
                     "N = {modes}, κ = {kappa}, m_K = {}: {worst:e} m",
