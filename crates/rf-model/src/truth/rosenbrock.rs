@@ -226,3 +226,48 @@ pub(super) fn cage_motion(
         a * (c * v2 + b * xkdd).transpose() * m_k + b * (d * v2 + c * xkdd).transpose() * theta_k;
     (g, h)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One step of the transformed scheme on y' = λ y (y₀ = 1, h = 1) with
+    /// the Jacobian approximation `j`.
+    fn step(lambda: f64, j: f64) -> f64 {
+        let t = Tableau::ros34pw2();
+        let mut u = [0.0; STAGES];
+        for i in 0..STAGES {
+            let y: f64 = 1.0 + (0..i).map(|k| t.a[i][k] * u[k]).sum::<f64>();
+            let r = lambda * y + (0..i).map(|k| t.c[i][k] * u[k]).sum::<f64>();
+            u[i] = r / (1.0 / t.gamma - j);
+        }
+        1.0 + (0..STAGES).map(|i| t.m[i] * u[i]).sum::<f64>()
+    }
+
+    #[test]
+    fn local_error_is_fourth_order_for_any_jacobian() {
+        // Order 3: the local error e(z) = R(z) − exp(z) scales as z⁴,
+        // with the exact Jacobian and with W = 0 or W = 2 f' alike.
+        for w in [1.0, 0.0, 2.0] {
+            let err = |z: f64| (step(z, w * z) - z.exp()).abs();
+            for z in [-0.02, 0.02] {
+                let ratio = err(z) / err(z / 2.0);
+                assert!(
+                    (ratio - 16.0).abs() < 1.0,
+                    "W = {w} f': ratio {ratio} at {z}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn stiff_decay_is_damped_out() {
+        // L-stable with the exact Jacobian: R(z) → 0 as z → −∞, |R| <= 1 on
+        // the negative real axis.
+        assert!(step(-1e8, -1e8).abs() < 1e-6);
+        for i in 1..=400 {
+            let z = -(i as f64) * 0.5;
+            assert!(step(z, z).abs() <= 1.0, "|R({z})| > 1");
+        }
+    }
+}
