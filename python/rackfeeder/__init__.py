@@ -77,6 +77,11 @@ from rackfeeder.telemetry import read_telemetry  # noqa: E402
 
 __all__ += ["read_telemetry", "telemetry"]
 
+# ---- the running daemon's control socket (transport orders) ----
+from rackfeeder import daemon  # noqa: E402
+
+__all__ += ["daemon"]
+
 # ---- sweeps (many closed-loop runs) ----
 from rackfeeder import results, sweep  # noqa: E402
 from rackfeeder.results import Metrics, MoveMetrics  # noqa: E402

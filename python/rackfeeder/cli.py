@@ -166,6 +166,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_order(args: argparse.Namespace) -> int:
+    import json
+
+    with rf.daemon.Client(args.socket) as c:
+        r = c.move(args.to[0], args.to[1], payload_kg=args.payload, wait=args.wait,
+                   timeout=args.timeout)  # fmt: skip
+    print(json.dumps(r))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rackfeeder",
@@ -213,6 +223,14 @@ def build_parser() -> argparse.ArgumentParser:
     from rackfeeder.sweep.cli import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)  # rackfeeder sweep SWEEP.toml --out DIR
+    o = sub.add_parser("order", help="send a transport order to a running rackfeederd")
+    o.add_argument("--socket", required=True, help="the daemon's control socket")
+    o.add_argument("--to", nargs=2, type=float, required=True, metavar=("Y", "X"),
+                   help="target y_K x_K [m]")  # fmt: skip
+    o.add_argument("--payload", type=float, help="payload [kg] (default 0)")
+    o.add_argument("--wait", action="store_true", help="wait until done; print its figures")
+    o.add_argument("--timeout", type=float, help="with --wait: give up after this many s")
+    o.set_defaults(func=_cmd_order)
     return parser
 
 

@@ -82,6 +82,8 @@ pub struct DaemonConfig {
     pub control: ControlSection,
     #[serde(default)]
     pub run: RunSection,
+    #[serde(default)]
+    pub orders: crate::orders::OrdersSection,
     /// Directory relative paths are resolved against (the config file's).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -939,6 +941,7 @@ impl DaemonConfig {
         if self.udp.max_frame_age == 0 {
             return err("udp.max_frame_age", 0, "must be >= 1");
         }
+        self.orders.validate()?;
         Ok(())
     }
 

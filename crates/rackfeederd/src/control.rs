@@ -11,7 +11,8 @@
 //! Everything here runs on a non-real-time thread; it talks to the cycle
 //! only through lock-free rings and atomics.
 
-use crate::shared::{Request, Shared};
+use crate::orders::OrderBook;
+use crate::shared::{Request, Retired, Shared};
 use crate::state::{RunState, StopReason};
 use rf_control::{ControlLoop, ControllerConfig};
 use rf_traj::Trajectory;
@@ -29,12 +30,14 @@ use std::time::Duration;
 pub struct ControlContext {
     pub shared: Arc<Shared>,
     pub requests: rtrb::Producer<Request>,
-    pub retired: rtrb::Consumer<Box<ControlLoop>>,
+    pub retired: rtrb::Consumer<Retired>,
     pub ctrl_cfg: ControllerConfig,
     /// The measurement delay the observer compensates \[samples\].
     pub observer_delay: usize,
     pub traj: Trajectory,
     pub base_dir: PathBuf,
+    /// The order book (orders mode).
+    pub orders: Option<OrderBook>,
 }
 
 /// The running control thread.
@@ -87,10 +90,21 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
                             w,
                             line: Vec::new(),
                             skipping: false,
+                            subscribed: false,
                         });
                     }
                 }
                 clients.retain_mut(|c| serve(c, &mut ctx));
+                // Order events to the subscribers (a subscriber that cannot
+                // keep up is dropped).
+                if let Some(book) = &mut ctx.orders {
+                    let lines = book.pump();
+                    if !lines.is_empty() {
+                        clients.retain_mut(|c| {
+                            !c.subscribed || lines.iter().all(|l| writeln!(c.w, "{l}").is_ok())
+                        });
+                    }
+                }
                 std::thread::sleep(Duration::from_millis(10));
             }
         })?;
@@ -111,6 +125,8 @@ struct Client {
     line: Vec<u8>,
     /// The rest of an over-long line is being discarded.
     skipping: bool,
+    /// Order and state events are streamed to this client.
+    subscribed: bool,
 }
 
 /// Serves the complete lines available (a line cut by end of input counts
@@ -134,6 +150,9 @@ fn serve(c: &mut Client, ctx: &mut ControlContext) -> bool {
                     }),
                 };
                 c.line.clear();
+                if reply.get("subscribed") == Some(&Value::Bool(true)) {
+                    c.subscribed = true;
+                }
                 if writeln!(c.w, "{reply}").is_err() {
                     return false;
                 }
@@ -209,14 +228,51 @@ fn push(ctx: &mut ControlContext, r: Request) -> Value {
     }
 }
 
+/// The request with the non-standard number tokens some encoders write
+/// (`NaN`, `Infinity`, `-Infinity`, e.g. Python's json) turned into strings,
+/// so that the field holding one is rejected by name rather than the whole
+/// line as bad JSON.
+fn nan_tolerant(line: &str) -> Option<Value> {
+    if !(line.contains("NaN") || line.contains("Infinity")) {
+        return None;
+    }
+    let fixed = line
+        .replace("-Infinity", "\"-Infinity\"")
+        .replace("Infinity", "\"Infinity\"")
+        .replace("\"-\"Infinity\"\"", "\"-Infinity\"")
+        .replace("NaN", "\"NaN\"");
+    serde_json::from_str(&fixed).ok()
+}
+
 fn handle(line: &str, ctx: &mut ControlContext) -> Value {
-    let v: Value = match serde_json::from_str(line) {
+    let v: Value = match serde_json::from_str(line).or_else(|e| nan_tolerant(line).ok_or(e)) {
         Ok(v) => v,
         Err(e) => return json!({"ok": false, "error": format!("bad JSON: {e}")}),
     };
     let cmd = v.get("cmd").and_then(Value::as_str).unwrap_or("");
     match cmd {
-        "status" => status(&ctx.shared),
+        "status" => {
+            let mut s = status(&ctx.shared);
+            if let Some(book) = &ctx.orders {
+                s["orders"] = book.status(&ctx.shared);
+            }
+            s
+        }
+        "start" if ctx.orders.is_some() => {
+            json!({"ok": false, "error": "start: orders start themselves (send move)"})
+        }
+        "move" | "cancel" | "orders" | "order" | "subscribe" => {
+            let Some(book) = &mut ctx.orders else {
+                return json!({"ok": false, "error": format!("{cmd}: orders are off (orders.enabled = false)")});
+            };
+            match cmd {
+                "move" => book.move_cmd(&v, &ctx.shared),
+                "cancel" => book.cancel_cmd(&v, &ctx.shared, &mut ctx.requests),
+                "orders" => book.list(&ctx.shared),
+                "order" => book.order(&v),
+                _ => json!({"ok": true, "subscribed": true}),
+            }
+        }
         "start" => push(ctx, Request::Start),
         "stop" => push(ctx, Request::Stop),
         "reset" => push(ctx, Request::Reset),
@@ -239,6 +295,10 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
             };
             match ControlLoop::new(p, ctx.ctrl_cfg, &ctx.traj, ctx.observer_delay) {
                 Ok(c) => {
+                    if let Some(book) = &mut ctx.orders {
+                        // Orders accepted from now on are planned with them.
+                        book.params = p;
+                    }
                     let mut r = push(ctx, Request::Swap(Box::new(c)));
                     r["note"] = json!("swapped in between moves");
                     r
@@ -247,7 +307,7 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
             }
         }
         other => {
-            json!({"ok": false, "error": format!("unknown cmd {other:?} (status|start|stop|reset|params)")})
+            json!({"ok": false, "error": format!("unknown cmd {other:?} (status|start|stop|reset|params|move|cancel|orders|order|subscribe)")})
         }
     }
 }

@@ -3,8 +3,9 @@
 
 use crate::config::{BackendKind, DaemonConfig, Prepared};
 use crate::engine::{Engine, EngineCounters, Output, Reading, RunState, StopReason};
+use crate::orders::{Event, OrderRunner, Segment};
 use crate::rt;
-pub use crate::shared::{Request, Shared};
+pub use crate::shared::{Request, Retired, Shared};
 use crate::sim::SimPlant;
 use crate::telemetry::{self, Record};
 use crate::udp::{UdpBackend, UdpCounters};
@@ -24,6 +25,13 @@ impl Backend {
         match self {
             Backend::Sim(s) => s.read(),
             Backend::Udp(u) => u.read(),
+        }
+    }
+    /// The payload the plant now carries \[kg\] (sim: the plant's cage
+    /// mass; udp: the machine carries it, nothing to do).
+    fn set_payload(&mut self, payload_kg: f64) {
+        if let Backend::Sim(s) = self {
+            s.set_payload(payload_kg);
         }
     }
     fn write(&mut self, o: &Output, now: u64) {
@@ -54,7 +62,9 @@ pub struct Daemon {
     pub backend: Backend,
     telemetry: rtrb::Producer<Record>,
     requests: Option<rtrb::Consumer<Request>>,
-    retired: Option<rtrb::Producer<Box<ControlLoop>>>,
+    retired: Option<rtrb::Producer<Retired>>,
+    /// The order queue (orders mode).
+    orders: Option<OrderRunner>,
     pending_swap: Option<Box<ControlLoop>>,
     pub shared: Arc<Shared>,
     ts: f64,
@@ -77,7 +87,9 @@ impl Daemon {
         if let Some(c) = &p.commands {
             engine.set_commands(c.clone())?;
         }
-        if cfg.run.autostart {
+        if cfg.orders.enabled {
+            engine.set_orders_mode();
+        } else if cfg.run.autostart {
             engine.start();
         }
         let backend = match cfg.io.backend {
@@ -113,6 +125,7 @@ impl Daemon {
                 telemetry: prod,
                 requests: None,
                 retired: None,
+                orders: None,
                 pending_swap: None,
                 shared,
                 ts: p.ctrl.ts,
@@ -125,13 +138,24 @@ impl Daemon {
 
     /// Connects the request ring (from the control socket) and the ring
     /// that returns replaced control loops for dropping off the RT thread.
-    pub fn connect(
-        &mut self,
-        requests: rtrb::Consumer<Request>,
-        retired: rtrb::Producer<Box<ControlLoop>>,
-    ) {
+    pub fn connect(&mut self, requests: rtrb::Consumer<Request>, retired: rtrb::Producer<Retired>) {
         self.requests = Some(requests);
         self.retired = Some(retired);
+    }
+
+    /// Connects the orders (orders mode): the ring of planned segments from
+    /// the control thread and the ring of events back to it.
+    pub fn connect_orders(
+        &mut self,
+        plans: rtrb::Consumer<Box<Segment>>,
+        events: rtrb::Producer<Event>,
+    ) {
+        self.orders = Some(OrderRunner::new(plans, events, self.ts));
+    }
+
+    /// The order queue, if connected.
+    pub fn orders(&self) -> Option<&OrderRunner> {
+        self.orders.as_ref()
     }
 
     /// Cycles run so far.
@@ -152,7 +176,15 @@ impl Daemon {
         while let Ok(r) = req.pop() {
             match r {
                 Request::Start => {
-                    self.engine.start();
+                    // Orders start themselves; there is no trajectory to replay.
+                    if !self.engine.orders_mode() {
+                        self.engine.start();
+                    }
+                }
+                Request::Cancel(seq) => {
+                    if let Some(o) = &mut self.orders {
+                        o.cancel(seq);
+                    }
                 }
                 Request::Stop => self.engine.request_stop(StopReason::Command),
                 Request::Reset => {
@@ -173,15 +205,9 @@ impl Daemon {
     }
 
     fn retire(&mut self, c: Box<ControlLoop>) {
-        if let Some(r) = &mut self.retired {
-            if let Err(rtrb::PushError::Full(c)) = r.push(c) {
-                // Cannot happen with the sizes used (one swap at a time);
-                // leak rather than free on the real-time thread.
-                std::mem::forget(c);
-            }
-        } else {
-            std::mem::forget(c);
-        }
+        // A full ring cannot happen with the sizes used (one swap at a
+        // time); it would leak rather than free on the real-time thread.
+        crate::orders::runner::retire(&mut self.retired, Retired::Loop(c));
     }
 
     /// One cycle: requests → read → control → write → telemetry → status.
@@ -199,10 +225,31 @@ impl Daemon {
                 self.retire(old);
             }
         }
+        if let Some(o) = &mut self.orders {
+            if let Some(kg) =
+                o.before_step(&mut self.engine, &mut self.retired, self.cycle_no, wake_ns)
+            {
+                self.backend.set_payload(kg);
+            }
+        }
         let reading = self.backend.read();
         let mut out = self.engine.step(&reading, missed);
         if swapped {
             out.flags |= crate::engine::flags::PARAMS_SWAPPED;
+        }
+        if let Some(o) = &mut self.orders {
+            o.after_step(&reading, &out, self.engine.stop_reason(), self.cycle_no);
+        }
+        let pos_y = if reading.actual[2].is_finite() {
+            reading.actual[2]
+        } else {
+            out.est[0]
+        };
+        if pos_y.is_finite() && reading.actual[3].is_finite() {
+            self.shared.pos_y.store(pos_y.to_bits(), Relaxed);
+            self.shared
+                .pos_x
+                .store(reading.actual[3].to_bits(), Relaxed);
         }
         self.backend.write(&out, wake_ns);
         let done = rt::now_ns();
@@ -260,6 +307,10 @@ impl Daemon {
         s.params_pending
             .store(u64::from(self.pending_swap.is_some()), Relaxed);
         s.telemetry_dropped.store(self.dropped, Relaxed);
+        if let Some(o) = &self.orders {
+            s.order_seq.store(o.current(), Relaxed);
+            s.events_dropped.store(o.events_dropped, Relaxed);
+        }
         if let Backend::Udp(u) = &self.backend {
             let uc = u.counters();
             for (a, v) in [
@@ -382,10 +433,35 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
 
     // The control socket (optional), on its own non-real-time thread.
     let mut control = None;
+    if cfg.orders.enabled && cfg.socket_path().is_none() {
+        return Err("orders.enabled = true needs control.socket (orders arrive there)".into());
+    }
     if let Some(path) = cfg.socket_path() {
-        let (req_p, req_c) = rtrb::RingBuffer::new(16);
-        let (ret_p, ret_c) = rtrb::RingBuffer::new(16);
+        let (req_p, req_c) = rtrb::RingBuffer::new(16 + cfg.orders.capacity);
+        let cap = crate::orders::OrderBook::ring_capacity(&cfg.orders);
+        let (ret_p, ret_c) = rtrb::RingBuffer::new(16 + cap);
         d.connect(req_c, ret_p);
+        let book = cfg.orders.enabled.then(|| {
+            let (plan_p, plan_c) = rtrb::RingBuffer::new(cap);
+            let (ev_p, ev_c) = rtrb::RingBuffer::new(4 * cap + 64);
+            d.connect_orders(plan_c, ev_p);
+            let limits = prepared
+                .traj
+                .plan
+                .as_ref()
+                .and_then(|pl| pl.limits().copied())
+                .unwrap_or(rf_traj::Limits::PAPER);
+            crate::orders::OrderBook::new(
+                cfg.orders,
+                limits,
+                prepared.params,
+                prepared.ctrl,
+                (cfg.safety.y_min, cfg.safety.y_max),
+                [prepared.traj.y[0][0], prepared.traj.x[0][0]],
+                plan_p,
+                ev_c,
+            )
+        });
         let ctx = crate::control::ControlContext {
             shared: shared.clone(),
             requests: req_p,
@@ -394,6 +470,7 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
             observer_delay: prepared.observer_delay,
             traj: prepared.traj.clone(),
             base_dir: cfg.base_dir.clone(),
+            orders: book,
         };
         control = Some(
             crate::control::spawn(&path, ctx)
@@ -453,7 +530,11 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
         let finished = match st {
             RunState::Done => cfg.run.exit_when_done || limit_hit || signalled,
             RunState::Faulted => cfg.run.exit_on_fault || limit_hit || signalled,
-            RunState::Idle => limit_hit || signalled,
+            RunState::Idle => {
+                let emptied = cfg.orders.exit_when_empty
+                    && d.orders().is_some_and(|o| o.started > 0 && o.is_empty());
+                limit_hit || signalled || emptied
+            }
             _ => false,
         };
         if finished {

@@ -50,6 +50,9 @@ pub struct Engine {
     /// The estimator has followed every cycle (a frame, or a time update
     /// without one) since it (re)started: a run may start from its estimate.
     tracking: bool,
+    /// Orders mode: segments are started by [`Engine::begin_segment`]; the
+    /// end of one does not stop the run.
+    orders: bool,
 }
 
 /// One step of the controlled-stop ramp.
@@ -94,6 +97,64 @@ impl Engine {
             misses: MissWindow::new((safety.deadline_miss_window_s / cfg.ts).round() as u64),
             commands: None,
             tracking: true,
+            orders: false,
+        }
+    }
+
+    /// Switches to orders mode: the engine stays idle until
+    /// [`Engine::begin_segment`], and the end of a segment does not stop it.
+    pub fn set_orders_mode(&mut self) {
+        self.orders = true;
+    }
+
+    /// Whether the engine is in orders mode.
+    pub fn orders_mode(&self) -> bool {
+        self.orders
+    }
+
+    /// Orders mode: the running segment has played its last sample.
+    pub fn segment_finished(&self) -> bool {
+        self.orders && self.state == RunState::Running && self.k >= self.n
+    }
+
+    /// Orders mode: starts the segment whose reference `r` was computed for
+    /// `params` (exchanged with the controller's: `r` then holds the old one,
+    /// to be dropped off the real-time thread), from its first sample. From
+    /// idle/done this starts the run; while running it follows on at once.
+    /// Allocation-free. Errors (changing nothing) outside orders mode, when
+    /// stopping or faulted, or for a malformed reference.
+    pub fn begin_segment(
+        &mut self,
+        r: &mut rf_control::reference::Reference,
+        params: rf_model::Params,
+    ) -> Result<(), rf_control::ControlError> {
+        let can = self.orders
+            && matches!(
+                self.state,
+                RunState::Idle | RunState::Done | RunState::Running
+            );
+        if !can {
+            return Err(rf_control::ControlError::InvalidConfig {
+                field: "state",
+                value: self.state as u8 as f64,
+                rule: "a segment starts in orders mode from idle, done or running",
+            });
+        }
+        self.ctrl.swap_reference(r, params)?;
+        self.n = self.ctrl.controller().samples();
+        if self.state == RunState::Running {
+            self.k = 0;
+        } else {
+            self.start();
+        }
+        Ok(())
+    }
+
+    /// Orders mode: running → idle at the end of the last queued segment.
+    pub fn finish_orders(&mut self) {
+        if self.orders && self.state == RunState::Running {
+            self.state = RunState::Idle;
+            self.reason = StopReason::None;
         }
     }
 
@@ -176,7 +237,10 @@ impl Engine {
                 if reason.is_fault() {
                     self.state = RunState::Faulted;
                     self.reason = reason;
-                } else if reason == StopReason::Signal || reason == StopReason::Limit {
+                } else if reason == StopReason::Signal
+                    || reason == StopReason::Limit
+                    || (self.orders && reason == StopReason::Command)
+                {
                     self.state = RunState::Done;
                     self.reason = reason;
                 }
@@ -208,6 +272,8 @@ impl Engine {
         match self.state {
             RunState::Idle | RunState::Done | RunState::Faulted => true,
             RunState::Stopping => false,
+            // A running segment's reference is not the new loop's.
+            RunState::Running if self.orders => false,
             RunState::Running => {
                 let r = self.ctrl.controller().reference();
                 let k = self.k.min(self.n.saturating_sub(1));
@@ -222,8 +288,12 @@ impl Engine {
     /// [`Engine::can_swap`] and the trajectory length matches. The new
     /// loop's estimator starts afresh from the next measurement.
     pub fn swap_controller(&mut self, new: Box<ControlLoop>) -> Box<ControlLoop> {
-        if !self.can_swap() || new.controller().samples() != self.ctrl.controller().samples() {
+        let samples_match = new.controller().samples() == self.ctrl.controller().samples();
+        if !self.can_swap() || !(samples_match || self.orders) {
             return new;
+        }
+        if self.orders {
+            self.n = new.controller().samples();
         }
         self.counters.param_swaps += 1;
         self.tracking = true; // a fresh estimator, started by the next frame
@@ -352,7 +422,7 @@ impl Engine {
                 }
             }
             self.k += 1;
-            if self.state == RunState::Running && self.k >= self.n {
+            if self.state == RunState::Running && self.k >= self.n && !self.orders {
                 self.request_stop(StopReason::TrajectoryEnd);
             }
         } else if stopping {

@@ -10,6 +10,7 @@
 //! - [`telemetry`]: the lock-free ring and the CSV drain thread.
 //! - [`stats`]: lock-free latency histograms; [`rt`]: clock, sleeps, SCHED_FIFO.
 //! - [`control`]: the Unix-domain JSON-lines control socket.
+//! - [`orders`]: transport orders taken while running (plan, queue, events).
 //! - [`peer`]: the plant-simulator peer (`rackfeeder-plant-sim`).
 //!
 //! See docs/daemon.md and docs/protocol.md.
@@ -22,6 +23,7 @@ pub mod cycle;
 pub mod daemon;
 pub mod engine;
 pub mod miss_window;
+pub mod orders;
 pub mod peer;
 pub mod protocol;
 pub mod rt;

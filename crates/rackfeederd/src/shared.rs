@@ -12,6 +12,17 @@ pub enum Request {
     Reset,
     /// A control loop prepared off the real-time thread with new parameters.
     Swap(Box<ControlLoop>),
+    /// Drop the queued order plan with this sequence number when its turn
+    /// comes (no effect once it has started).
+    Cancel(u64),
+}
+
+/// What the cycle hands back to be dropped off the real-time thread.
+pub enum Retired {
+    /// A replaced control loop.
+    Loop(Box<ControlLoop>),
+    /// A finished or dropped order plan (holding the reference it replaced).
+    Segment(Box<crate::orders::Segment>),
 }
 
 /// Status shared lock-free with other threads (atomics only).
@@ -38,6 +49,14 @@ pub struct Shared {
     pub udp_resyncs: AtomicU64,
     pub udp_superseded: AtomicU64,
     pub udp_foreign: AtomicU64,
+    /// The running order's sequence number (0 = none).
+    pub order_seq: AtomicU64,
+    /// Order events lost because their ring was full.
+    pub events_dropped: AtomicU64,
+    /// Where the machine is \[y_K, x_K\] \[m\] (f64 bits; measured or
+    /// estimated), the start of the next order after a controlled stop.
+    pub pos_y: AtomicU64,
+    pub pos_x: AtomicU64,
     pub lateness: Histogram,
     pub compute: Histogram,
 }
@@ -68,6 +87,10 @@ impl Shared {
             udp_resyncs: z(),
             udp_superseded: z(),
             udp_foreign: z(),
+            order_seq: z(),
+            events_dropped: z(),
+            pos_y: z(),
+            pos_x: z(),
             lateness: Histogram::new(),
             compute: Histogram::new(),
         }

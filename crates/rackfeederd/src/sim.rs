@@ -24,6 +24,8 @@ pub struct SimPlant {
     ts: f64,
     pending_error: bool,
     errors: u64,
+    /// The plant's own cage mass m_K without payload \[kg\].
+    m_K0: f64,
 }
 
 impl SimPlant {
@@ -64,6 +66,7 @@ impl SimPlant {
         ts: f64,
     ) -> Result<Self, String> {
         let plant = SimModel::new(params, sim, y0, x0).map_err(|e| e.to_string())?;
+        let m_K0 = sim.plant_params.unwrap_or(*params).m_K;
         let io = SimIo::new(&plant, SimModel::gauge, observer, sim, t0, ts)
             .map_err(|e| e.to_string())?;
         Ok(SimPlant {
@@ -74,6 +77,7 @@ impl SimPlant {
             ts,
             pending_error: false,
             errors: 0,
+            m_K0,
         })
     }
 
@@ -85,6 +89,16 @@ impl SimPlant {
     /// Whether the sensors measure the full state (observer "state").
     pub fn full_state(&self) -> bool {
         self.io.full_state()
+    }
+
+    /// The cage now carries `payload_kg` \[kg\] on top of the plant's own
+    /// m_K (a rejected value leaves the plant as it was and is reported by
+    /// the next read). Allocation-free.
+    pub fn set_payload(&mut self, payload_kg: f64) {
+        if self.plant.set_payload(self.m_K0 + payload_kg).is_err() {
+            self.pending_error = true;
+            self.errors += 1;
+        }
     }
 
     /// Plant step errors so far.

@@ -191,3 +191,109 @@ fn open_loop_command_cycles_allocate_nothing() {
     assert_eq!(d.engine.state(), RunState::Done);
     assert_eq!(d.engine.counters().bad_cycles, 0);
 }
+
+/// Orders: plans appended while a move runs, started and finished, one
+/// cancelled and its successor's stale plan dropped, the payload going to
+/// the controller and the sim plant, with the Kalman observer on the rig's
+/// sensors; the plans are made off the cycle (before counting).
+#[test]
+fn order_cycles_allocate_nothing_while_orders_are_appended_started_and_finished() {
+    use rackfeederd::orders::{plan, Event, MoveRequest};
+    let dir = tmpdir("noalloc-orders");
+    let cfg = config(
+        "[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.5, 0.6]]\ndwell = 0.1\n\
+         [controller]\nobserver = \"kalman\"\n[sim]\nsensors = \"rig\"\ndelay_steps = 1\nseed = 3\n\
+         [orders]\nenabled = true\ndwell_s = 0.3\n",
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
+    let (mut req_p, req_c) = rtrb::RingBuffer::new(8);
+    let (ret_p, mut ret_c) = rtrb::RingBuffer::new(32);
+    d.connect(req_c, ret_p);
+    let (mut plan_p, plan_c) = rtrb::RingBuffer::new(16);
+    let (ev_p, mut ev_c) = rtrb::RingBuffer::new(256);
+    d.connect_orders(plan_c, ev_p);
+    let req = |from: [f64; 2], to: [f64; 2], kg: f64| MoveRequest {
+        from,
+        to,
+        payload_kg: kg,
+        limits: rf_traj::Limits::PAPER,
+        dwell_s: 0.3,
+    };
+    let (a, b, c, e) = ([0.5, 0.6], [0.8, 0.9], [0.6, 0.5], [0.3, 0.7]);
+    // 1: a→b, 2: b→c (3 kg), 3: c→e (cancelled), 4: e→a (stale once 3 is
+    // cancelled), 5: c→a (the replan of 4, 6 kg).
+    let plans = [
+        plan(1, 0, &req(a, b, 0.0), &p.params, &p.ctrl).unwrap(),
+        plan(2, 1, &req(b, c, 3.0), &p.params, &p.ctrl).unwrap(),
+        plan(3, 2, &req(c, e, 0.0), &p.params, &p.ctrl).unwrap(),
+        plan(4, 3, &req(e, a, 0.0), &p.params, &p.ctrl).unwrap(),
+        plan(5, 2, &req(c, a, 6.0), &p.params, &p.ctrl).unwrap(),
+    ];
+    let mut plans = plans.into_iter();
+    let mut t = 0u64;
+    for _ in 0..50 {
+        t += 3_000_000;
+        d.cycle(t, 1000, 0);
+    }
+    assert_eq!(d.engine.state(), RunState::Idle);
+    plan_p.push(plans.next().unwrap()).ok().unwrap();
+    let (_, allocs) = count_allocations(|| {
+        for cyc in 0..2500 {
+            t += 3_000_000;
+            if cyc == 100 {
+                // While the first move runs.
+                plan_p.push(plans.next().unwrap()).ok().unwrap();
+                plan_p.push(plans.next().unwrap()).ok().unwrap();
+                plan_p.push(plans.next().unwrap()).ok().unwrap();
+                req_p.push(Request::Cancel(3)).ok().unwrap();
+                plan_p.push(plans.next().unwrap()).ok().unwrap();
+            }
+            d.cycle(t, 1000, 0);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in 2500 cycles with orders");
+    assert_eq!(d.engine.state(), RunState::Idle);
+    assert_eq!(d.engine.counters().control_errors, 0);
+    let mut seen = Vec::new();
+    while let Ok(ev) = ev_c.pop() {
+        match ev {
+            Event::Started { seq, .. } => seen.push(format!("start {seq}")),
+            Event::Done { seq, figures, .. } => {
+                assert!(figures.abs_e_y_settled < 1e-4, "{figures:?}");
+                seen.push(format!("done {seq}"))
+            }
+            Event::Cancelled { seq } => seen.push(format!("cancelled {seq}")),
+            Event::Superseded { seq } => seen.push(format!("superseded {seq}")),
+            Event::State { to, .. } => seen.push(to.name().to_string()),
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    assert_eq!(
+        seen,
+        [
+            "start 1",
+            "running",
+            "done 1",
+            "start 2",
+            "done 2",
+            "cancelled 3",
+            "superseded 4",
+            "start 5",
+            "done 5",
+            "idle"
+        ]
+        .map(String::from)
+        .to_vec(),
+    );
+    // Every plan handed back for dropping off the cycle.
+    let mut back = 0;
+    while ret_c.pop().is_ok() {
+        back += 1;
+    }
+    assert_eq!(back, 5);
+    // The last order's payload is in the controller's model.
+    let m = d.engine.control_loop().controller().params().m_K;
+    assert_eq!(m, p.params.m_K + 6.0);
+}

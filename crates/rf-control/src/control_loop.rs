@@ -91,6 +91,22 @@ impl ControlLoop {
         Ok(())
     }
 
+    /// Exchanges the controller's reference for `other` (computed off the
+    /// real-time thread for `params`) and takes `params` in the controller
+    /// and the Kalman observer; see [`Controller::swap_reference`].
+    /// Allocation-free.
+    pub fn swap_reference(
+        &mut self,
+        other: &mut crate::reference::Reference,
+        params: Params,
+    ) -> Result<(), ControlError> {
+        self.ctrl.swap_reference(other, params)?;
+        if let Estimator::Kalman(k) = &mut self.est {
+            k.set_params(params);
+        }
+        Ok(())
+    }
+
     /// Restarts the estimator (from the next measurement, at rest) and the
     /// MPC's warm start, e.g. when the controller is switched on again after
     /// a stop. Allocation-free.

@@ -184,6 +184,36 @@ impl Controller {
         Ok(())
     }
 
+    /// Exchanges the reference for `other` (computed off the real-time
+    /// thread with [`Reference::new`] for `params`, e.g. the next move with
+    /// its payload) and takes `params` as the design parameters. Nothing is
+    /// allocated or freed: the vectors change hands, and `other` then holds
+    /// the old reference (to be dropped off the real-time thread). Errors,
+    /// and changes nothing, if `other` does not extend one horizon past its
+    /// samples or lacks the planned models this configuration schedules on.
+    pub fn swap_reference(
+        &mut self,
+        other: &mut Reference,
+        params: Params,
+    ) -> Result<(), ControlError> {
+        let planned = self.cfg.scheduling == Scheduling::Planned;
+        let n = other.samples + self.cfg.horizon + 1;
+        if other.samples == 0
+            || other.len() < n
+            || (planned && (other.a_d.len() < n || other.b_d.len() < n))
+        {
+            return Err(ControlError::InvalidConfig {
+                field: "reference",
+                value: other.len() as f64,
+                rule: "a reference of at least its samples plus one horizon (with the \
+                       planned models when scheduling is 'planned')",
+            });
+        }
+        std::mem::swap(&mut self.reference, other);
+        self.params = params;
+        Ok(())
+    }
+
     /// Resets the warm start (e.g. when the controller is switched on).
     pub fn reset(&mut self) {
         self.started = false;

@@ -1,0 +1,85 @@
+//! One planned transport order as the cycle drives it, and its planning
+//! (off the real-time thread).
+
+use rf_control::reference::Reference;
+use rf_control::ControllerConfig;
+use rf_model::Params;
+use rf_traj::{plan_moves, Dwell, Limits};
+
+/// A planned order: the reference of its move plus the dwell after it,
+/// computed for the design parameters with its payload. Built on the
+/// control thread, handed to the cycle through a ring, handed back (holding
+/// the reference it replaced) to be dropped off the real-time thread.
+#[derive(Debug)]
+pub struct Segment {
+    /// The daemon's sequence number of this plan (> 0).
+    pub seq: u64,
+    /// The plan this one starts from: the sequence number of the order whose
+    /// target is this move's start, 0 for the position the daemon holds
+    /// (home, or where a controlled stop left it).
+    pub after: u64,
+    /// u_d, x_d, κ (and the planned models) along the move and the dwell.
+    pub reference: Reference,
+    /// The controller's design parameters: m_K includes the payload.
+    pub params: Params,
+    /// The payload \[kg\] (the sim backend's plant takes it too).
+    pub payload_kg: f64,
+    /// The start and the target \[y_K, x_K\] \[m\].
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    /// The sample at which the move arrives (the dwell follows).
+    pub arrival: usize,
+    /// Samples of the segment (move and dwell).
+    pub samples: usize,
+    /// Wall time it took to plan \[ns\].
+    pub plan_ns: u64,
+}
+
+/// What an order asks for (validated by the order book).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveRequest {
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    pub payload_kg: f64,
+    pub limits: Limits,
+    pub dwell_s: f64,
+}
+
+/// Plans the synchronous two-axis C4 move of `req` (rf-traj's planner) with
+/// the dwell after it, and the reference for it with the design parameters
+/// `base` plus the payload. Allocates; never call it on the real-time thread.
+pub fn plan(
+    seq: u64,
+    after: u64,
+    req: &MoveRequest,
+    base: &Params,
+    cfg: &ControllerConfig,
+) -> Result<Box<Segment>, String> {
+    let t0 = crate::rt::now_ns();
+    let traj = plan_moves(
+        &[req.from, req.to],
+        &req.limits,
+        Dwell::Each(vec![0.0, req.dwell_s]),
+        cfg.ts,
+    )
+    .map_err(|e| e.to_string())?;
+    let params = base
+        .with("m_K", base.m_K + req.payload_kg)
+        .map_err(|e| format!("payload_kg: {e}"))?;
+    let reference = Reference::new(&traj, &params, cfg).map_err(|e| e.to_string())?;
+    let t_end = traj.moves().first().map_or(0.0, |m| m.t_end);
+    let samples = traj.len();
+    let arrival = ((t_end / cfg.ts - 1e-9).ceil().max(0.0) as usize).min(samples - 1);
+    Ok(Box::new(Segment {
+        seq,
+        after,
+        reference,
+        params,
+        payload_kg: req.payload_kg,
+        from: req.from,
+        to: req.to,
+        arrival,
+        samples,
+        plan_ns: crate::rt::now_ns().saturating_sub(t0),
+    }))
+}

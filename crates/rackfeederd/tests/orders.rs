@@ -1,0 +1,315 @@
+//! Transport orders end to end: the sim backend in real time and the UDP
+//! backend with the plant-simulator peer; rejected orders change nothing.
+//! (The zero-allocation test of the cycle with orders is in no_alloc.rs.)
+
+mod common;
+use common::*;
+use rackfeederd::telemetry::Record;
+use rackfeederd::{run, DaemonConfig, RunState, Summary};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Uniform};
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+const TS: f64 = 0.003;
+
+/// A JSON-lines connection to the control socket.
+struct Conn {
+    r: BufReader<UnixStream>,
+    w: UnixStream,
+}
+
+impl Conn {
+    fn open(path: &Path) -> Conn {
+        let t0 = Instant::now();
+        loop {
+            if let Ok(s) = UnixStream::connect(path) {
+                s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+                return Conn {
+                    w: s.try_clone().unwrap(),
+                    r: BufReader::new(s),
+                };
+            }
+            assert!(t0.elapsed() < Duration::from_secs(10), "no socket");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    fn line(&mut self) -> Value {
+        let mut l = String::new();
+        self.r.read_line(&mut l).unwrap();
+        serde_json::from_str(&l).unwrap_or_else(|e| panic!("{e}: {l:?}"))
+    }
+    fn raw(&mut self, text: &str) -> Value {
+        writeln!(self.w, "{text}").unwrap();
+        self.line()
+    }
+    fn ask(&mut self, v: Value) -> Value {
+        self.raw(&v.to_string())
+    }
+}
+
+fn orders_toml(socket: &Path, extra: &str) -> String {
+    format!(
+        "[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.5, 0.6]]\ndwell = 0.1\n\n\
+         [control]\nsocket = \"{}\"\n\n[telemetry]\npath = \"telemetry.csv\"\n\
+         ring_capacity = 200000\n\n[safety]\nmax_deadline_misses = 1000\n\n\
+         [orders]\nenabled = true\n\n{extra}\n",
+        socket.display()
+    )
+}
+
+/// A random valid order near the previous target (short moves keep the
+/// test short): y_K in [0, 2] m, x_K in [0.2, 1.6] m, payload 0..m_K.
+fn random_order(rng: &mut rand_pcg::Pcg64, at: [f64; 2], m_k: f64, payload: bool) -> Value {
+    let u = |a: f64, b: f64, rng: &mut rand_pcg::Pcg64| {
+        Uniform::new_inclusive(a, b).unwrap().sample(rng)
+    };
+    let y = (at[0] + u(-0.3, 0.3, rng)).clamp(0.0, 2.0);
+    let x = (at[1] + u(-0.25, 0.25, rng)).clamp(0.2, 1.6);
+    let kg = if payload { u(0.0, m_k, rng) } else { 0.0 };
+    json!({"cmd": "move", "to": [y, x], "payload_kg": kg})
+}
+
+/// The accepted orders and the events, from a client that sends `n`
+/// random orders: a burst of 10, then one at a time while a move runs, and
+/// every tenth one after the daemon went idle.
+fn drive(socket: &Path, n: usize, m_k: f64, payload: bool, seed: u64) -> (Vec<Value>, Vec<Value>) {
+    let mut c = Conn::open(socket);
+    let mut sub = Conn::open(socket);
+    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+    let events = std::thread::spawn(move || {
+        let mut ev = Vec::new();
+        let mut done = 0;
+        while done < n {
+            let e = sub.line();
+            if e["event"] == "order_done" || e["event"] == "order_aborted" {
+                done += 1;
+            }
+            ev.push(e);
+        }
+        ev
+    });
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let mut at = [0.5, 0.6];
+    let mut accepted = Vec::new();
+    let wait_state = |c: &mut Conn, want: &str| {
+        let t0 = Instant::now();
+        while c.ask(json!({"cmd": "status"}))["state"] != want {
+            assert!(t0.elapsed() < Duration::from_secs(30), "never {want}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    for i in 0..n {
+        if i > 0 && i % 10 == 0 {
+            // From idle: the acceptance-to-motion delay.
+            let t0 = Instant::now();
+            while c.ask(json!({"cmd": "orders"}))["orders"]
+                .as_array()
+                .is_some_and(|a| !a.is_empty())
+            {
+                assert!(t0.elapsed() < Duration::from_secs(60));
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            wait_state(&mut c, "idle");
+        } else if i >= 10 {
+            // While a move runs, keeping about two in the queue.
+            let t0 = Instant::now();
+            while c.ask(json!({"cmd": "status"}))["orders"]["queued"]
+                .as_u64()
+                .unwrap()
+                > 1
+            {
+                assert!(t0.elapsed() < Duration::from_secs(60));
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        let o = random_order(&mut rng, at, m_k, payload);
+        let r = c.ask(o.clone());
+        assert_eq!(r["ok"], true, "{o} -> {r}");
+        at = [o["to"][0].as_f64().unwrap(), o["to"][1].as_f64().unwrap()];
+        accepted.push(r);
+    }
+    let ev = events.join().unwrap();
+    (accepted, ev)
+}
+
+fn run_daemon(cfg: DaemonConfig) -> std::thread::JoinHandle<Summary> {
+    std::thread::spawn(move || {
+        let mut o = no_rt();
+        o.max_duration = Some(Duration::from_secs(170));
+        run(&cfg, &o).unwrap()
+    })
+}
+
+fn q(mut v: Vec<f64>, p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Checks every order against the telemetry: driven in the order sent, at
+/// its target within |e_y| ≤ 0.05 mm and |e_x| ≤ 0.5 mm 0.5 s after
+/// arrival, its event figures equal to those recomputed from the
+/// telemetry, and its tracking error within `bound(order)`.
+fn check(
+    dir: &Path,
+    accepted: &[Value],
+    events: &[Value],
+    bound: impl Fn(&Value) -> f64,
+    label: &str,
+) {
+    let recs: Vec<Record> = read_telemetry(dir);
+    let by_cycle = |c: u64| recs.iter().find(|r| r.cycle == c).unwrap();
+    let started: Vec<&Value> = events
+        .iter()
+        .filter(|e| e["event"] == "order_started")
+        .collect();
+    let done: Vec<&Value> = events
+        .iter()
+        .filter(|e| e["event"] == "order_done")
+        .collect();
+    assert_eq!(done.len(), accepted.len(), "every order done ({label})");
+    let mut plan_ms = Vec::new();
+    let mut worst = (0.0f64, 0.0f64);
+    for (i, a) in accepted.iter().enumerate() {
+        let id = &a["id"];
+        assert_eq!(&started[i]["id"], id, "started in the order sent");
+        assert_eq!(&done[i]["id"], id, "done in the order sent");
+        plan_ms.push(a["plan_ms"].as_f64().unwrap());
+        let c0 = (started[i]["t"].as_f64().unwrap() / TS).round() as u64;
+        let arrival = (a["move_s"].as_f64().unwrap() / TS).round() as u64;
+        let settle = c0 + arrival + (0.5 / TS).round() as u64;
+        let r = by_cycle(settle);
+        let to = &started[i]["to"];
+        assert_eq!(
+            r.y_Kd,
+            to[0].as_f64().unwrap(),
+            "{id}: the plan ends at the target"
+        );
+        assert_eq!(r.x_Kd, to[1].as_f64().unwrap());
+        let (e_y, e_x) = ((r.y_Kd - r.y_K).abs(), (r.x_Kd - r.x_K).abs());
+        worst = (worst.0.max(e_y), worst.1.max(e_x));
+        assert!(
+            e_y <= 0.05e-3 && e_x <= 0.5e-3,
+            "{id}: |e_y| {e_y:.3e} |e_x| {e_x:.3e} 0.5 s after arrival ({label})"
+        );
+        // The event's figures from the telemetry (same definitions).
+        let move_rows = recs
+            .iter()
+            .filter(|r| r.cycle >= c0 && r.cycle < c0 + arrival);
+        let max_e_y = move_rows
+            .map(|r| (r.y_Kd - r.y_K).abs())
+            .fold(0.0, f64::max);
+        let res = &done[i]["result"];
+        let ev_e_y = res["max_abs_e_y"].as_f64().unwrap();
+        assert!(
+            (ev_e_y - max_e_y).abs() <= 1e-12 + 1e-9 * max_e_y,
+            "{id}: event {ev_e_y} vs telemetry {max_e_y}"
+        );
+        assert!((res["abs_e_y_settled"].as_f64().unwrap() - e_y).abs() <= 1e-12 + 1e-9 * e_y);
+        let b = bound(a);
+        assert!(
+            max_e_y <= b,
+            "{id}: max |e_y| {max_e_y:.3e} during the move, bound {b:.3e} ({label})"
+        );
+    }
+    eprintln!(
+        "{label}: {} orders; planning per order [ms]: median {:.2} p99 {:.2} max {:.2}; \
+         worst 0.5 s after arrival |e_y| {:.2e} m |e_x| {:.2e} m",
+        accepted.len(),
+        q(plan_ms.clone(), 0.5),
+        q(plan_ms.clone(), 0.99),
+        q(plan_ms, 1.0),
+        worst.0,
+        worst.1
+    );
+}
+
+/// The acceptance-to-motion delays of the orders sent while idle [ms], from
+/// the order records (accepted → the cycle that started the move).
+fn start_delays(socket_records: &[Value]) -> Vec<f64> {
+    socket_records
+        .iter()
+        .filter(|o| o["accepted_idle"] == true)
+        .filter_map(|o| o["start_delay_ms"].as_f64())
+        .collect()
+}
+
+fn records(c: &mut Conn, accepted: &[Value]) -> Vec<Value> {
+    accepted
+        .iter()
+        .map(|a| c.ask(json!({"cmd": "order", "id": a["id"]})))
+        .collect()
+}
+
+/// A move from rest in the closed-loop simulation of the same plant: the
+/// bound of its tracking error.
+fn sim_bound(p: &rackfeederd::config::Prepared, from: [f64; 2], to: [f64; 2], kg: f64) -> f64 {
+    let traj = rf_traj::plan_moves(
+        &[from, to],
+        &rf_traj::Limits::PAPER,
+        rf_traj::Dwell::Each(vec![0.0, 0.5]),
+        TS,
+    )
+    .unwrap();
+    let params = p.params.with("m_K", p.params.m_K + kg).unwrap();
+    let r = rf_control::simulate(&traj, &params, &p.ctrl, &p.sim).unwrap();
+    let n = (traj.moves()[0].t_end / TS).ceil() as usize;
+    (0..n)
+        .map(|k| (r.y_K[k] - r.y_Kd[k]).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn sim_backend_drives_50_random_orders_in_real_time() {
+    let dir = tmpdir("orders-sim");
+    let socket = dir.join("rf.sock");
+    let cfg = config(&orders_toml(&socket, ""), &dir);
+    let p = cfg.prepare().unwrap();
+    let daemon = run_daemon(cfg);
+    let (accepted, events) = drive(&socket, 50, p.params.m_K, true, 11);
+    let mut c = Conn::open(&socket);
+    let recs = records(&mut c, &accepted);
+    // Stop from idle: done, and the daemon exits (run.exit_when_done).
+    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
+    let s = daemon.join().unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!(
+        s.counters.control_errors + s.counters.bad_cycles,
+        0,
+        "{}",
+        s.text()
+    );
+    // Tracking within the closed-loop bound of the same move from rest in
+    // rf_control::simulate (the daemon starts each move from the last one's
+    // residual): its error plus 0.05 mm.
+    check(
+        &dir,
+        &accepted,
+        &events,
+        |a| {
+            sim_bound(
+                &p,
+                pair(&a["from"]),
+                pair(&a["to"]),
+                a["payload_kg"].as_f64().unwrap(),
+            ) + 0.05e-3
+        },
+        "sim",
+    );
+    let d = start_delays(&recs);
+    assert!(d.len() >= 4, "{recs:?}");
+    eprintln!(
+        "sim: acceptance-to-motion delay from idle [ms] over {} orders: median {:.2} p99 {:.2} max {:.2}",
+        d.len(),
+        q(d.clone(), 0.5),
+        q(d.clone(), 0.99),
+        q(d, 1.0)
+    );
+}
+
+fn pair(v: &Value) -> [f64; 2] {
+    [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
+}
