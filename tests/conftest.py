@@ -1,3 +1,6 @@
+import os
+from pathlib import Path
+
 import pytest
 
 import rackfeeder as rf
@@ -6,3 +9,28 @@ import rackfeeder as rf
 @pytest.fixture
 def p() -> rf.Params:
     return rf.Params.lab_rig()
+
+
+def _daemon_binary() -> Path | None:
+    if os.environ.get("RACKFEEDERD"):
+        return Path(os.environ["RACKFEEDERD"])
+    roots = [Path(os.environ["CARGO_TARGET_DIR"])] if os.environ.get("CARGO_TARGET_DIR") else []
+    roots.append(Path(__file__).resolve().parent.parent / "target")
+    found = [
+        r / prof / "rackfeederd"
+        for r in roots
+        for prof in ("release", "debug")
+        if (r / prof / "rackfeederd").is_file()
+    ]
+    return max(found, key=lambda p: p.stat().st_mtime) if found else None
+
+
+@pytest.fixture(scope="module")
+def daemon() -> Path:
+    b = _daemon_binary()
+    if b is None:
+        pytest.skip(
+            "no rackfeederd binary under $CARGO_TARGET_DIR or ./target (release/debug); "
+            "build it with `cargo build -p rackfeederd --release` to run these tests"
+        )
+    return b

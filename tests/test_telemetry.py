@@ -10,7 +10,6 @@ here would be too slow for CI (``cargo build -p rackfeederd --release``).
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 from pathlib import Path
 
@@ -139,31 +138,6 @@ def test_plot_log_reports_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 
 # ---- the built daemon --------------------------------------------------------------------------
-
-
-def _daemon_binary() -> Path | None:
-    if os.environ.get("RACKFEEDERD"):
-        return Path(os.environ["RACKFEEDERD"])
-    roots = [Path(os.environ["CARGO_TARGET_DIR"])] if os.environ.get("CARGO_TARGET_DIR") else []
-    roots.append(REPO / "target")
-    found = [
-        r / prof / "rackfeederd"
-        for r in roots
-        for prof in ("release", "debug")
-        if (r / prof / "rackfeederd").is_file()
-    ]
-    return max(found, key=lambda p: p.stat().st_mtime) if found else None
-
-
-@pytest.fixture(scope="module")
-def daemon() -> Path:
-    b = _daemon_binary()
-    if b is None:
-        pytest.skip(
-            "no rackfeederd binary under $CARGO_TARGET_DIR or ./target (release/debug); "
-            "build it with `cargo build -p rackfeederd --release` to run these tests"
-        )
-    return b
 
 
 # The configuration that tracks the realistic case: the truth plant (N = 3) with noisy rig

@@ -182,17 +182,23 @@ class Client:
         return self.request("reset")
 
     def events(self, timeout: float | None = None) -> Iterator[dict[str, Any]]:
-        """The daemon's events as they happen, on a connection of their own: ``order_started``,
+        """The daemon's events from now on, on a connection of their own: ``order_started``,
         ``order_done`` (with ``result``), ``order_cancelled``, ``order_aborted``, ``state``,
-        ``fault``. ``timeout`` [s] bounds the wait for each event (``TimeoutError``)."""
+        ``fault``. Subscribes at once (events after this call are not missed); ``timeout`` [s]
+        bounds the wait for each event (``TimeoutError``)."""
         conn = _Conn(self.path, timeout)
         try:
             conn.send({"cmd": "subscribe"})
             _check(conn.line())
-            while True:
-                try:
-                    yield conn.line()
-                except socket.timeout as e:
-                    raise TimeoutError("no daemon event within the timeout") from e
-        finally:
+        except BaseException:
             conn.close()
+            raise
+        return _stream(conn)
+
+
+def _stream(conn: _Conn) -> Iterator[dict[str, Any]]:
+    try:
+        while True:
+            yield conn.line()  # a timeout raises TimeoutError
+    finally:
+        conn.close()

@@ -456,6 +456,7 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
                 limits,
                 prepared.params,
                 prepared.ctrl,
+                prepared.observer_delay,
                 (cfg.safety.y_min, cfg.safety.y_max),
                 [prepared.traj.y[0][0], prepared.traj.x[0][0]],
                 plan_p,

@@ -117,16 +117,16 @@ impl Engine {
         self.orders && self.state == RunState::Running && self.k >= self.n
     }
 
-    /// Orders mode: starts the segment whose reference `r` was computed for
-    /// `params` (exchanged with the controller's: `r` then holds the old one,
-    /// to be dropped off the real-time thread), from its first sample. From
-    /// idle/done this starts the run; while running it follows on at once.
-    /// Allocation-free. Errors (changing nothing) outside orders mode, when
-    /// stopping or faulted, or for a malformed reference.
+    /// Orders mode: starts the segment prepared in `u` (reference, design
+    /// parameters, observer models; exchanged with the control loop's: `u`
+    /// then holds the old ones, to be dropped off the real-time thread) from
+    /// its first sample. From idle/done this starts the run; while running
+    /// it follows on at once. Allocation-free. Errors (changing nothing)
+    /// outside orders mode, when stopping or faulted, or for a malformed
+    /// update.
     pub fn begin_segment(
         &mut self,
-        r: &mut rf_control::reference::Reference,
-        params: rf_model::Params,
+        u: &mut rf_control::LoopUpdate,
     ) -> Result<(), rf_control::ControlError> {
         let can = self.orders
             && matches!(
@@ -140,7 +140,7 @@ impl Engine {
                 rule: "a segment starts in orders mode from idle, done or running",
             });
         }
-        self.ctrl.swap_reference(r, params)?;
+        self.ctrl.apply_update(u)?;
         self.n = self.ctrl.controller().samples();
         if self.state == RunState::Running {
             self.k = 0;

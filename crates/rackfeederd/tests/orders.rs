@@ -74,9 +74,16 @@ fn random_order(rng: &mut rand_pcg::Pcg64, at: [f64; 2], m_k: f64, payload: bool
 }
 
 /// The accepted orders and the events, from a client that sends `n`
-/// random orders: a burst of 10, then one at a time while a move runs, and
-/// every tenth one after the daemon went idle.
-fn drive(socket: &Path, n: usize, m_k: f64, payload: bool, seed: u64) -> (Vec<Value>, Vec<Value>) {
+/// random orders: a burst of `burst`, then one at a time while a move runs,
+/// and every fifth one after the daemon went idle.
+fn drive(
+    socket: &Path,
+    n: usize,
+    burst: usize,
+    m_k: f64,
+    payload: bool,
+    seed: u64,
+) -> (Vec<Value>, Vec<Value>) {
     let mut c = Conn::open(socket);
     let mut sub = Conn::open(socket);
     assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
@@ -103,7 +110,7 @@ fn drive(socket: &Path, n: usize, m_k: f64, payload: bool, seed: u64) -> (Vec<Va
         }
     };
     for i in 0..n {
-        if i > 0 && i % 10 == 0 {
+        if i >= burst && i % 5 == 0 {
             // From idle: the acceptance-to-motion delay.
             let t0 = Instant::now();
             while c.ask(json!({"cmd": "orders"}))["orders"]
@@ -114,7 +121,7 @@ fn drive(socket: &Path, n: usize, m_k: f64, payload: bool, seed: u64) -> (Vec<Va
                 std::thread::sleep(Duration::from_millis(20));
             }
             wait_state(&mut c, "idle");
-        } else if i >= 10 {
+        } else if i >= burst {
             // While a move runs, keeping about two in the queue.
             let t0 = Instant::now();
             while c.ask(json!({"cmd": "status"}))["orders"]["queued"]
@@ -140,7 +147,9 @@ fn run_daemon(cfg: DaemonConfig) -> std::thread::JoinHandle<Summary> {
     std::thread::spawn(move || {
         let mut o = no_rt();
         o.max_duration = Some(Duration::from_secs(170));
-        run(&cfg, &o).unwrap()
+        let s = run(&cfg, &o).unwrap();
+        eprintln!("{}", s.text());
+        s
     })
 }
 
@@ -157,7 +166,7 @@ fn check(
     dir: &Path,
     accepted: &[Value],
     events: &[Value],
-    bound: impl Fn(&Value) -> f64,
+    bound: impl Fn(&Value) -> (f64, f64),
     label: &str,
 ) {
     let recs: Vec<Record> = read_telemetry(dir);
@@ -180,7 +189,9 @@ fn check(
         plan_ms.push(a["plan_ms"].as_f64().unwrap());
         let c0 = (started[i]["t"].as_f64().unwrap() / TS).round() as u64;
         let arrival = (a["move_s"].as_f64().unwrap() / TS).round() as u64;
-        let settle = c0 + arrival + (0.5 / TS).round() as u64;
+        let samples = (a["duration_s"].as_f64().unwrap() / TS).round() as u64;
+        // 0.5 s after arrival, or the last sample of a dwell that ends sooner.
+        let settle = c0 + (arrival + (0.5 / TS).round() as u64).min(samples - 1);
         let r = by_cycle(settle);
         let to = &started[i]["to"];
         assert_eq!(
@@ -190,10 +201,20 @@ fn check(
         );
         assert_eq!(r.x_Kd, to[1].as_f64().unwrap());
         let (e_y, e_x) = ((r.y_Kd - r.y_K).abs(), (r.x_Kd - r.x_K).abs());
+        let (b_motion, b_settled) = bound(a);
         worst = (worst.0.max(e_y), worst.1.max(e_x));
+        let max_e_y_row = recs
+            .iter()
+            .filter(|r| r.cycle >= c0 && r.cycle < c0 + arrival)
+            .map(|r| (r.y_Kd - r.y_K).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{label} {id}: max |e_y| in the move {max_e_y_row:.3e} (bound {b_motion:.3e}), \
+             0.5 s after arrival |e_y| {e_y:.3e} (bound {b_settled:.3e}) |e_x| {e_x:.3e}"
+        );
         assert!(
-            e_y <= 0.05e-3 && e_x <= 0.5e-3,
-            "{id}: |e_y| {e_y:.3e} |e_x| {e_x:.3e} 0.5 s after arrival ({label})"
+            e_y <= b_settled && e_x <= 0.5e-3,
+            "{id}: |e_y| {e_y:.3e} (bound {b_settled:.3e}) |e_x| {e_x:.3e} 0.5 s after arrival ({label})"
         );
         // The event's figures from the telemetry (same definitions).
         let move_rows = recs
@@ -208,11 +229,14 @@ fn check(
             (ev_e_y - max_e_y).abs() <= 1e-12 + 1e-9 * max_e_y,
             "{id}: event {ev_e_y} vs telemetry {max_e_y}"
         );
+        assert_eq!(
+            res, &a["result"],
+            "{id}: the event and the order record agree"
+        );
         assert!((res["abs_e_y_settled"].as_f64().unwrap() - e_y).abs() <= 1e-12 + 1e-9 * e_y);
-        let b = bound(a);
         assert!(
-            max_e_y <= b,
-            "{id}: max |e_y| {max_e_y:.3e} during the move, bound {b:.3e} ({label})"
+            max_e_y <= b_motion,
+            "{id}: max |e_y| {max_e_y:.3e} during the move, bound {b_motion:.3e} ({label})"
         );
     }
     eprintln!(
@@ -246,63 +270,61 @@ fn records(c: &mut Conn, accepted: &[Value]) -> Vec<Value> {
 
 /// A move from rest in the closed-loop simulation of the same plant: the
 /// bound of its tracking error.
-fn sim_bound(p: &rackfeederd::config::Prepared, from: [f64; 2], to: [f64; 2], kg: f64) -> f64 {
+fn sim_bound(
+    p: &rackfeederd::config::Prepared,
+    sim: &rf_control::SimConfig,
+    from: [f64; 2],
+    to: [f64; 2],
+    kg: f64,
+) -> (f64, f64) {
     let traj = rf_traj::plan_moves(
         &[from, to],
         &rf_traj::Limits::PAPER,
-        rf_traj::Dwell::Each(vec![0.0, 0.5]),
+        rf_traj::Dwell::Each(vec![0.0, 1.0]),
         TS,
     )
     .unwrap();
     let params = p.params.with("m_K", p.params.m_K + kg).unwrap();
-    let r = rf_control::simulate(&traj, &params, &p.ctrl, &p.sim).unwrap();
+    let r = rf_control::simulate(&traj, &params, &p.ctrl, sim).unwrap();
     let n = (traj.moves()[0].t_end / TS).ceil() as usize;
-    (0..n)
-        .map(|k| (r.y_K[k] - r.y_Kd[k]).abs())
-        .fold(0.0, f64::max)
+    let e = |k: usize| (r.y_K[k] - r.y_Kd[k]).abs();
+    let motion = (0..n).map(e).fold(0.0, f64::max);
+    let settled = (n + (0.5 / TS).round() as usize..traj.len())
+        .map(e)
+        .fold(0.0, f64::max);
+    (motion, settled)
 }
 
-#[test]
-fn sim_backend_drives_50_random_orders_in_real_time() {
-    let dir = tmpdir("orders-sim");
+/// Runs `n` random orders on the sim backend configured by `sections` and
+/// checks them against `bounds(order)` = (max |e_y| in the move, |e_y| 0.5 s
+/// after arrival).
+fn sim_orders(
+    name: &str,
+    sections: &str,
+    n: usize,
+    seed: u64,
+    bounds: impl Fn(&rackfeederd::config::Prepared, &Value) -> (f64, f64),
+) {
+    let dir = tmpdir(name);
     let socket = dir.join("rf.sock");
-    let cfg = config(&orders_toml(&socket, ""), &dir);
+    let cfg = config(&format!("{sections}\n{}", orders_toml(&socket, "")), &dir);
     let p = cfg.prepare().unwrap();
     let daemon = run_daemon(cfg);
-    let (accepted, events) = drive(&socket, 50, p.params.m_K, true, 11);
+    let (accepted, events) = drive(&socket, n, 10.min(n / 2), p.params.m_K, true, seed);
     let mut c = Conn::open(&socket);
     let recs = records(&mut c, &accepted);
     // Stop from idle: done, and the daemon exits (run.exit_when_done).
     assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
     let s = daemon.join().unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    assert_eq!(
-        s.counters.control_errors + s.counters.bad_cycles,
-        0,
-        "{}",
-        s.text()
-    );
-    // Tracking within the closed-loop bound of the same move from rest in
-    // rf_control::simulate (the daemon starts each move from the last one's
-    // residual): its error plus 0.05 mm.
-    check(
-        &dir,
-        &accepted,
-        &events,
-        |a| {
-            sim_bound(
-                &p,
-                pair(&a["from"]),
-                pair(&a["to"]),
-                a["payload_kg"].as_f64().unwrap(),
-            ) + 0.05e-3
-        },
-        "sim",
-    );
+    let faults = s.counters.control_errors + s.counters.bad_cycles;
+    assert_eq!(faults, 0, "{}", s.text());
+    assert!(recs.iter().all(|r| r["status"] == "done"));
+    check(&dir, &recs, &events, |a| bounds(&p, a), name);
     let d = start_delays(&recs);
-    assert!(d.len() >= 4, "{recs:?}");
+    assert!(!d.is_empty(), "{recs:?}");
     eprintln!(
-        "sim: acceptance-to-motion delay from idle [ms] over {} orders: median {:.2} p99 {:.2} max {:.2}",
+        "{name}: acceptance-to-motion delay from idle [ms] over {} orders: median {:.2} p99 {:.2} max {:.2}",
         d.len(),
         q(d.clone(), 0.5),
         q(d.clone(), 0.99),
@@ -310,6 +332,233 @@ fn sim_backend_drives_50_random_orders_in_real_time() {
     );
 }
 
+fn sim_bounds_of(p: &rackfeederd::config::Prepared, a: &Value) -> (f64, f64) {
+    let kg = a["payload_kg"].as_f64().unwrap();
+    sim_bound(p, &p.sim, pair(&a["from"]), pair(&a["to"]), kg)
+}
+
+/// The acceptance on the design plant: every order at its target within
+/// |e_y| ≤ 0.05 mm 0.5 s after arrival, and tracking within the closed-loop
+/// bound of the same move from rest in rf_control::simulate (the daemon
+/// starts each move from the last one's residual) plus 0.05 mm.
+#[test]
+fn sim_backend_drives_50_random_orders_in_real_time() {
+    sim_orders("orders-sim", "", 50, 11, |p, a| {
+        (sim_bounds_of(p, a).0 + 0.05e-3, 0.05e-3)
+    });
+}
+
+/// The truth plant (three Ritz functions) on the rig's sensors with noise
+/// and a delay, the modal Kalman observer: each order within its
+/// simulation's closed-loop figures from rest plus 25 % and 0.05 mm (the
+/// daemon's move meets another stretch of the noise sequence, and starts
+/// from the last move's residual), in the move and 0.5 s after arrival.
+#[test]
+fn truth_plant_with_rig_sensors_drives_10_random_orders_in_real_time() {
+    sim_orders("orders-truth", MODAL_TRUTH, 10, 12, |p, a| {
+        let (m, r) = sim_bounds_of(p, a);
+        (1.25 * m + 0.05e-3, 1.25 * r + 0.05e-3)
+    });
+}
+
 fn pair(v: &Value) -> [f64; 2] {
     [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
+}
+
+fn listing(c: &mut Conn) -> Vec<Value> {
+    let l = c.ask(json!({"cmd": "orders"}));
+    l["orders"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            json!([
+                o["id"],
+                o["seq"],
+                o["status"],
+                o["from"],
+                o["to"],
+                o["payload_kg"]
+            ])
+        })
+        .collect()
+}
+
+#[test]
+fn invalid_orders_are_rejected_by_field_and_change_nothing() {
+    let dir = tmpdir("orders-invalid");
+    let socket = dir.join("rf.sock");
+    let cfg = config(&orders_toml(&socket, "capacity = 3\n"), &dir);
+    let p = cfg.prepare().unwrap();
+    let daemon = run_daemon(cfg);
+    let mut c = Conn::open(&socket);
+    let mut sub = Conn::open(&socket);
+    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+    // A long move running, three queued (the capacity).
+    let mv = |id: &str, y: f64, x: f64| json!({"cmd": "move", "id": id, "to": [y, x]});
+    assert_eq!(c.ask(mv("A", 2.0, 1.2))["ok"], true);
+    let t0 = Instant::now();
+    while c.ask(json!({"cmd": "status"}))["orders"]["current"] != "A" {
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for (id, y, x) in [("B", 1.8, 1.0), ("C", 1.5, 0.8), ("D", 1.7, 0.9)] {
+        let r = c.ask(mv(id, y, x));
+        assert_eq!(r["ok"], true, "{r}");
+    }
+    let before = listing(&mut c);
+    assert_eq!(before.len(), 4);
+    let l = p.params.l;
+    let bad: [(String, &str); 9] = [
+        (r#"{"cmd":"move","to":[NaN,0.5]}"#.into(), "to[0]"),
+        (r#"{"cmd":"move","to":[1.0,Infinity]}"#.into(), "to[1]"),
+        (mv("E", 1.0, l + 0.1).to_string(), "to[1]"),
+        (mv("E", 5.0, 0.5).to_string(), "to[0]"),
+        (
+            json!({"cmd": "move", "to": [1.0, 0.5], "payload_kg": -1.0}).to_string(),
+            "payload_kg",
+        ),
+        (
+            json!({"cmd": "move", "to": [1.0, 0.5], "speed": 2.0}).to_string(),
+            "speed",
+        ),
+        (
+            json!({"cmd": "move", "to": [1.0, 0.5], "limits": {"v_y": 10.0}}).to_string(),
+            "limits.v_y",
+        ),
+        (mv("B", 1.0, 0.5).to_string(), "id"),
+        (mv("E", 1.0, 0.5).to_string(), "queue"),
+    ];
+    for (line, field) in &bad {
+        let r = c.raw(line);
+        assert_eq!(r["ok"], false, "{line} -> {r}");
+        assert_eq!(r["field"], *field, "{line} -> {r}");
+        assert!(r["error"].as_str().unwrap().starts_with(field), "{r}");
+        assert_eq!(listing(&mut c), before, "{line} changed the queue");
+    }
+    // Cancelling the running move is refused (it finishes); a queued one
+    // is removed and the one after it replanned from the one before.
+    let r = c.ask(json!({"cmd": "cancel", "id": "A"}));
+    assert_eq!(
+        (r["ok"].clone(), r["field"].clone()),
+        (json!(false), json!("id")),
+        "{r}"
+    );
+    assert_eq!(listing(&mut c), before);
+    let r = c.ask(json!({"cmd": "cancel", "id": "C"}));
+    assert_eq!(r["ok"], true, "{r}");
+    assert_eq!(r["replanned"], 1);
+    let after = listing(&mut c);
+    assert_eq!(after.len(), 3);
+    assert_eq!(after[2][0], "D");
+    assert_eq!(after[2][3], json!([1.8, 1.0]), "D now starts at B's target");
+    let mut done = Vec::new();
+    while done.len() < 3 {
+        let e = sub.line();
+        if e["event"] == "order_done" {
+            done.push(e["id"].as_str().unwrap().to_string());
+        }
+        assert_ne!(e["event"], "order_aborted", "{e}");
+    }
+    assert_eq!(done, ["A", "B", "D"]);
+    let recs: Vec<Value> = ["A", "B", "D"]
+        .iter()
+        .map(|id| c.ask(json!({"cmd": "order", "id": id})))
+        .collect();
+    assert_eq!(
+        c.ask(json!({"cmd": "order", "id": "C"}))["status"],
+        "cancelled"
+    );
+    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
+    let s = daemon.join().unwrap();
+    assert_eq!(s.final_state, RunState::Done);
+    let events: Vec<Value> = recs
+        .iter()
+        .flat_map(|r| {
+            [
+                json!({"event": "order_started", "id": r["id"], "t": r["started_t"], "to": r["to"]}),
+                json!({"event": "order_done", "id": r["id"], "result": r["result"]}),
+            ]
+        })
+        .collect();
+    check(&dir, &recs, &events, |_| (0.05, 0.05e-3), "invalid");
+}
+
+#[test]
+fn udp_backend_with_the_plant_simulator_peer_drives_10_orders() {
+    let dir = tmpdir("orders-udp");
+    let socket = dir.join("rf.sock");
+    let port = 47520;
+    let extra = format!(
+        "[io]\nbackend = \"udp\"\n\n[udp]\nbind = \"127.0.0.1:{port}\"\npeer = \"127.0.0.1:{}\"\n",
+        port + 1
+    );
+    // The sections before [orders] go in front of it.
+    let toml = format!("{extra}\n{}", orders_toml(&socket, ""));
+    let cfg = config(&toml, &dir);
+    let p = cfg.prepare().unwrap();
+    let plant = rackfeederd::sim::SimPlant::new(
+        p.params,
+        p.traj.y[0][0],
+        p.traj.x[0][0],
+        4,
+        p.sim.sensors,
+        0,
+        0,
+        TS,
+    )
+    .unwrap();
+    let (bind, daemon_addr) = (p.peer, p.bind);
+    let peer = std::thread::spawn(move || {
+        rackfeederd::peer::run(rackfeederd::peer::PeerConfig {
+            bind,
+            daemon: daemon_addr,
+            plant,
+            ts: TS,
+            v_S_max: 3.0,
+            v_K_max: 2.5,
+            faults: vec![],
+            idle_timeout: Duration::from_millis(400),
+            max_duration: Duration::from_secs(60),
+        })
+        .unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(20));
+    let daemon = run_daemon(cfg);
+    // The peer's plant carries no payload (the UDP frames do not carry it).
+    let (_, events) = drive(&socket, 10, 4, p.params.m_K, false, 5);
+    let mut c = Conn::open(&socket);
+    let ids: Vec<Value> = events
+        .iter()
+        .filter(|e| e["event"] == "order_done")
+        .map(|e| e["id"].clone())
+        .collect();
+    let recs: Vec<Value> = ids
+        .iter()
+        .map(|id| c.ask(json!({"cmd": "order", "id": id})))
+        .collect();
+    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
+    let s = daemon.join().unwrap();
+    let rep = peer.join().unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    assert_eq!((rep.non_finite_commands, rep.out_of_limit_commands), (0, 0));
+    let sim = rf_control::SimConfig {
+        substeps: 4,
+        sensors: p.sim.sensors,
+        ..rf_control::SimConfig::default()
+    };
+    // Over loopback the frames arrive with jitter: the bound of the
+    // existing UDP end-to-end test, the simulation's error plus 1 mm.
+    check(
+        &dir,
+        &recs,
+        &events,
+        |a| {
+            (
+                sim_bound(&p, &sim, pair(&a["from"]), pair(&a["to"]), 0.0).0 + 1e-3,
+                0.05e-3,
+            )
+        },
+        "udp",
+    );
 }

@@ -7,8 +7,55 @@ use crate::controller::{Command, Controller, StateMeasurement};
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
 use crate::observer::{FiniteDifference, KalmanObserver, Measurement, ObserverKind};
+use crate::reference::Reference;
 use rf_model::Params;
 use rf_traj::Trajectory;
+
+/// A new trajectory and design parameters for a running [`ControlLoop`]
+/// (e.g. the next transport order with its payload), prepared off the
+/// real-time thread and taken in by [`ControlLoop::apply_update`].
+#[derive(Debug)]
+pub struct LoopUpdate {
+    /// The reference of the new trajectory for `params`.
+    pub reference: Reference,
+    /// The design parameters.
+    pub params: Params,
+    /// The modal observer's models for `params` (that observer only).
+    modal: Option<Box<ModalKalmanObserver>>,
+}
+
+impl LoopUpdate {
+    /// The update for `traj` with `params`, for a loop configured by `cfg`
+    /// whose observer compensates `delay_steps` (as in [`ControlLoop::new`]).
+    /// Allocates; call it off the real-time thread.
+    pub fn new(
+        traj: &Trajectory,
+        params: Params,
+        cfg: &ControllerConfig,
+        delay_steps: usize,
+    ) -> Result<Self, ControlError> {
+        let reference = Reference::new(traj, &params, cfg)?;
+        let modal = match cfg.observer {
+            ObserverKind::ModalKalman => Some(Box::new(ModalKalmanObserver::new(
+                params,
+                cfg.ts,
+                cfg.kalman,
+                delay_steps,
+            )?)),
+            _ => None,
+        };
+        Ok(LoopUpdate {
+            reference,
+            params,
+            modal,
+        })
+    }
+
+    /// The samples of the new trajectory.
+    pub fn samples(&self) -> usize {
+        self.reference.samples
+    }
+}
 
 #[derive(Debug, Clone)]
 enum Estimator {
@@ -91,19 +138,28 @@ impl ControlLoop {
         Ok(())
     }
 
-    /// Exchanges the controller's reference for `other` (computed off the
-    /// real-time thread for `params`) and takes `params` in the controller
-    /// and the Kalman observer; see [`Controller::swap_reference`].
-    /// Allocation-free.
-    pub fn swap_reference(
-        &mut self,
-        other: &mut crate::reference::Reference,
-        params: Params,
-    ) -> Result<(), ControlError> {
-        self.ctrl.swap_reference(other, params)?;
-        if let Estimator::Kalman(k) = &mut self.est {
-            k.set_params(params);
+    /// Takes in `u` (prepared off the real-time thread): the controller's
+    /// reference and design parameters, and the observer's models for them.
+    /// Nothing is allocated or freed: `u` then holds what it replaced, to be
+    /// dropped off the real-time thread. The estimate is kept. Errors, and
+    /// changes nothing, if `u` was prepared for another observer or its
+    /// reference is malformed (see [`Controller::swap_reference`]).
+    pub fn apply_update(&mut self, u: &mut LoopUpdate) -> Result<(), ControlError> {
+        if matches!(self.est, Estimator::Modal(_)) != u.modal.is_some() {
+            return Err(ControlError::InvalidConfig {
+                field: "observer",
+                value: f64::NAN,
+                rule: "an update prepared for this loop's observer",
+            });
         }
+        let old = *self.ctrl.params();
+        self.ctrl.swap_reference(&mut u.reference, u.params)?;
+        match (&mut self.est, &mut u.modal) {
+            (Estimator::Kalman(k), _) => k.set_params(u.params),
+            (Estimator::Modal(k), Some(m)) => k.swap_models(m),
+            _ => {}
+        }
+        u.params = old;
         Ok(())
     }
 

@@ -31,7 +31,7 @@ pub mod sim;
 pub mod sim_io;
 
 pub use config::{ControllerConfig, Discretization, ReferenceMethod, Scheduling, WarmStart};
-pub use control_loop::{ControlLoop, Input};
+pub use control_loop::{ControlLoop, Input, LoopUpdate};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};

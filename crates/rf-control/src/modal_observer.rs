@@ -186,6 +186,16 @@ impl ModalKalmanObserver {
         }
     }
 
+    /// Takes the models of `other` (built off the real-time thread for new
+    /// design parameters, e.g. a payload in m_K) and keeps this filter's
+    /// estimate; `other` gets the old models. Allocation-free: the grids
+    /// change hands.
+    pub fn swap_models(&mut self, other: &mut ModalKalmanObserver) {
+        std::mem::swap(&mut self.grid, &mut other.grid);
+        std::mem::swap(&mut self.h_gauge, &mut other.h_gauge);
+        std::mem::swap(&mut self.l, &mut other.l);
+    }
+
     /// The estimated input disturbance d̂ \[m/s\] (apply v_S − d̂).
     pub fn input_offset(&self) -> f64 {
         self.z[NP]

@@ -35,7 +35,8 @@ pub struct Order {
     pub arrival: usize,
     /// "queued", "running", "done", "cancelled", "aborted", "failed".
     pub status: &'static str,
-    /// CLOCK_MONOTONIC when accepted and when its move started \[ns\].
+    /// CLOCK_MONOTONIC when the request arrived and when the cycle that
+    /// started its move woke \[ns\].
     pub accepted_ns: u64,
     pub started_ns: Option<u64>,
     /// Whether the daemon was idle when it was accepted (its start delay is
@@ -77,6 +78,8 @@ pub struct OrderBook {
     /// The design parameters orders are planned with (payload added).
     pub params: Params,
     ctrl: ControllerConfig,
+    /// The measurement delay the observer compensates \[samples\].
+    delay_steps: usize,
     y_range: (f64, f64),
     max_payload: f64,
     plans: rtrb::Producer<Box<Segment>>,
@@ -106,6 +109,7 @@ impl OrderBook {
         limits: Limits,
         params: Params,
         ctrl: ControllerConfig,
+        delay_steps: usize,
         y_range: (f64, f64),
         home: [f64; 2],
         plans: rtrb::Producer<Box<Segment>>,
@@ -117,6 +121,7 @@ impl OrderBook {
             max_payload: settings.max_payload_kg.unwrap_or(params.m_K),
             params,
             ctrl,
+            delay_steps,
             y_range,
             plans,
             events,
@@ -282,6 +287,7 @@ impl OrderBook {
     /// `{"cmd":"move", …}`: validates, plans and queues an order. A
     /// rejection names the field and changes nothing.
     pub fn move_cmd(&mut self, v: &Value, shared: &Shared) -> Value {
+        let received_ns = crate::rt::now_ns();
         let Some(obj) = v.as_object() else {
             return reject("cmd", "a move request is a JSON object");
         };
@@ -292,6 +298,11 @@ impl OrderBook {
                 format!("the daemon is {} (reset it first)", state.name()),
             );
         }
+        let (from, after) = self.tail_now(shared);
+        let req = match self.parse_move(obj, from) {
+            Ok(r) => r,
+            Err(e) => return e,
+        };
         let id = match obj.get("id") {
             None | Some(Value::Null) => format!("o{}", self.next_seq),
             Some(Value::String(s)) if !s.is_empty() && s.len() <= 64 => s.clone(),
@@ -311,13 +322,8 @@ impl OrderBook {
                 ),
             );
         }
-        let (from, after) = self.tail_now(shared);
-        let req = match self.parse_move(obj, from) {
-            Ok(r) => r,
-            Err(e) => return e,
-        };
         let seq = self.next_seq;
-        let seg = match plan(seq, after, &req, &self.params, &self.ctrl) {
+        let seg = match plan(seq, after, &req, &self.params, &self.ctrl, self.delay_steps) {
             Ok(s) => s,
             Err(e) => return reject("to", format!("cannot plan the move: {e}")),
         };
@@ -339,7 +345,7 @@ impl OrderBook {
             samples,
             arrival,
             status: "queued",
-            accepted_ns: crate::rt::now_ns(),
+            accepted_ns: received_ns,
             started_ns: None,
             accepted_idle,
             plan_ns,
@@ -412,7 +418,7 @@ impl OrderBook {
             let mut req = self.active[j].req;
             req.from = from;
             let seq = self.next_seq;
-            let seg = match plan(seq, after, &req, &self.params, &self.ctrl) {
+            let seg = match plan(seq, after, &req, &self.params, &self.ctrl, self.delay_steps) {
                 Ok(s) => s,
                 // Planned once from another start: cannot fail for valid input.
                 Err(e) => return json!({"ok": false, "error": format!("replanning: {e}")}),

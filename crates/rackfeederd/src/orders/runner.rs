@@ -173,8 +173,7 @@ impl OrderRunner {
                 retire(retired, Retired::Segment(s));
                 continue;
             }
-            let params = s.params;
-            if engine.begin_segment(&mut s.reference, params).is_err() {
+            if engine.begin_segment(&mut s.update).is_err() {
                 self.emit(Event::Failed { seq: s.seq });
                 retire(retired, Retired::Segment(s));
                 continue;

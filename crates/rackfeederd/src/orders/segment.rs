@@ -1,8 +1,7 @@
 //! One planned transport order as the cycle drives it, and its planning
 //! (off the real-time thread).
 
-use rf_control::reference::Reference;
-use rf_control::ControllerConfig;
+use rf_control::{ControllerConfig, LoopUpdate};
 use rf_model::Params;
 use rf_traj::{plan_moves, Dwell, Limits};
 
@@ -18,10 +17,10 @@ pub struct Segment {
     /// target is this move's start, 0 for the position the daemon holds
     /// (home, or where a controlled stop left it).
     pub after: u64,
-    /// u_d, x_d, κ (and the planned models) along the move and the dwell.
-    pub reference: Reference,
-    /// The controller's design parameters: m_K includes the payload.
-    pub params: Params,
+    /// The reference (u_d, x_d, κ, the planned models) along the move and
+    /// the dwell, and the design parameters with the payload in m_K (and
+    /// the modal observer's models for them).
+    pub update: LoopUpdate,
     /// The payload \[kg\] (the sim backend's plant takes it too).
     pub payload_kg: f64,
     /// The start and the target \[y_K, x_K\] \[m\].
@@ -46,14 +45,15 @@ pub struct MoveRequest {
 }
 
 /// Plans the synchronous two-axis C4 move of `req` (rf-traj's planner) with
-/// the dwell after it, and the reference for it with the design parameters
-/// `base` plus the payload. Allocates; never call it on the real-time thread.
+/// the dwell after it, and the control loop's update for it with the design
+/// parameters `base` plus the payload (`delay_steps` as the observer's). Allocates; never call it on the real-time thread.
 pub fn plan(
     seq: u64,
     after: u64,
     req: &MoveRequest,
     base: &Params,
     cfg: &ControllerConfig,
+    delay_steps: usize,
 ) -> Result<Box<Segment>, String> {
     let t0 = crate::rt::now_ns();
     let traj = plan_moves(
@@ -66,15 +66,14 @@ pub fn plan(
     let params = base
         .with("m_K", base.m_K + req.payload_kg)
         .map_err(|e| format!("payload_kg: {e}"))?;
-    let reference = Reference::new(&traj, &params, cfg).map_err(|e| e.to_string())?;
+    let update = LoopUpdate::new(&traj, params, cfg, delay_steps).map_err(|e| e.to_string())?;
     let t_end = traj.moves().first().map_or(0.0, |m| m.t_end);
     let samples = traj.len();
     let arrival = ((t_end / cfg.ts - 1e-9).ceil().max(0.0) as usize).min(samples - 1);
     Ok(Box::new(Segment {
         seq,
         after,
-        reference,
-        params,
+        update,
         payload_kg: req.payload_kg,
         from: req.from,
         to: req.to,

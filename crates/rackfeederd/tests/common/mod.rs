@@ -44,3 +44,15 @@ pub fn no_rt() -> RunOptions {
         ..Default::default()
     }
 }
+
+/// Sections of the rig's sensors with the Kalman observer (design plant).
+pub const KALMAN_RIG: &str =
+    "[controller]\nobserver = \"kalman\"\n[sim]\nsensors = \"rig\"\ndelay_steps = 1\nseed = 3\n";
+
+/// Sections of the realistic case: the truth plant (three Ritz functions)
+/// on the rig's sensors with noise and a delay, the modal Kalman observer,
+/// the energy-consistent model, M = 50, eta = 0.2.
+pub const MODAL_TRUTH: &str =
+    "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\n\
+     eta = 0.2\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\ndelay_steps = 1\n\
+     seed = 7\n";
