@@ -95,24 +95,30 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
                     }
                 }
                 clients.retain_mut(|c| serve(c, &mut ctx));
-                // Order events to the subscribers (a subscriber that cannot
-                // keep up is dropped).
-                if let Some(book) = &mut ctx.orders {
-                    let lines = book.pump();
-                    if !lines.is_empty() {
-                        clients.retain_mut(|c| {
-                            !c.subscribed || lines.iter().all(|l| writeln!(c.w, "{l}").is_ok())
-                        });
-                    }
-                }
+                broadcast(&mut ctx, &mut clients);
                 std::thread::sleep(Duration::from_millis(10));
             }
+            // The events of the last cycles before the exit.
+            broadcast(&mut ctx, &mut clients);
         })?;
     Ok(ControlHandle {
         stop,
         thread: Some(thread),
         path: path.to_path_buf(),
     })
+}
+
+/// Sends the cycle's order events to the subscribers (a subscriber that
+/// cannot keep up is dropped).
+fn broadcast(ctx: &mut ControlContext, clients: &mut Vec<Client>) {
+    if let Some(book) = &mut ctx.orders {
+        let lines = book.pump();
+        if !lines.is_empty() {
+            clients.retain_mut(|c| {
+                !c.subscribed || lines.iter().all(|l| writeln!(c.w, "{l}").is_ok())
+            });
+        }
+    }
 }
 
 /// Longest request line accepted \[bytes\].

@@ -562,3 +562,89 @@ fn udp_backend_with_the_plant_simulator_peer_drives_10_orders() {
         "udp",
     );
 }
+
+#[test]
+fn a_stop_aborts_the_running_and_queued_orders_and_the_next_starts_where_it_stopped() {
+    let dir = tmpdir("orders-stop");
+    let socket = dir.join("rf.sock");
+    // Stay after the stop; exit once the order after it is done.
+    let toml = format!(
+        "[run]\nexit_when_done = false\n\n{}",
+        orders_toml(&socket, "exit_when_empty = true\n")
+    );
+    let daemon = run_daemon(config(&toml, &dir));
+    let mut c = Conn::open(&socket);
+    let mut sub = Conn::open(&socket);
+    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+    let mv = |id: &str, y: f64, x: f64| json!({"cmd": "move", "id": id, "to": [y, x]});
+    assert_eq!(c.ask(mv("A", 2.0, 1.2))["ok"], true);
+    assert_eq!(c.ask(mv("B", 1.0, 1.0))["ok"], true);
+    let t0 = Instant::now();
+    while c.ask(json!({"cmd": "status"}))["orders"]["current"] != "A" {
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
+    let mut aborted = Vec::new();
+    while aborted.len() < 2 {
+        let e = sub.line();
+        assert_ne!(e["event"], "order_done", "{e}");
+        if e["event"] == "order_aborted" {
+            aborted.push(e["id"].as_str().unwrap().to_string());
+        }
+    }
+    assert_eq!(aborted, ["A", "B"]);
+    // While the controlled stop ramps down, orders are rejected (naming
+    // the state); from done the next is accepted.
+    let t0 = Instant::now();
+    let mut rejected = 0;
+    let r = loop {
+        let r = c.ask(mv("C", 0.8, 0.7));
+        if r["ok"] == true {
+            break r;
+        }
+        assert_eq!(r["field"], "state", "{r}");
+        rejected += 1;
+        assert!(t0.elapsed() < Duration::from_secs(5));
+    };
+    eprintln!("stop: {rejected} orders rejected while stopping");
+    assert_eq!(
+        c.ask(json!({"cmd": "status"}))["stop_reason"],
+        "stop command"
+    );
+    assert_eq!(
+        c.ask(json!({"cmd": "order", "id": "A"}))["status"],
+        "aborted"
+    );
+    assert_eq!(
+        c.ask(json!({"cmd": "order", "id": "B"}))["status"],
+        "aborted"
+    );
+    // Planned from where the machine stopped (on A's way), driven to its target.
+    let from = pair(&r["from"]);
+    assert!(
+        from[0] > 0.5 && from[0] < 2.0 && from[1] > 0.6 && from[1] < 1.2,
+        "{r}"
+    );
+    let (mut started, mut done) = (Value::Null, Value::Null);
+    while done.is_null() {
+        let e = sub.line();
+        match e["event"].as_str() {
+            Some("order_started") => started = e,
+            Some("order_done") => done = e,
+            _ => {}
+        }
+    }
+    assert_eq!((&started["id"], &done["id"]), (&json!("C"), &json!("C")));
+    // The daemon exits now (orders.exit_when_empty).
+    let s = daemon.join().unwrap();
+    assert_eq!(s.final_state, RunState::Idle, "{}", s.text());
+    let mut rec = r.clone();
+    rec["result"] = done["result"].clone();
+    let events = vec![
+        json!({"event": "order_started", "id": "C", "t": started["t"], "to": r["to"]}),
+        done,
+    ];
+    check(&dir, &[rec], &events, |_| (0.05, 0.05e-3), "stop");
+}

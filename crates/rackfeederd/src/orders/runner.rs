@@ -230,20 +230,6 @@ impl OrderRunner {
         }
     }
 
-    /// Reports a state change the cycle made outside the step (idling).
-    pub fn note_state(&mut self, state: RunState, reason: StopReason, cycle: u64) {
-        if state != self.last_state {
-            let e = Event::State {
-                from: self.last_state,
-                to: state,
-                reason,
-                cycle,
-            };
-            self.last_state = state;
-            self.emit(e);
-        }
-    }
-
     fn figures(&self, arrival: usize) -> OrderFigures {
         let a = &self.acc;
         let mut f = a.fig;
