@@ -96,7 +96,10 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
                 }
                 clients.retain_mut(|c| serve(c, &mut ctx));
                 broadcast(&mut ctx, &mut clients);
-                std::thread::sleep(Duration::from_millis(10));
+                // Orders are served within a millisecond (their delay to
+                // motion counts), the other requests within 10 ms.
+                let poll = if ctx.orders.is_some() { 1 } else { 10 };
+                std::thread::sleep(Duration::from_millis(poll));
             }
             // The events of the last cycles before the exit.
             broadcast(&mut ctx, &mut clients);
