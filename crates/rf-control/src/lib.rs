@@ -32,7 +32,7 @@ pub mod settings;
 pub mod sim;
 pub mod sim_io;
 
-pub use control_loop::{ControlLoop, Input};
+pub use control_loop::{ControlLoop, Input, LoopUpdate};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};
