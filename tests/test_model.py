@@ -103,7 +103,7 @@ def test_state_space_is_what_scipy_signal_expects(p):
 def test_energy_model_equals_the_truth_plant_with_one_ritz_function(p, kappa):
     """The energy-consistent design model is the truth plant's N = 1 assembly
     (Gauss quadrature of the energies), entry by entry, and so is its mode."""
-    plant = rf.Plant(p, modes=1, noise=False)
+    plant = rf.Plant(p, modes=1, sensors=rf.SensorConfig(noise=False))
     m = plant.matrices(kappa)
     M, D, K = model.mass_damping_stiffness(p, kappa, cage_inertia="energy")
     assert M[0, 0] == pytest.approx(m["M_yy"], rel=1e-12)
