@@ -195,7 +195,7 @@ def test_parquet_round_trip_keeps_table_and_settings(serial_table, tmp_path: Pat
     assert "plant_params.m_K" in got["settings_columns"]
     assert "max_abs_e_y_motion" not in got["settings_columns"]
     row = back.to_pylist()[3]
-    assert row["controller.v_max"] == list(rf.ControllerConfig().v_max)
+    assert row["controller.v_S_max"] == rf.ControllerConfig().v_S_max
     assert row["factor.m_K"] == serial_table.to_pylist()[3]["factor.m_K"]
 
 

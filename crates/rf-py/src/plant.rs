@@ -355,10 +355,12 @@ impl PyPlant {
         self.truth().modes()
     }
 
-    /// RK4 sub-steps per sample actually used (>= the configured minimum).
+    /// Sub-steps per sample actually used (>= the configured minimum), of
+    /// RK4 or, for the stiff N = 5, 6 beams, the Rosenbrock-W method
+    /// (docs/truth-plant.md, section 6).
     #[getter]
     fn substeps(&self) -> usize {
-        self.truth().substeps_for(self.inner.ts())
+        self.truth().integrator_for(self.inner.ts()).1
     }
 
     /// The measurement delay in samples.

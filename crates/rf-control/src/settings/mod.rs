@@ -63,6 +63,7 @@ pub(crate) use choices;
 /// test and for documentation).
 pub fn choice_names() -> Vec<(&'static str, Vec<String>)> {
     vec![
+        ("controller.bounds", mpc_core::BoundTreatment::names()),
         ("controller.scheduling", Scheduling::names()),
         ("controller.discretization", Discretization::names()),
         ("controller.warm_start", WarmStart::names()),
