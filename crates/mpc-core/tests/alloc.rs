@@ -4,7 +4,7 @@ mod common;
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use common::*;
-use mpc_core::{shift, ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, TerminalMpc};
+use mpc_core::{shift, LtvModel, MpcConfig, MpcError, TerminalMpc};
 use nalgebra::{Vector2, Vector4};
 
 #[global_allocator]
@@ -14,6 +14,7 @@ const STEPS: usize = 10_000;
 
 fn configs() -> [MpcConfig; 4] {
     let base = MpcConfig::default();
+    let [soft, hard] = armijo_in_box(base, 2, 0.5);
     [
         base,
         MpcConfig {
@@ -22,22 +23,20 @@ fn configs() -> [MpcConfig; 4] {
             penalty_weight: 5.0,
             ..base
         },
-        MpcConfig {
-            armijo: Some(ArmijoConfig::default()),
-            iterations: 2,
-            u_min: Some(-0.5),
-            u_max: Some(0.5),
-            ..base
-        },
-        MpcConfig {
-            armijo: Some(ArmijoConfig::default()),
-            iterations: 2,
-            u_min: Some(-0.5),
-            u_max: Some(0.5),
-            bounds: BoundTreatment::ActiveSet,
-            ..base
-        },
+        soft,
+        hard,
     ]
+}
+
+/// Runs `step(k)` for k in 0..STEPS inside the counted region; asserts that
+/// every step succeeds and that none allocates.
+fn assert_steps_allocate_nothing(
+    cfg: &MpcConfig,
+    mut step: impl FnMut(usize) -> Result<(), MpcError>,
+) {
+    let (result, n) = count_allocations(|| (0..STEPS).try_for_each(&mut step));
+    result.unwrap();
+    assert_eq!(n, 0, "{n} allocations in {STEPS} steps with {cfg:?}");
 }
 
 #[test]
@@ -52,28 +51,24 @@ fn lti_and_lpv_steps_allocate_nothing() {
         let mut v = vec![0.0; m];
         let x_d = Vector4::new(0.1, 0.0, 0.0, 0.0);
         let mut x = Vector4::zeros();
-        let (result, n) = count_allocations(|| {
-            for k in 0..STEPS {
-                // Alternate LTI (set_all) and LPV (set_stage every stage).
-                let kappa = (k % 100) as f64 / 100.0;
-                if k % 2 == 0 {
-                    let (a, b) = two_mass(kappa, 0.003);
-                    model.set_all(&a, &b);
-                } else {
-                    for i in 0..m {
-                        let (a, b) = two_mass((kappa + i as f64 / m as f64).min(1.0), 0.003);
-                        model.set_stage(i, &a, &b)?;
-                    }
+        assert_steps_allocate_nothing(&cfg, |k| {
+            // Alternate LTI (set_all) and LPV (set_stage every stage).
+            let kappa = (k % 100) as f64 / 100.0;
+            if k % 2 == 0 {
+                let (a, b) = two_mass(kappa, 0.003);
+                model.set_all(&a, &b);
+            } else {
+                for i in 0..m {
+                    let (a, b) = two_mass((kappa + i as f64 / m as f64).min(1.0), 0.003);
+                    model.set_stage(i, &a, &b)?;
                 }
-                mpc.step(&model, &x, &u, &x_d, &mut v)?;
-                x = a * x + b * v[0];
-                u.copy_from_slice(&v);
-                shift(&mut u, 0.0);
             }
-            Ok::<(), mpc_core::MpcError>(())
+            mpc.step(&model, &x, &u, &x_d, &mut v)?;
+            x = a * x + b * v[0];
+            u.copy_from_slice(&v);
+            shift(&mut u, 0.0);
+            Ok(())
         });
-        result.unwrap();
-        assert_eq!(n, 0, "{n} allocations in {STEPS} steps with {cfg:?}");
     }
 }
 
@@ -86,16 +81,12 @@ fn nonlinear_steps_allocate_nothing() {
         let mut u = vec![0.0; m];
         let x_d = Vector2::new(std::f64::consts::PI, 0.0);
         let mut x = Vector2::zeros();
-        let (result, n) = count_allocations(|| {
-            for _ in 0..STEPS {
-                mpc.step_in_place(&model, &x, &mut u, &x_d)?;
-                x = mpc_core::PredictionModel::predict(&model, 0, &x, u[0]);
-                shift(&mut u, 0.0);
-            }
-            Ok::<(), mpc_core::MpcError>(())
+        assert_steps_allocate_nothing(&cfg, |_| {
+            mpc.step_in_place(&model, &x, &mut u, &x_d)?;
+            x = mpc_core::PredictionModel::predict(&model, 0, &x, u[0]);
+            shift(&mut u, 0.0);
+            Ok(())
         });
-        result.unwrap();
-        assert_eq!(n, 0, "{n} allocations in {STEPS} steps with {cfg:?}");
     }
 }
 

@@ -105,24 +105,8 @@ fn repeated_calls_on_one_instance_are_bit_identical() {
 #[test]
 fn simd_and_portable_paths_are_bit_identical() {
     let m = 100;
-    let cfgs = [
-        MpcConfig::default(),
-        MpcConfig {
-            armijo: Some(ArmijoConfig::default()),
-            iterations: 3,
-            u_min: Some(-0.2),
-            u_max: Some(0.2),
-            ..MpcConfig::default()
-        },
-        MpcConfig {
-            armijo: Some(ArmijoConfig::default()),
-            iterations: 3,
-            u_min: Some(-0.2),
-            u_max: Some(0.2),
-            bounds: BoundTreatment::ActiveSet,
-            ..MpcConfig::default()
-        },
-    ];
+    let [soft, hard] = armijo_in_box(MpcConfig::default(), 3, 0.2);
+    let cfgs = [MpcConfig::default(), soft, hard];
     for cfg in cfgs {
         for lpv in [false, true] {
             let mut model = LtvModel::<4>::new(m).unwrap();

@@ -38,15 +38,11 @@ fn jacobian_matches_central_differences() {
     let m = 40;
     let (a, b) = schedule(m, 0.005, 1);
     let model = model_of(&a, &b);
-    let mut mpc = TerminalMpc::<4>::new(m, MpcConfig::default()).unwrap();
     let x0 = Vector4::new(0.01, -0.02, 0.3, 0.0);
     let u: Vec<f64> = (0..m).map(|i| (i as f64 * 0.3).sin()).collect();
-    let mut v = vec![0.0; m];
-    mpc.step(&model, &x0, &u, &Vector4::zeros(), &mut v)
-        .unwrap();
-    let fd = jacobian_fd(|w| simulate_ltv(&a, &b, &x0, w), &u, 1e-4);
-    let err = rel_err(&flat(mpc.jacobian()), &flat(&fd));
-    assert!(err < 1e-9, "relative error {err:e}");
+    let phi = |w: &[f64]| simulate_ltv(&a, &b, &x0, w);
+    let (mpc, _) = step_once(MpcConfig::default(), &model, &x0, &u, &Vector4::zeros());
+    assert_jacobian_matches_fd(&mpc, &u, phi, 1e-4, 1e-9);
 }
 
 /// Test 4: LPV horizons — one exact step (η = 1, μ = 0) zeroes the terminal
@@ -56,14 +52,7 @@ fn lpv_step_zeroes_the_terminal_error() {
     for &(m, ts) in &[(5, 0.02), (25, 0.01), (100, 0.003), (200, 0.003)] {
         let (a, b) = schedule(m, ts, 2 + m as u64);
         let model = model_of(&a, &b);
-        let mut mpc = TerminalMpc::<4>::new(
-            m,
-            MpcConfig {
-                mu: 0.0,
-                ..MpcConfig::default()
-            },
-        )
-        .unwrap();
+        let mut mpc = TerminalMpc::<4>::new(m, exact()).unwrap();
         let x0 = Vector4::new(0.0, 0.001, 0.05, 0.0);
         let x_d = Vector4::new(0.1, 0.0, 0.0, 0.0);
         let u = vec![0.0; m];
@@ -84,22 +73,12 @@ fn delta_u_is_the_minimum_norm_solution() {
     let m = 30;
     let (a, b) = schedule(m, 0.01, 3);
     let model = model_of(&a, &b);
-    let mut mpc = TerminalMpc::<4>::new(
-        m,
-        MpcConfig {
-            mu: 0.0,
-            ..MpcConfig::default()
-        },
-    )
-    .unwrap();
     let x0 = Vector4::new(0.0, 0.01, 0.1, -0.2);
     let x_d = Vector4::new(0.3, 0.0, 0.0, 0.0);
+    let phi = |w: &[f64]| simulate_ltv(&a, &b, &x0, w);
     let u = vec![0.02; m];
-    let mut v = vec![0.0; m];
-    mpc.step(&model, &x0, &u, &x_d, &mut v).unwrap();
-    let e = simulate_ltv(&a, &b, &x0, &u) - x_d;
-    let reference = min_norm_step(mpc.jacobian(), &e);
-    assert!(rel_err(mpc.delta_u(), &reference) < 1e-9);
+    let (mpc, _) = step_once(exact(), &model, &x0, &u, &x_d);
+    assert_min_norm_step(&mpc, &u, &x_d, phi);
 }
 
 /// The stage matrices really matter: the LPV step differs from the frozen-κ

@@ -8,17 +8,16 @@ use mpc_core::PredictionModel;
 use mpc_core::{shift, steady_state_input, LtvModel, MpcConfig, Structure, TerminalMpc};
 use nalgebra::{Matrix4, Vector4};
 
-fn exact() -> MpcConfig {
-    MpcConfig {
-        mu: 0.0,
-        eta: 1.0,
-        ..MpcConfig::default()
-    }
-}
-
-fn setup(m: usize, ts: f64) -> (LtvModel<4>, Matrix4<f64>, Vector4<f64>) {
+/// The two-mass plant at κ = 0.5 as an LTI model of horizon m, its (A, b),
+/// and a controller with `cfg`.
+fn setup(
+    m: usize,
+    ts: f64,
+    cfg: MpcConfig,
+) -> (LtvModel<4>, Matrix4<f64>, Vector4<f64>, TerminalMpc<4>) {
     let (a, b) = two_mass(0.5, ts);
-    (LtvModel::time_invariant(m, &a, &b).unwrap(), a, b)
+    let model = LtvModel::time_invariant(m, &a, &b).unwrap();
+    (model, a, b, TerminalMpc::new(m, cfg).unwrap())
 }
 
 /// Test 1: η = 1, μ = 0 — one step makes the predicted terminal error zero
@@ -32,9 +31,8 @@ fn one_step_zeroes_the_terminal_error() {
         (100, 0.003),
         (200, 0.003),
     ] {
-        let (model, a, b) = setup(m, ts);
+        let (model, a, b, mut mpc) = setup(m, ts, exact());
         assert_eq!(model.structure(), Structure::TimeInvariant);
-        let mut mpc = TerminalMpc::<4>::new(m, exact()).unwrap();
         let mut rng = Lcg(7 + m as u64);
         let x0 = Vector4::from_fn(|_, _| 0.1 * rng.next_f64());
         let x_d = Vector4::new(0.2, 0.0, 0.0, 0.0);
@@ -60,34 +58,26 @@ fn one_step_zeroes_the_terminal_error() {
 #[test]
 fn jacobian_matches_central_differences() {
     let m = 40;
-    let (model, a, b) = setup(m, 0.005);
-    let mut mpc = TerminalMpc::<4>::new(m, MpcConfig::default()).unwrap();
+    let (model, a, b, _) = setup(m, 0.005, MpcConfig::default());
     let x0 = Vector4::new(0.01, -0.02, 0.3, 0.0);
     let u: Vec<f64> = (0..m).map(|i| (i as f64 * 0.3).sin()).collect();
-    let mut v = vec![0.0; m];
-    mpc.step(&model, &x0, &u, &Vector4::zeros(), &mut v)
-        .unwrap();
     let (aa, bb) = (vec![a; m], vec![b; m]);
-    let fd = jacobian_fd(|w| simulate_ltv(&aa, &bb, &x0, w), &u, 1e-4);
-    let err = rel_err(&flat(mpc.jacobian()), &flat(&fd));
-    assert!(err < 1e-9, "relative error {err:e}");
+    let phi = |w: &[f64]| simulate_ltv(&aa, &bb, &x0, w);
+    let (mpc, _) = step_once(MpcConfig::default(), &model, &x0, &u, &Vector4::zeros());
+    assert_jacobian_matches_fd(&mpc, &u, phi, 1e-4, 1e-9);
 }
 
 /// Test 3 (LTI): Δu is the minimum-norm solution −J⁺e (faer SVD pseudo-inverse).
 #[test]
 fn delta_u_is_the_minimum_norm_solution() {
     for &m in &[8, 30, 60] {
-        let (model, _, _) = setup(m, 0.01);
-        let mut mpc = TerminalMpc::<4>::new(m, exact()).unwrap();
+        let (model, _, _, _) = setup(m, 0.01, exact());
         let x0 = Vector4::new(0.0, 0.01, 0.1, -0.2);
         let x_d = Vector4::new(0.3, 0.0, 0.0, 0.0);
         let u = vec![0.05; m];
-        let mut v = vec![0.0; m];
-        mpc.step(&model, &x0, &u, &x_d, &mut v).unwrap();
-        let e = common::simulate(&model, &x0, &u) - x_d;
-        let reference = min_norm_step(mpc.jacobian(), &e);
-        let err = rel_err(mpc.delta_u(), &reference);
-        assert!(err < 1e-9, "M = {m}: relative error {err:e}");
+        let phi = |w: &[f64]| common::simulate(&model, &x0, w);
+        let (mpc, v) = step_once(exact(), &model, &x0, &u, &x_d);
+        let reference = assert_min_norm_step(&mpc, &u, &x_d, phi);
         // v = u + Δu with η = 1.
         let dv: Vec<f64> = v.iter().zip(&u).map(|(a, b)| a - b).collect();
         assert!(rel_err(&dv, &reference) < 1e-9);
@@ -98,9 +88,8 @@ fn delta_u_is_the_minimum_norm_solution() {
 #[test]
 fn mu_gives_the_tikhonov_step() {
     let m = 20;
-    let (model, _, _) = setup(m, 0.01);
     let mu = 1e-3;
-    let mut mpc = TerminalMpc::<4>::new(m, MpcConfig { mu, ..exact() }).unwrap();
+    let (model, _, _, mut mpc) = setup(m, 0.01, MpcConfig { mu, ..exact() });
     let x0 = Vector4::new(0.0, 0.01, 0.1, -0.2);
     let x_d = Vector4::new(0.3, 0.0, 0.0, 0.0);
     let u = vec![0.0; m];
@@ -124,15 +113,11 @@ fn mu_gives_the_tikhonov_step() {
 #[test]
 fn eta_scales_the_step() {
     let m = 30;
-    let (model, _, _) = setup(m, 0.01);
-    let mut mpc = TerminalMpc::<4>::new(
-        m,
-        MpcConfig {
-            eta: 0.5,
-            ..exact()
-        },
-    )
-    .unwrap();
+    let eta_half = MpcConfig {
+        eta: 0.5,
+        ..exact()
+    };
+    let (model, _, _, mut mpc) = setup(m, 0.01, eta_half);
     let x0 = Vector4::new(0.1, 0.0, 0.0, 0.0);
     let x_d = Vector4::new(-0.1, 0.0, 0.0, 0.0);
     let u = vec![0.0; m];
@@ -148,8 +133,7 @@ fn eta_scales_the_step() {
 #[test]
 fn closed_loop_with_shift_warm_start_reaches_the_target() {
     let m = 50;
-    let (model, a, b) = setup(m, 0.01);
-    let mut mpc = TerminalMpc::<4>::new(m, MpcConfig::default()).unwrap();
+    let (model, a, b, mut mpc) = setup(m, 0.01, MpcConfig::default());
     // x_d = position 0.2 at rest is an equilibrium with u_d = 0 (33).
     let x_d = Vector4::new(0.2, 0.0, 0.0, 0.0);
     let u_d = steady_state_input(&a, &b, &x_d).unwrap();
@@ -170,8 +154,7 @@ fn closed_loop_with_shift_warm_start_reaches_the_target() {
 #[test]
 fn reference_input_warm_start_needs_no_correction() {
     let m = 25;
-    let (model, _, _) = setup(m, 0.01);
-    let mut mpc = TerminalMpc::<4>::new(m, exact()).unwrap();
+    let (model, _, _, mut mpc) = setup(m, 0.01, exact());
     let x0 = Vector4::zeros();
     let u_ref: Vec<f64> = (0..m).map(|i| 0.01 * i as f64).collect();
     let x_d = common::simulate(&model, &x0, &u_ref);
@@ -185,8 +168,7 @@ fn reference_input_warm_start_needs_no_correction() {
 #[test]
 fn step_in_place_equals_step() {
     let m = 30;
-    let (model, _, _) = setup(m, 0.01);
-    let mut mpc = TerminalMpc::<4>::new(m, MpcConfig::default()).unwrap();
+    let (model, _, _, mut mpc) = setup(m, 0.01, MpcConfig::default());
     let x0 = Vector4::new(0.1, 0.0, 0.0, 0.0);
     let x_d = Vector4::zeros();
     let u: Vec<f64> = (0..m).map(|i| (i as f64).cos()).collect();

@@ -9,6 +9,12 @@ use nalgebra::Vector2;
 
 const M: usize = 40;
 
+/// The pendulum hanging at rest, to be swung up to θ = π.
+fn swing_up() -> (Pendulum, Vector2<f64>, Vector2<f64>) {
+    let x_d = Vector2::new(std::f64::consts::PI, 0.0);
+    (Pendulum::new(M), Vector2::zeros(), x_d)
+}
+
 fn armijo(max_trials: u32) -> MpcConfig {
     MpcConfig {
         armijo: Some(ArmijoConfig {
@@ -25,15 +31,17 @@ fn armijo(max_trials: u32) -> MpcConfig {
 #[test]
 fn jacobian_matches_central_differences() {
     let model = Pendulum::new(M);
-    let mut mpc = TerminalMpc::<2>::new(M, MpcConfig::default()).unwrap();
     let x0 = Vector2::new(0.3, 0.0);
     let u: Vec<f64> = (0..M).map(|i| 2.0 * (0.2 * i as f64).sin()).collect();
-    let mut v = vec![0.0; M];
-    mpc.step(&model, &x0, &u, &Vector2::new(3.0, 0.0), &mut v)
-        .unwrap();
-    let fd = jacobian_fd(|w| simulate(&model, &x0, w), &u, 1e-5);
-    let err = rel_err(&flat(mpc.jacobian()), &flat(&fd));
-    assert!(err < 1e-8, "relative error {err:e}");
+    let phi = |w: &[f64]| simulate(&model, &x0, w);
+    let (mpc, _) = step_once(
+        MpcConfig::default(),
+        &model,
+        &x0,
+        &u,
+        &Vector2::new(3.0, 0.0),
+    );
+    assert_jacobian_matches_fd(&mpc, &u, phi, 1e-5, 1e-8);
 }
 
 /// Test 5: on a swing-up (far from linear), the full Gauss-Newton step
@@ -41,9 +49,7 @@ fn jacobian_matches_central_differences() {
 /// sufficient-decrease condition and stays within its trial bound.
 #[test]
 fn armijo_decreases_the_cost_within_the_trial_bound() {
-    let model = Pendulum::new(M);
-    let x0 = Vector2::new(0.0, 0.0);
-    let x_d = Vector2::new(std::f64::consts::PI, 0.0);
+    let (model, x0, x_d) = swing_up();
     let u = vec![0.0; M];
     let mut v = vec![0.0; M];
 
@@ -68,9 +74,7 @@ fn armijo_decreases_the_cost_within_the_trial_bound() {
 /// every step respects the trial bound.
 #[test]
 fn armijo_iterations_converge_monotonically() {
-    let model = Pendulum::new(M);
-    let x0 = Vector2::new(0.0, 0.0);
-    let x_d = Vector2::new(std::f64::consts::PI, 0.0);
+    let (model, x0, x_d) = swing_up();
     let max_trials = 10;
     let mut mpc = TerminalMpc::<2>::new(
         M,
@@ -96,9 +100,7 @@ fn armijo_iterations_converge_monotonically() {
 /// the cost: v = u_init, η = 0.
 #[test]
 fn failed_line_search_leaves_the_input_unchanged() {
-    let model = Pendulum::new(M);
-    let x0 = Vector2::new(0.0, 0.0);
-    let x_d = Vector2::new(std::f64::consts::PI, 0.0);
+    let (model, x0, x_d) = swing_up();
     let u = vec![0.0; M];
     let mut v = vec![1.0; M];
     let mut mpc = TerminalMpc::<2>::new(M, armijo(1)).unwrap();

@@ -4,7 +4,7 @@
 //! pseudo-inverse) that do not use the code under test.
 #![allow(dead_code)]
 
-use mpc_core::PredictionModel;
+use mpc_core::{ArmijoConfig, BoundTreatment, MpcConfig, PredictionModel, TerminalMpc};
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
 /// A 64-bit LCG (Knuth's MMIX constants): reproducible, no dependency.
@@ -139,4 +139,75 @@ pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
 /// Columns to a flat column-major vector.
 pub fn flat<const N: usize>(cols: &[SVector<f64, N>]) -> Vec<f64> {
     cols.iter().flat_map(|c| c.iter().copied()).collect()
+}
+
+/// One exact Gauss-Newton step: η = 1, μ = 0.
+pub fn exact() -> MpcConfig {
+    MpcConfig {
+        mu: 0.0,
+        eta: 1.0,
+        ..MpcConfig::default()
+    }
+}
+
+/// `base` with Armijo, `iterations` steps and the box |u| ≤ `bound`, once
+/// with the penalty and once with hard (active-set) bounds.
+pub fn armijo_in_box(base: MpcConfig, iterations: u32, bound: f64) -> [MpcConfig; 2] {
+    let soft = MpcConfig {
+        armijo: Some(ArmijoConfig::default()),
+        iterations,
+        u_min: Some(-bound),
+        u_max: Some(bound),
+        ..base
+    };
+    let hard = MpcConfig {
+        bounds: BoundTreatment::ActiveSet,
+        ..soft
+    };
+    [soft, hard]
+}
+
+/// A controller with `cfg` after one step from `u` towards `x_d`, and the v
+/// it returned.
+pub fn step_once<const N: usize, P: PredictionModel<N>>(
+    cfg: MpcConfig,
+    model: &P,
+    x0: &SVector<f64, N>,
+    u: &[f64],
+    x_d: &SVector<f64, N>,
+) -> (TerminalMpc<N>, Vec<f64>) {
+    let mut mpc = TerminalMpc::<N>::new(u.len(), cfg).unwrap();
+    let mut v = vec![0.0; u.len()];
+    mpc.step(model, x0, u, x_d, &mut v).unwrap();
+    (mpc, v)
+}
+
+/// The Jacobian `mpc` reports for its last step from `u` against central
+/// differences (step `h`) of the independent prediction `phi`: the relative
+/// error must stay below `tol`.
+pub fn assert_jacobian_matches_fd<const N: usize>(
+    mpc: &TerminalMpc<N>,
+    u: &[f64],
+    phi: impl Fn(&[f64]) -> SVector<f64, N>,
+    h: f64,
+    tol: f64,
+) {
+    let fd = jacobian_fd(phi, u, h);
+    let err = rel_err(&flat(mpc.jacobian()), &flat(&fd));
+    assert!(err < tol, "relative error {err:e}");
+}
+
+/// The Δu of `mpc`'s last step (exact: η = 1, μ = 0) from `u` towards `x_d`
+/// must be the minimum-norm solution −J⁺e (relative 1e-9), with e from the
+/// independent prediction `phi`. Returns the reference −J⁺e.
+pub fn assert_min_norm_step<const N: usize>(
+    mpc: &TerminalMpc<N>,
+    u: &[f64],
+    x_d: &SVector<f64, N>,
+    phi: impl Fn(&[f64]) -> SVector<f64, N>,
+) -> Vec<f64> {
+    let reference = min_norm_step(mpc.jacobian(), &(phi(u) - x_d));
+    let err = rel_err(mpc.delta_u(), &reference);
+    assert!(err < 1e-9, "M = {}: relative error {err:e}", u.len());
+    reference
 }
