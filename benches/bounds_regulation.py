@@ -106,13 +106,34 @@ class OursWeighted(Ours):
         return super().__call__(self.d * x)
 
 
-class OsqpSame:
-    """OSQP on the active-set step's linearised problem (same objective, same box)."""
+class _OsqpBox:
+    """An OSQP solver of min 1/2 w' H w + q' w over the box lo <= w <= hi (q set per
+    sample), with the shifted input u carried between samples."""
 
-    def __init__(self, a: np.ndarray, b: np.ndarray) -> None:
+    def _setup(self, h: np.ndarray, lo: float, hi: float, **settings: object) -> None:
         import osqp  # type: ignore[import-untyped]
         from scipy import sparse  # type: ignore[import-untyped]
 
+        self.solver = osqp.OSQP()
+        self.solver.setup(
+            P=sparse.csc_matrix(np.triu(h)),
+            q=np.zeros(M),
+            A=sparse.identity(M, format="csc"),
+            l=lo * np.ones(M),
+            u=hi * np.ones(M),
+            verbose=False,
+            **settings,
+        )
+        self.u = np.zeros(M)
+
+    def reset(self) -> None:
+        self.u = np.zeros(M)
+
+
+class OsqpSame(_OsqpBox):
+    """OSQP on the active-set step's linearised problem (same objective, same box)."""
+
+    def __init__(self, a: np.ndarray, b: np.ndarray) -> None:
         self.a, self.b = a, b
         # J: column i is A^(M-1-i) b.
         cols, c = [], b.copy()
@@ -122,23 +143,7 @@ class OsqpSame:
         self.jac = np.array(cols[::-1]).T
         self.am = np.linalg.matrix_power(a, M)
         h = self.jac.T @ self.jac + MU * np.eye(M)
-        self.solver = osqp.OSQP()
-        self.solver.setup(
-            P=sparse.csc_matrix(np.triu(h)),
-            q=np.zeros(M),
-            A=sparse.identity(M, format="csc"),
-            l=-np.ones(M),
-            u=np.ones(M),
-            eps_abs=1e-10,
-            eps_rel=1e-10,
-            max_iter=20000,
-            polishing=True,
-            verbose=False,
-        )
-        self.u = np.zeros(M)
-
-    def reset(self) -> None:
-        self.u = np.zeros(M)
+        self._setup(h, -1.0, 1.0, eps_abs=1e-10, eps_rel=1e-10, max_iter=20000, polishing=True)
 
     def __call__(self, x: np.ndarray) -> tuple[float, dict[str, float]]:
         e = self.am @ x + self.jac @ self.u
@@ -151,13 +156,10 @@ class OsqpSame:
         return float(v[0]), {"converged": float(res.info.status_val == 1)}
 
 
-class OsqpTracking:
+class OsqpTracking(_OsqpBox):
     """The comparison's condensed tracking QP-MPC (Q, r, DARE terminal weight)."""
 
     def __init__(self, p: rf.Params, a: np.ndarray, b: np.ndarray) -> None:
-        import osqp  # type: ignore[import-untyped]
-        from scipy import sparse  # type: ignore[import-untyped]
-
         w = LqrWeights()
         q = w.q(p, KAPPA)
         _, p_term = lqr_gain(a, b, q, w.r)
@@ -167,24 +169,16 @@ class OsqpTracking:
         gq = gamma.T @ qbar / w.r
         h = gq @ gamma + np.eye(M)
         self.f_x0 = gq @ phi
-        self.solver = osqp.OSQP()
-        self.solver.setup(
-            P=sparse.csc_matrix(np.triu(h)),
-            q=np.zeros(M),
-            A=sparse.identity(M, format="csc"),
-            l=-U_MAX * np.ones(M),
-            u=U_MAX * np.ones(M),
+        self._setup(
+            h,
+            -U_MAX,
+            U_MAX,
             eps_abs=1e-7,
             eps_rel=1e-7,
             max_iter=4000,
             warm_starting=True,
             polishing=False,
-            verbose=False,
         )
-        self.u = np.zeros(M)
-
-    def reset(self) -> None:
-        self.u = np.zeros(M)
 
     def __call__(self, x: np.ndarray) -> tuple[float, dict[str, float]]:
         self.solver.update(q=self.f_x0 @ x)

@@ -119,30 +119,23 @@ def _convert(path: Path, name: str, col: list[str]) -> Array:
         try:
             return np.array([int(c) for c in col], dtype=np.int64)
         except ValueError:
-            bad = next(i for i, c in enumerate(col) if not _is_int(c))
+            bad = next(i for i, c in enumerate(col) if not _parses(c, int))
             raise TelemetryError(
                 f"{path}: row {bad + 2}, column {name}: not an integer: {col[bad]!r}"
             ) from None
     try:
         return np.array([float(c) if c else math.nan for c in col], dtype=np.float64)
     except ValueError:
-        bad = next(i for i, c in enumerate(col) if c and not _is_float(c))
+        bad = next(i for i, c in enumerate(col) if c and not _parses(c, float))
         raise TelemetryError(
             f"{path}: row {bad + 2}, column {name}: not a number: {col[bad]!r}"
         ) from None
 
 
-def _is_int(s: str) -> bool:
+def _parses(s: str, kind: type[int] | type[float]) -> bool:
+    """Whether ``kind(s)`` accepts the text ``s``."""
     try:
-        int(s)
-    except ValueError:
-        return False
-    return True
-
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
+        kind(s)
     except ValueError:
         return False
     return True
