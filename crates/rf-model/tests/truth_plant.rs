@@ -578,46 +578,35 @@ fn second_order_drive_tracks_velocity_with_overshoot() {
 #[test]
 fn invalid_inputs_are_errors_naming_the_field() {
     let p = Params::lab_rig();
-    for modes in [0, 7] {
-        let cfg = TruthConfig {
-            modes,
-            ..TruthConfig::default()
-        };
-        let e = TruthPlant::new(p, cfg, 0.0, 0.5).unwrap_err();
-        assert!(e.to_string().contains("modes"), "{e}");
+    let d = TruthConfig::default();
+    let second_order = Drive::SecondOrder {
+        omega: -1.0,
+        zeta: 0.7,
+    };
+    // (settings, initial x_K, the field the error must name)
+    let bad_construction = [
+        (TruthConfig { modes: 0, ..d }, 0.5, "modes"),
+        (TruthConfig { modes: 7, ..d }, 0.5, "modes"),
+        (TruthConfig { substeps: 0, ..d }, 0.5, "substeps"),
+        (
+            TruthConfig {
+                drive: second_order,
+                ..d
+            },
+            0.5,
+            "omega",
+        ),
+        (d, 2.0, "x_K"),
+    ];
+    for (cfg, x_k, field) in bad_construction {
+        let e = TruthPlant::new(p, cfg, 0.0, x_k).unwrap_err();
+        assert!(e.to_string().contains(field), "{field}: {e}");
     }
-    let cfg = TruthConfig {
-        substeps: 0,
-        ..TruthConfig::default()
-    };
-    assert!(TruthPlant::new(p, cfg, 0.0, 0.5)
-        .unwrap_err()
-        .to_string()
-        .contains("substeps"));
-    let cfg = TruthConfig {
-        drive: Drive::SecondOrder {
-            omega: -1.0,
-            zeta: 0.7,
-        },
-        ..TruthConfig::default()
-    };
-    assert!(TruthPlant::new(p, cfg, 0.0, 0.5)
-        .unwrap_err()
-        .to_string()
-        .contains("omega"));
-    let e = TruthPlant::new(p, TruthConfig::default(), 0.0, 2.0).unwrap_err();
-    assert!(e.to_string().contains("x_K"), "{e}");
     let mut tp = truth(p, 3, 10, 1.79);
-    assert!(tp
-        .step(f64::NAN, 0.0, TS_DEFAULT)
-        .unwrap_err()
-        .to_string()
-        .contains("v_S"));
-    assert!(tp
-        .step(0.0, 0.0, 0.0)
-        .unwrap_err()
-        .to_string()
-        .contains("dt"));
+    for (v_s, dt, field) in [(f64::NAN, TS_DEFAULT, "v_S"), (0.0, 0.0, "dt")] {
+        let e = tp.step(v_s, 0.0, dt).unwrap_err();
+        assert!(e.to_string().contains(field), "{field}: {e}");
+    }
     assert!(tp.frequencies(1.5).is_err());
     // The cage leaves the beam: error, state unchanged.
     let before = tp.truth_state();

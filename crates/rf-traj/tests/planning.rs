@@ -36,6 +36,20 @@ fn mixed() -> rf_traj::Trajectory {
     .unwrap()
 }
 
+/// Derivative k+1 of an axis at t (the middle of `f` = values at t − h, t,
+/// t + h) against the central difference of derivative k, relative 1e-6 of
+/// the axis's peak |derivative k+1|.
+fn assert_central_difference(axis: &str, t: f64, h: f64, f: [&[f64]; 3], peak: &[f64], k: usize) {
+    let [a, b, c] = f;
+    let fd = (c[k] - a[k]) / (2.0 * h);
+    let tol = 1e-6 * peak[k + 1].max(1e-12);
+    assert!(
+        (fd - b[k + 1]).abs() <= tol,
+        "{axis}{k}' at t={t}: fd {fd} vs {}",
+        b[k + 1]
+    );
+}
+
 #[test]
 fn analytic_derivatives_match_central_differences() {
     for traj in [paper(), mixed()] {
@@ -52,28 +66,16 @@ fn analytic_derivatives_match_central_differences() {
                 .moves()
                 .iter()
                 .any(|m| (t - m.t_start).abs() < 2.0 * h || (t - m.t_end).abs() < 2.0 * h);
-            let (a, b, c) = (plan.eval_y(t - h), plan.eval_y(t), plan.eval_y(t + h));
+            let y = [plan.eval_y(t - h), plan.eval_y(t), plan.eval_y(t + h)];
             for k in 0..5 {
                 if near_edge && k == 4 {
                     continue;
                 }
-                let fd = (c[k] - a[k]) / (2.0 * h);
-                let tol = 1e-6 * py[k + 1].max(1e-12);
-                assert!(
-                    (fd - b[k + 1]).abs() <= tol,
-                    "y{k}' at t={t}: fd {fd} vs {}",
-                    b[k + 1]
-                );
+                assert_central_difference("y", t, h, [&y[0], &y[1], &y[2]], &py, k);
             }
-            let (a, b, c) = (plan.eval_x(t - h), plan.eval_x(t), plan.eval_x(t + h));
+            let x = [plan.eval_x(t - h), plan.eval_x(t), plan.eval_x(t + h)];
             for k in 0..2 {
-                let fd = (c[k] - a[k]) / (2.0 * h);
-                let tol = 1e-6 * px[k + 1].max(1e-12);
-                assert!(
-                    (fd - b[k + 1]).abs() <= tol,
-                    "x{k}' at t={t}: fd {fd} vs {}",
-                    b[k + 1]
-                );
+                assert_central_difference("x", t, h, [&x[0], &x[1], &x[2]], &px, k);
             }
         }
     }
@@ -289,24 +291,16 @@ fn moves_are_synchronous() {
 fn common_duration_is_the_larger_minimum() {
     let lim = Limits::PAPER;
     // y alone would need 1.5·c1/2; x 1.8·c1/1.5 (larger): x binds.
-    let (t, b) = min_move_time([0.0, 0.0], [1.5, 1.8], &lim);
-    assert_eq!(
-        b,
-        Some(Binding {
-            axis: Axis::X,
-            kind: LimitKind::Velocity
-        })
-    );
-    assert_eq!(t, C1 * 1.8 / 1.5);
-    let (t, b) = min_move_time([0.0, 0.0], [1.5, 0.3], &lim);
-    assert_eq!(
-        b,
-        Some(Binding {
-            axis: Axis::Y,
-            kind: LimitKind::Velocity
-        })
-    );
-    assert_eq!(t, C1 * 1.5 / 2.0);
+    // (target, binding axis, duration)
+    for (to, axis, duration) in [
+        ([1.5, 1.8], Axis::X, C1 * 1.8 / 1.5),
+        ([1.5, 0.3], Axis::Y, C1 * 1.5 / 2.0),
+    ] {
+        let (t, b) = min_move_time([0.0, 0.0], to, &lim);
+        let kind = LimitKind::Velocity;
+        assert_eq!(b, Some(Binding { axis, kind }), "to {to:?}");
+        assert_eq!(t, duration, "to {to:?}");
+    }
     assert_eq!(min_move_time([1.0, 1.0], [1.0, 1.0], &lim), (0.0, None));
 }
 
@@ -326,23 +320,22 @@ fn dwells_are_placed_before_between_and_after() {
     );
 }
 
+/// `waypoints` planned with the paper's limits, a uniform dwell, t_s = 3 ms.
+fn paper_limits(waypoints: &[[f64; 2]], dwell: f64) -> rf_traj::Trajectory {
+    plan_moves(waypoints, &Limits::PAPER, dwell, 0.003).unwrap()
+}
+
 #[test]
 fn pure_dwell_and_zero_moves() {
     // A single waypoint: the whole trajectory is a dwell.
-    let traj = plan_moves(&[[0.2, 0.7]], &Limits::PAPER, 0.5, 0.003).unwrap();
+    let traj = paper_limits(&[[0.2, 0.7]], 0.5);
     assert!(traj.moves().is_empty());
     assert_eq!(traj.len(), (0.5f64 / 0.003).ceil() as usize + 1);
     assert!(traj.y.iter().all(|y| *y == [0.2, 0.0, 0.0, 0.0, 0.0, 0.0]));
     assert!(traj.x.iter().all(|x| *x == [0.7, 0.0, 0.0]));
     assert!(*traj.t.last().unwrap() >= 0.5);
     // A repeated waypoint gives a zero-length move (a dwell).
-    let traj = plan_moves(
-        &[[0.0, 0.5], [0.0, 0.5], [1.0, 0.5]],
-        &Limits::PAPER,
-        1.0,
-        0.003,
-    )
-    .unwrap();
+    let traj = paper_limits(&[[0.0, 0.5], [0.0, 0.5], [1.0, 0.5]], 1.0);
     let m = traj.moves();
     assert_eq!(m[0].duration(), 0.0);
     assert_eq!(m[0].binding, None);
@@ -350,13 +343,7 @@ fn pure_dwell_and_zero_moves() {
     // Δ = 0 on one axis: that axis stays put while the other moves.
     assert!(traj.x.iter().all(|x| *x == [0.5, 0.0, 0.0]));
     // A zero dwell joins moves directly.
-    let traj = plan_moves(
-        &[[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]],
-        &Limits::PAPER,
-        0.0,
-        0.003,
-    )
-    .unwrap();
+    let traj = paper_limits(&[[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]], 0.0);
     assert_eq!(traj.moves()[0].t_start, 0.0);
     assert_eq!(traj.moves()[1].t_start, traj.moves()[0].t_end);
 }
