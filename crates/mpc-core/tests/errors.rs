@@ -214,44 +214,21 @@ fn wrong_lengths_are_errors_and_leave_v_untouched() {
 fn non_finite_inputs_are_errors() {
     let (model, mut mpc, x0, x_d) = setup();
     let mut v = vec![0.0; 10];
-    let mut u = vec![0.0; 10];
-    u[3] = f64::NAN;
-    let e = mpc.step(&model, &x0, &u, &x_d, &mut v).unwrap_err();
-    assert_eq!(
-        e,
-        MpcError::NonFinite {
-            what: "u_init",
-            index: 3
-        }
-    );
-    let mut bad = x0;
-    bad[2] = f64::INFINITY;
-    let e = mpc
-        .step(&model, &bad, &[0.0; 10], &x_d, &mut v)
-        .unwrap_err();
-    assert_eq!(
-        e,
-        MpcError::NonFinite {
-            what: "x0",
-            index: 2
-        }
-    );
-    let e = mpc
-        .step(
-            &model,
-            &x0,
-            &[0.0; 10],
-            &Vector4::from_element(f64::NAN),
-            &mut v,
-        )
-        .unwrap_err();
-    assert_eq!(
-        e,
-        MpcError::NonFinite {
-            what: "x_d",
-            index: 0
-        }
-    );
+    let mut u_nan = vec![0.0; 10];
+    u_nan[3] = f64::NAN;
+    let mut x0_inf = x0;
+    x0_inf[2] = f64::INFINITY;
+    let zeros = vec![0.0; 10];
+    let x_d_nan = Vector4::from_element(f64::NAN);
+    // (u_init, x0, x_d, the entry the error must name)
+    for (u, x0, x_d, what, index) in [
+        (&u_nan, &x0, &x_d, "u_init", 3),
+        (&zeros, &x0_inf, &x_d, "x0", 2),
+        (&zeros, &x0, &x_d_nan, "x_d", 0),
+    ] {
+        let e = mpc.step(&model, x0, u, x_d, &mut v).unwrap_err();
+        assert_eq!(e, MpcError::NonFinite { what, index });
+    }
 }
 
 #[test]
