@@ -70,26 +70,13 @@ fn check_inputs<const N: usize>(
     b: &SVector<f64, N>,
     ts: f64,
 ) -> Result<(), ModelError> {
-    if !(ts.is_finite() && ts > 0.0) {
-        return Err(ModelError::InvalidArgument {
-            name: "ts",
-            value: ts,
-            reason: "the sampling time must be finite and > 0 s",
-        });
-    }
-    if let Some(v) = a.iter().find(|v| !v.is_finite()) {
-        return Err(ModelError::InvalidArgument {
-            name: "A",
-            value: *v,
-            reason: "all entries must be finite",
-        });
-    }
-    if let Some(v) = b.iter().find(|v| !v.is_finite()) {
-        return Err(ModelError::InvalidArgument {
-            name: "b",
-            value: *v,
-            reason: "all entries must be finite",
-        });
+    let positive = ts.is_finite() && ts > 0.0;
+    let reason = "the sampling time must be finite and > 0 s";
+    ModelError::unless(positive, "ts", ts, reason)?;
+    for (name, entries) in [("A", a.as_slice()), ("b", b.as_slice())] {
+        if let Some(&v) = entries.iter().find(|v| !v.is_finite()) {
+            ModelError::unless(false, name, v, "all entries must be finite")?;
+        }
     }
     Ok(())
 }

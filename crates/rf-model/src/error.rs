@@ -46,3 +46,24 @@ pub enum ModelError {
     #[error("parameter file: {0}")]
     Toml(String),
 }
+
+impl ModelError {
+    /// `Ok` if `ok`, else [`ModelError::InvalidArgument`] naming the
+    /// argument, its value and the rule it breaks.
+    pub(crate) fn unless(
+        ok: bool,
+        name: &'static str,
+        value: f64,
+        reason: &'static str,
+    ) -> Result<(), ModelError> {
+        if ok {
+            Ok(())
+        } else {
+            Err(ModelError::InvalidArgument {
+                name,
+                value,
+                reason,
+            })
+        }
+    }
+}

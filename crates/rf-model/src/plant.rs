@@ -132,29 +132,15 @@ pub(crate) fn check_height(x_K: f64, l: f64) -> Result<(), ModelError> {
 }
 
 fn check_command(name: &'static str, v: f64) -> Result<(), ModelError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(ModelError::InvalidArgument {
-            name,
-            value: v,
-            reason: "velocity commands must be finite",
-        })
-    }
+    ModelError::unless(v.is_finite(), name, v, "velocity commands must be finite")
 }
 
 /// The arguments of [`Plant::step`]: finite commands, a finite step > 0.
 pub(crate) fn check_step_inputs(v_S: f64, v_K: f64, dt: f64) -> Result<(), ModelError> {
     check_command("v_S", v_S)?;
     check_command("v_K", v_K)?;
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(ModelError::InvalidArgument {
-            name: "dt",
-            value: dt,
-            reason: "the step must be finite and > 0 s",
-        });
-    }
-    Ok(())
+    let positive = dt.is_finite() && dt > 0.0;
+    ModelError::unless(positive, "dt", dt, "the step must be finite and > 0 s")
 }
 
 impl Plant for DesignPlant {

@@ -164,17 +164,16 @@ impl PyMove {
             .into_any())
     }
     fn __repr__(&self) -> String {
-        let m = &self.inner;
+        let Move {
+            t_start: t0,
+            t_end: t1,
+            from: [y0, x0],
+            to: [y1, x1],
+            binding,
+        } = self.inner;
+        let binding = binding.map_or("None".to_owned(), |b| format!("'{}'", b.field()));
         format!(
-            "Move(t_start={:?}, t_end={:?}, start=({:?}, {:?}), end=({:?}, {:?}), binding={})",
-            m.t_start,
-            m.t_end,
-            m.from[0],
-            m.from[1],
-            m.to[0],
-            m.to[1],
-            m.binding
-                .map_or("None".to_owned(), |b| format!("'{}'", b.field()))
+            "Move(t_start={t0:?}, t_end={t1:?}, start=({y0:?}, {x0:?}), end=({y1:?}, {x1:?}), binding={binding})"
         )
     }
 }
