@@ -40,37 +40,20 @@ impl<const N: usize> TerminalMpc<N> {
         }
     }
 
-    /// The minimiser Δu of P(Δu) = ½|e + J Δu|² + ½μ|Δu|² subject to
-    /// u_min ≤ v + Δu ≤ u_max into `self.du`, by at most
-    /// `active_set_passes` primal active-set passes (bounded-variable least
-    /// squares, crate docs "Bounds"); `v` must lie in the box. Out of line
-    /// (see `run_portable`), with its own AVX2 copy (bit-identical, no FMA).
-    #[inline(never)]
-    pub(super) fn box_direction(
-        &mut self,
-        e: &SVector<f64, N>,
-        v: &[f64],
-        info: &mut StepInfo,
-    ) -> Result<Direction<N>, MpcError> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if self.simd && std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the running CPU supports AVX2 (detected above).
-                return unsafe { self.box_direction_avx2(e, v, info) };
-            }
-        }
-        self.box_direction_portable(e, v, info)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn box_direction_avx2(
-        &mut self,
-        e: &SVector<f64, N>,
-        v: &[f64],
-        info: &mut StepInfo,
-    ) -> Result<Direction<N>, MpcError> {
-        self.box_direction_portable(e, v, info)
+    avx2_dispatch! {
+        /// The minimiser Δu of P(Δu) = ½|e + J Δu|² + ½μ|Δu|² subject to
+        /// u_min ≤ v + Δu ≤ u_max into `self.du`, by at most
+        /// `active_set_passes` primal active-set passes (bounded-variable
+        /// least squares, crate docs "Bounds"); `v` must lie in the box. Out
+        /// of line (see `run_portable`), with its own AVX2 copy
+        /// (bit-identical, no FMA).
+        #[inline(never)]
+        pub(super) fn box_direction / box_direction_avx2 => box_direction_portable [] (
+            &mut self,
+            e: &SVector<f64, N>,
+            v: &[f64],
+            info: &mut StepInfo,
+        ) -> Result<Direction<N>, MpcError>
     }
 
     #[inline(always)]

@@ -18,6 +18,39 @@ use nalgebra::SVector;
 use crate::kernels::col;
 use crate::{MpcConfig, MpcError, PredictionModel, Structure};
 
+/// Defines `$name`, which runs `$portable` through `$avx2`, a copy of it
+/// compiled for AVX2, when `self.simd` is set and the CPU has AVX2, else
+/// `$portable` itself. The arithmetic is the same sequence of IEEE-754
+/// additions and multiplications in either copy (no FMA is enabled and Rust
+/// never contracts `a * b + c`), so both give bit-identical results; only the
+/// vector width of the fixed-size kernels differs.
+macro_rules! avx2_dispatch {
+    (
+        $(#[$attr:meta])*
+        $vis:vis fn $name:ident / $avx2:ident => $portable:ident
+        [$($gen:tt)*] (&mut self, $($arg:ident: $ty:ty),* $(,)?) -> $ret:ty
+    ) => {
+        $(#[$attr])*
+        $vis fn $name<$($gen)*>(&mut self, $($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if self.simd && std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the running CPU supports AVX2 (detected above), the
+                    // only requirement of a `#[target_feature(enable = "avx2")]` fn.
+                    return unsafe { self.$avx2($($arg),*) };
+                }
+            }
+            self.$portable($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2<$($gen)*>(&mut self, $($arg: $ty),*) -> $ret {
+            self.$portable($($arg),*)
+        }
+    };
+}
+
 mod active_set;
 mod direction;
 mod info;
@@ -311,39 +344,16 @@ impl<const N: usize> TerminalMpc<N> {
         }
     }
 
-    /// Dispatches to a copy of [`Self::run_portable`] compiled for AVX2 when
-    /// the CPU has it. The arithmetic is the same sequence of IEEE-754
-    /// additions and multiplications in either copy (no FMA is enabled and
-    /// Rust never contracts `a * b + c`), so both give bit-identical results;
-    /// only the vector width of the fixed-size kernels differs.
-    fn run<P: PredictionModel<N> + ?Sized>(
-        &mut self,
-        model: &P,
-        x0: &SVector<f64, N>,
-        x_d: &SVector<f64, N>,
-        v: &mut [f64],
-    ) -> Result<StepInfo, MpcError> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if self.simd && std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the running CPU supports AVX2 (detected above), the
-                // only requirement of a `#[target_feature(enable = "avx2")]` fn.
-                return unsafe { self.run_avx2(model, x0, x_d, v) };
-            }
-        }
-        self.run_portable(model, x0, x_d, v)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_avx2<P: PredictionModel<N> + ?Sized>(
-        &mut self,
-        model: &P,
-        x0: &SVector<f64, N>,
-        x_d: &SVector<f64, N>,
-        v: &mut [f64],
-    ) -> Result<StepInfo, MpcError> {
-        self.run_portable(model, x0, x_d, v)
+    avx2_dispatch! {
+        /// Dispatches to a copy of [`Self::run_portable`] compiled for AVX2
+        /// when the CPU has it (bit-identical, see `avx2_dispatch`).
+        fn run / run_avx2 => run_portable [P: PredictionModel<N> + ?Sized] (
+            &mut self,
+            model: &P,
+            x0: &SVector<f64, N>,
+            x_d: &SVector<f64, N>,
+            v: &mut [f64],
+        ) -> Result<StepInfo, MpcError>
     }
 
     /// The step as a loop of named sub-steps (each `inline(always)`, so that
