@@ -6,6 +6,7 @@ use crate::convert::{
 use crate::errors::{model_err, value_error, ParameterError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 use pyo3::types::PyDict;
 use rf_model::{discretize as disc, CageInertia, DesignModel, Params, RawParams, PARAM_NAMES};
 
@@ -198,11 +199,11 @@ impl PyParams {
 
     /// The parameters as a dict {name: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (name, value) in PARAM_NAMES.iter().zip(self.inner.to_array()) {
-            d.set_item(name, value)?;
-        }
-        Ok(d)
+        PARAM_NAMES
+            .iter()
+            .copied()
+            .zip(self.inner.to_array())
+            .into_py_dict(py)
     }
 
     /// The field names in order.

@@ -4,6 +4,7 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 use pyo3::types::{PyDict, PyList};
 use rf_control::metrics::{self, Metrics, MoveMetrics, Signals};
 use rf_control::SimResult;
@@ -39,11 +40,7 @@ pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'p
 }
 
 fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    for (k, v) in m.entries() {
-        d.set_item(k, v)?;
-    }
-    Ok(d)
+    m.entries().into_py_dict(py)
 }
 
 fn moves_list<'py>(py: Python<'py>, moves: &[MoveMetrics]) -> PyResult<Bound<'py, PyList>> {

@@ -10,6 +10,7 @@ use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 use pyo3::types::{PyDict, PyTuple};
 use rf_traj::{Dwell, Limits, Move, Trajectory, LIMIT_FIELDS};
 
@@ -74,11 +75,11 @@ impl PyLimits {
 
     /// The limits as a dict {field: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in LIMIT_FIELDS.iter().zip(self.inner.as_array()) {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        LIMIT_FIELDS
+            .iter()
+            .copied()
+            .zip(self.inner.as_array())
+            .into_py_dict(py)
     }
 
     fn __repr__(&self) -> String {
@@ -139,11 +140,11 @@ impl PyMove {
     }
     /// Analytic peaks {"v_y", "a_y", "j_y", "v_x", "a_x", "j_x"} over the move.
     fn peaks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in LIMIT_FIELDS.iter().zip(self.inner.peaks()) {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        LIMIT_FIELDS
+            .iter()
+            .copied()
+            .zip(self.inner.peaks())
+            .into_py_dict(py)
     }
     fn __len__(&self) -> usize {
         2
