@@ -20,7 +20,7 @@ first move), *motion* is every other sample:
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -163,8 +163,9 @@ class PlantConfig:
     ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
     ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
     positions and the foot strain gauge); ``substeps`` RK4 steps per sample
-    of the design plant (the truth plant picks its own from its stability guard). ``noise`` switches on the rig's sensor
-    noise and quantisation (positions sigma 5 um with 10 um steps, deflection
+    of the design plant (the truth plant picks its own from its stability
+    guard). ``noise`` switches on the rig's sensor noise and quantisation
+    (positions sigma 5 um with 10 um steps, deflection
     sigma 20 um, velocities sigma 1 mm/s); ``sigma`` and ``quantum`` replace
     the six standard deviations / steps of [y_S, v_1, y_S', v_1', x_K, x_K']
     of the full-state path; ``delay_steps`` a measurement delay in samples;
