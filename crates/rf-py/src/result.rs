@@ -4,31 +4,30 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::IntoPyDict;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{IntoPyDict, PyDict, PyList};
 use rf_control::metrics::{self, Metrics, MoveMetrics, Signals};
 use rf_control::SimResult;
+
+/// `[("a", &a), ("b", &b), …]` for the named variables, or
+/// `[("a", &r.a), …]` for the named fields of `r`: each name written once.
+macro_rules! named {
+    ($r:ident . { $($f:ident),* $(,)? }) => {
+        [$((stringify!($f), &$r.$f)),*]
+    };
+    ($($v:ident),* $(,)?) => {
+        [$((stringify!($v), &$v)),*]
+    };
+}
 
 /// `SimResult` as a dict: one numpy array per signal, `cycle_time` \[s\],
 /// `saturated` (int), `metrics` (dict name → value) and `moves` (a list of
 /// dicts, one per move, with `index` and the move's figures).
 pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    for (name, v) in [
-        ("t", &r.t),
-        ("y_K", &r.y_K),
-        ("y_Kd", &r.y_Kd),
-        ("x_K", &r.x_K),
-        ("x_Kd", &r.x_Kd),
-        ("y_S", &r.y_S),
-        ("v_1", &r.v_1),
-        ("v_1d", &r.v_1d),
-        ("y_K_dot", &r.y_K_dot),
-        ("x_K_dot", &r.x_K_dot),
-        ("u_y", &r.u_y),
-        ("u_x", &r.u_x),
-        ("u_d", &r.u_d),
-    ] {
+    let signals = named!(r.{
+        t, y_K, y_Kd, x_K, x_Kd, y_S, v_1, v_1d, y_K_dot, x_K_dot, u_y, u_x, u_d
+    });
+    for (name, v) in signals {
         out.set_item(name, PyArray1::from_slice(py, v))?;
     }
     let ns: Vec<f64> = r.cycle_ns.iter().map(|&n| n as f64 * 1e-9).collect();
@@ -76,15 +75,7 @@ fn _metrics<'py>(
     lookahead: f64,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyList>)> {
     let n = t.len();
-    for (name, v) in [
-        ("y_K", &y_K),
-        ("y_Kd", &y_Kd),
-        ("x_K", &x_K),
-        ("x_Kd", &x_Kd),
-        ("v_1", &v_1),
-        ("u_y", &u_y),
-        ("u_x", &u_x),
-    ] {
+    for (name, v) in named!(y_K, y_Kd, x_K, x_Kd, v_1, u_y, u_x) {
         if v.len() != n {
             return Err(crate::errors::value_error(format!(
                 "{name} has {} samples, t has {n}",
