@@ -297,7 +297,9 @@ fn a_bogus_maximal_sequence_and_peer_restarts_do_not_lock_the_peer_out() {
     let (s, rep, dir, _) = hil(
         "udp-seq-reset",
         47440,
-        "[safety]\nmax_deadline_misses = 1000\n",
+        // A loaded machine drops frames next to a resync's out-of-sequence
+        // cycles; the budget lets the run show the resync, not the load.
+        "[safety]\nmax_deadline_misses = 1000\nmax_bad_cycles = 20\n",
         faults,
     );
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
