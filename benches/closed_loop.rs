@@ -8,7 +8,9 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use rf_benches::closed_loop::{at_sample, measure, paper};
-use rf_control::{simulate, ControllerConfig, ObserverKind, PlantKind, Scheduling, SimConfig};
+use rf_control::{
+    simulate, ControllerConfig, HorizontalLaw, ObserverKind, PlantKind, Scheduling, SimConfig,
+};
 use std::hint::black_box;
 
 fn cycle(c: &mut Criterion) {
@@ -27,7 +29,7 @@ fn cycle(c: &mut Criterion) {
         (
             "feedforward_only",
             ControllerConfig {
-                mpc: false,
+                law: HorizontalLaw::FeedforwardOnly,
                 ..ControllerConfig::default()
             },
         ),

@@ -18,7 +18,7 @@ def paper_runs():
         "planned": rf.simulate(
             traj, params=p, controller=rf.ControllerConfig(scheduling="planned")
         ),
-        "ff": rf.simulate(traj, params=p, controller=rf.ControllerConfig(mpc=False)),
+        "ff": rf.simulate(traj, params=p, controller=rf.ControllerConfig(law="feedforward_only")),
         "blended": rf.simulate(traj, params=p, controller=rf.ControllerConfig(reference="blended")),
     }
 

@@ -257,7 +257,7 @@ def test_metrics_match_their_definitions_on_rf_simulate_signals(
 
 
 def test_feedforward_matches_rust_feedforward_on_the_same_plant(p: rf.Params, short) -> None:
-    """Baseline 1 stepped from Python equals rf.simulate(mpc=False) on the truth plant
+    """Baseline 1 stepped from Python equals rf.simulate(law="feedforward_only") on the truth plant
     (same plant, same reference) when noise is off -- if this build has it."""
     try:
         plant_cfg = rf.PlantConfig(kind="truth", modes=3, noise=False, delay_steps=1)
@@ -268,7 +268,7 @@ def test_feedforward_matches_rust_feedforward_on_the_same_plant(p: rf.Params, sh
         short,
         params=p,
         plant_params=case.plant_params(p),
-        controller=rf.ControllerConfig(mpc=False),
+        controller=rf.ControllerConfig(law="feedforward_only"),
         plant=plant_cfg,
     )
     run = compare.run_python("ff", lambda p_, r_, y0: FeedforwardOnly(p_, r_), short, p, case)

@@ -21,6 +21,8 @@ SCHEMA = _settings_schema()
 SURFACES = [
     ("controller", rf.ControllerConfig),
     ("kalman", rf.KalmanTuning),
+    ("lqr", rf.LqrTuning),
+    ("flatness", rf.FlatnessTuning),
     ("plant", rf.PlantConfig),
     ("sensors", rf.SensorConfig),
 ]
@@ -121,9 +123,11 @@ def test_every_field_reaches_the_daemon_toml_and_back(tmp_path: Path) -> None:
     ctrl = dataclasses.replace(
         rf.ControllerConfig.robust(),
         horizon=40, mu=1e-6, eta=0.7, armijo=True, iterations=2, u_min=-2.9, u_max=2.9,
-        penalty_weight=2.0, mpc=True, scheduling="planned", discretization="zoh",
+        penalty_weight=2.0, law="lqr_preview", scheduling="planned", discretization="zoh",
         warm_start="shift", observer="kalman", delay_steps=2, K_R=15.0, v_S_max=2.9,
         v_K_max=2.4, kalman=dataclasses.replace(rf.KalmanTuning(), q_d=0.07, r_v_1=3e-5),
+        lqr=rf.LqrTuning(q_v_1=2e6, r=50.0, kappa_points=21),
+        flatness=rf.FlatnessTuning(k_p=7.0, k_i=3.0, k_v1=0.2),
     )  # fmt: skip
     plant = rf.PlantConfig(
         kind="truth", modes=2, substeps=12, noise=True, sigma=(1e-6,) * 6, quantum=(2e-6,) * 6,

@@ -54,13 +54,23 @@ __all__ += ["ChannelNoise", "Measurement", "Plant", "SensorConfig"]
 # ---- closed loop (rf-control) ----
 from rackfeeder.simulation import (  # noqa: E402
     ControllerConfig,
+    FlatnessTuning,
     KalmanTuning,
+    LqrTuning,
     PlantConfig,
     SimResult,
     simulate,
 )
 
-__all__ += ["ControllerConfig", "KalmanTuning", "PlantConfig", "SimResult", "simulate"]
+__all__ += [
+    "ControllerConfig",
+    "FlatnessTuning",
+    "KalmanTuning",
+    "LqrTuning",
+    "PlantConfig",
+    "SimResult",
+    "simulate",
+]
 
 # ---- identification ----
 from rackfeeder import experiments, identify  # noqa: E402

@@ -89,7 +89,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "MPC M=35 frozen (paper)": paper,
         "MPC M=35 planned": dataclasses.replace(paper, scheduling="planned"),
         "MPC M=35 blended ref.": dataclasses.replace(paper, reference="blended"),
-        "feedforward only": dataclasses.replace(paper, mpc=False),
+        "feedforward only": dataclasses.replace(paper, law="feedforward_only"),
     }
     runs = {}
     t0 = time.perf_counter()

@@ -20,7 +20,7 @@ first move), *motion* is every other sample:
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -37,6 +37,8 @@ FloatArray = npt.NDArray[np.float64]
 _SCHEMA: dict[str, Any] = _settings_schema()
 _C: dict[str, Any] = _SCHEMA["controller"]
 _K: dict[str, Any] = _SCHEMA["kalman"]
+_L: dict[str, Any] = _SCHEMA["lqr"]
+_F: dict[str, Any] = _SCHEMA["flatness"]
 _P: dict[str, Any] = _SCHEMA["plant"]
 
 
@@ -63,6 +65,38 @@ class KalmanTuning:
 
 
 @dataclass(frozen=True)
+class LqrTuning:
+    """Weights of the LQR with preview (``law="lqr_preview"``): the stage cost
+    e' diag(q) e + r (v_S - u_d)^2 with e = x - x_d, x = (y_S, v_1, y_S', v_1').
+
+    ``q_y_S``, ``q_v_1`` [1/m^2], ``q_y_S_dot``, ``q_v_1_dot`` [s^2/m^2], ``r``
+    [s^2/m^2]; ``kappa_points`` of the uniform kappa grid the Riccati solution is
+    computed on (Rust ``rf_control::LqrTuning``).
+    """
+
+    q_y_S: float = _L["q_y_S"]
+    q_v_1: float = _L["q_v_1"]
+    q_y_S_dot: float = _L["q_y_S_dot"]
+    q_v_1_dot: float = _L["q_v_1_dot"]
+    r: float = _L["r"]
+    kappa_points: int = _L["kappa_points"]
+
+
+@dataclass(frozen=True)
+class FlatnessTuning:
+    """Gains of the flatness-based 2-DOF law (``law="flatness"``):
+    v_S = u_d + k_p e + k_i int(e) - k_v1 (v_1' - v_1d'), e = y_Sd - y_S.
+
+    ``k_p`` [1/s], ``k_i`` [1/s^2] (0 = P only), ``k_v1`` [-] gauge damping on
+    the first mode (0 = off) (Rust ``rf_control::FlatnessTuning``).
+    """
+
+    k_p: float = _F["k_p"]
+    k_i: float = _F["k_i"]
+    k_v1: float = _F["k_v1"]
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Settings of the decentralised controller: the Rust ``ControllerConfig``
     (same keys as the daemon's ``[controller]`` table; validated in Rust).
@@ -78,8 +112,12 @@ class ControllerConfig:
     ``ts`` [s] sampling time; ``horizon`` M [samples]; ``mu`` regularisation of
     (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
     ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
-    penalty bounds (40)-(41) with ``penalty_weight``; ``mpc=False`` =
-    feedforward only; ``scheduling`` "frozen" (measured kappa over the horizon,
+    penalty bounds (40)-(41) with ``penalty_weight``; ``law`` the horizontal
+    law, "mpc" (the paper's MPC), "lqr_preview" (LQR gain plus preview of the
+    reference, tuned by ``lqr``), "flatness" (feedforward u_d plus PI on the
+    carriage and optional gauge damping, tuned by ``flatness``) or
+    "feedforward_only" (u_d alone), every law on the same estimate, model,
+    reference and vertical channel; ``scheduling`` "frozen" (measured kappa over the horizon,
     the paper) or "planned"; ``discretization`` "euler" (42) or "zoh";
     ``warm_start`` "reference" (35) or "shift" (32); ``reference`` "paper"
     ((45)-(53)) or "blended" (at rest the prediction model's own response to
@@ -106,7 +144,9 @@ class ControllerConfig:
     u_min: float | None = _C["u_min"]
     u_max: float | None = _C["u_max"]
     penalty_weight: float = _C["penalty_weight"]
-    mpc: bool = _C["mpc"]
+    law: Literal["mpc", "lqr_preview", "flatness", "feedforward_only"] = _C["law"]
+    lqr: LqrTuning = field(default_factory=LqrTuning)
+    flatness: FlatnessTuning = field(default_factory=FlatnessTuning)
     scheduling: Literal["frozen", "planned"] = _C["scheduling"]
     discretization: Literal["euler", "zoh"] = _C["discretization"]
     warm_start: Literal["reference", "shift"] = _C["warm_start"]
@@ -121,13 +161,16 @@ class ControllerConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ControllerConfig:
-        """From a dict of fields (``kalman`` a dict too), e.g. a preset's."""
+        """From a dict of fields (``kalman``, ``lqr``, ``flatness`` dicts too),
+        e.g. a preset's."""
         d = dict(d)
-        kalman = d.pop("kalman", None)
-        if isinstance(kalman, dict):
-            d["kalman"] = KalmanTuning(**kalman)
-        elif kalman is not None:
-            d["kalman"] = kalman
+        subs = (("kalman", KalmanTuning), ("lqr", LqrTuning), ("flatness", FlatnessTuning))
+        for key, sub in subs:
+            value = d.pop(key, None)
+            if isinstance(value, dict):
+                d[key] = sub(**value)
+            elif value is not None:
+                d[key] = value
         return cls(**d)
 
     @classmethod

@@ -9,16 +9,24 @@
 //!   while the plan rests is instead the prediction model's response to
 //!   u^(d) from x_d at the horizon's start, so only the deviation from the
 //!   desired state is corrected (no action ahead of a move).
+//! - The horizontal law is a setting ([`HorizontalLaw`]): besides the MPC,
+//!   the peers of a comparison run on the same estimate, design model,
+//!   reference and vertical channel: an LQR with preview
+//!   ([`crate::lqr_preview`]), the flatness-based 2-DOF law (u_d plus a PI
+//!   on the carriage position and optional gauge damping) and the
+//!   feedforward u_d alone.
 //!
 //! # Memory
 //! [`Controller::new`] allocates the reference (trajectory length plus one
-//! horizon), the MPC's workspace and two input vectors of length M.
+//! horizon), the MPC's workspace, two input vectors of length M and, for
+//! the LQR with preview, its κ grid and a horizon of reference states.
 //! [`Controller::cycle`] allocates nothing (a test proves it with a counting
 //! allocator) and is deterministic.
 
 use crate::error::ControlError;
+use crate::lqr_preview::LqrPreview;
 use crate::reference::{discrete_model, Reference};
-use crate::settings::{ControllerConfig, ReferenceMethod, Scheduling, WarmStart};
+use crate::settings::{ControllerConfig, HorizontalLaw, ReferenceMethod, Scheduling, WarmStart};
 use mpc_core::{LtvModel, StepInfo, TerminalMpc};
 use nalgebra::Vector4;
 use rf_model::Params;
@@ -93,6 +101,18 @@ impl StateMeasurement {
     }
 }
 
+/// κ = x_K / l of the measured cage height, in \[0, 1\].
+fn measured_kappa(meas: &StateMeasurement, p: &Params) -> Result<f64, ControlError> {
+    let kappa = meas.x_K / p.l;
+    if !(0.0..=1.0).contains(&kappa) {
+        return Err(ControlError::MeasuredKappaOutOfRange {
+            x_K: meas.x_K,
+            kappa,
+        });
+    }
+    Ok(kappa)
+}
+
 /// The two velocity commands of one cycle and what produced them.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -105,7 +125,7 @@ pub struct Command {
     pub u_d: f64,
     /// `true` if a command had to be limited.
     pub saturated: bool,
-    /// The MPC step's diagnostics (`None` with the MPC off).
+    /// The MPC step's diagnostics (`None` with another law).
     pub mpc: Option<StepInfo>,
 }
 
@@ -122,6 +142,10 @@ pub struct Controller {
     /// The initial input vector for warm start (a).
     u_shift: Vec<f64>,
     started: bool,
+    /// The LQR with preview (with `law = lqr_preview` only).
+    lqr: Option<LqrPreview>,
+    /// The flatness law's integral of the carriage position error \[m s\].
+    integral: f64,
 }
 
 impl Controller {
@@ -142,6 +166,11 @@ impl Controller {
             v: vec![0.0; m],
             u_shift: vec![0.0; m],
             started: false,
+            lqr: match cfg.law {
+                HorizontalLaw::LqrPreview => Some(LqrPreview::new(&params, &cfg)?),
+                _ => None,
+            },
+            integral: 0.0,
         })
     }
 
@@ -180,6 +209,13 @@ impl Controller {
             self.reference.recompute(&self.params, &self.cfg)?;
             return Err(e);
         }
+        if let Some(lqr) = &mut self.lqr {
+            if let Err(e) = lqr.recompute(&params, &self.cfg) {
+                lqr.recompute(&self.params, &self.cfg)?;
+                self.reference.recompute(&self.params, &self.cfg)?;
+                return Err(e);
+            }
+        }
         self.params = params;
         Ok(())
     }
@@ -187,6 +223,7 @@ impl Controller {
     /// Resets the warm start (e.g. when the controller is switched on).
     pub fn reset(&mut self) {
         self.started = false;
+        self.integral = 0.0;
     }
 
     /// One control cycle at sample `k` (clamped to the last sample past the
@@ -204,55 +241,90 @@ impl Controller {
         let xr = r.x[k];
         let v_K_raw = cfg.K_R * (xr[0] - meas.x_K) + xr[1] + p.T_1x * xr[2];
 
-        // Horizontal axis.
+        // Horizontal axis: only the law differs between the rows of a comparison.
         let u_d = r.u_d[k];
         let mut info = None;
-        let v_S_raw = if cfg.mpc {
-            let kappa = meas.x_K / p.l;
-            if !(0.0..=1.0).contains(&kappa) {
-                return Err(ControlError::MeasuredKappaOutOfRange {
-                    x_K: meas.x_K,
-                    kappa,
-                });
-            }
-            match cfg.scheduling {
-                Scheduling::Frozen => {
-                    let (a, b) =
-                        discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
-                    self.model.set_all(&a, &b);
-                }
-                Scheduling::Planned => {
-                    for i in 0..m {
-                        self.model.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
+        let v_S_raw = match cfg.law {
+            HorizontalLaw::Mpc => {
+                let kappa = measured_kappa(meas, p)?;
+                match cfg.scheduling {
+                    Scheduling::Frozen => {
+                        let (a, b) =
+                            discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+                        self.model.set_all(&a, &b);
+                    }
+                    Scheduling::Planned => {
+                        for i in 0..m {
+                            self.model.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
+                        }
                     }
                 }
-            }
-            let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
-            let x_d = match cfg.reference {
-                ReferenceMethod::Blended if r.anchor_weight[k] > 0.0 => {
-                    let x_a = mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?;
-                    r.x_d[k + m] + (x_a - r.x_d[k + m]) * r.anchor_weight[k]
-                }
-                _ => r.x_d[k + m],
-            };
-            let u_init: &[f64] = match cfg.warm_start {
-                WarmStart::Reference => &r.u_d[k..k + m],
-                WarmStart::Shift => {
-                    if self.started {
-                        self.u_shift.copy_from_slice(&self.v);
-                        mpc_core::shift(&mut self.u_shift, r.u_d[k + m - 1]);
-                    } else {
-                        self.u_shift.copy_from_slice(&r.u_d[k..k + m]);
+                let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
+                let x_d = match cfg.reference {
+                    ReferenceMethod::Blended if r.anchor_weight[k] > 0.0 => {
+                        let x_a =
+                            mpc_core::predict_terminal(&self.model, &r.x_d[k], &r.u_d[k..k + m])?;
+                        r.x_d[k + m] + (x_a - r.x_d[k + m]) * r.anchor_weight[k]
                     }
-                    &self.u_shift
+                    _ => r.x_d[k + m],
+                };
+                let u_init: &[f64] = match cfg.warm_start {
+                    WarmStart::Reference => &r.u_d[k..k + m],
+                    WarmStart::Shift => {
+                        if self.started {
+                            self.u_shift.copy_from_slice(&self.v);
+                            mpc_core::shift(&mut self.u_shift, r.u_d[k + m - 1]);
+                        } else {
+                            self.u_shift.copy_from_slice(&r.u_d[k..k + m]);
+                        }
+                        &self.u_shift
+                    }
+                };
+                let step = self.mpc.step(&self.model, &x0, u_init, &x_d, &mut self.v)?;
+                self.started = true;
+                info = Some(step);
+                self.v[0]
+            }
+            HorizontalLaw::LqrPreview => {
+                let kappa = measured_kappa(meas, p)?;
+                let (a, b) =
+                    discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+                let lqr = self.lqr.as_mut().ok_or(ControlError::InvalidConfig {
+                    field: "law",
+                    value: f64::NAN,
+                    rule: "lqr_preview prepared at construction",
+                })?;
+                // The reference state over the window: x_d, or with the
+                // blended target the same blend of x_d and the model's own
+                // response to u^(d) from x_d(t_k) as the MPC's target.
+                let w = match cfg.reference {
+                    ReferenceMethod::Blended => r.anchor_weight[k],
+                    ReferenceMethod::Paper => 0.0,
+                };
+                let x_r = lqr.reference_mut();
+                let mut x_a = r.x_d[k];
+                for (i, xr) in x_r.iter_mut().enumerate() {
+                    *xr = r.x_d[k + i] + (x_a - r.x_d[k + i]) * w;
+                    if i < m {
+                        x_a = a * x_a + b * r.u_d[k + i];
+                    }
                 }
-            };
-            let step = self.mpc.step(&self.model, &x0, u_init, &x_d, &mut self.v)?;
-            self.started = true;
-            info = Some(step);
-            self.v[0]
-        } else {
-            u_d
+                let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
+                lqr.input(kappa, &a, &b, &x0, &r.u_d[k..k + m])
+            }
+            HorizontalLaw::Flatness2Dof => {
+                let f = &cfg.flatness;
+                let x_d = &r.x_d[k];
+                let e = x_d[0] - meas.y_S;
+                let v = u_d + f.k_p * e + f.k_i * self.integral - f.k_v1 * (meas.v_1_dot - x_d[3]);
+                // Conditional integration: the integral holds while the
+                // command is limited (anti-windup).
+                if v.abs() < cfg.v_S_max {
+                    self.integral += cfg.ts * e;
+                }
+                v
+            }
+            HorizontalLaw::FeedforwardOnly => u_d,
         };
 
         let v_S = v_S_raw.clamp(-cfg.v_S_max, cfg.v_S_max);

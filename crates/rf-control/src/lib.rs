@@ -24,6 +24,7 @@
 pub mod control_loop;
 pub mod controller;
 pub mod error;
+pub mod lqr_preview;
 pub mod metrics;
 pub mod modal_observer;
 pub mod observer;
@@ -38,9 +39,9 @@ pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, Measurement};
 pub use settings::{
-    ControllerConfig, Discretization, Disturbance, KalmanTuning, ObserverKind, PayloadChange,
-    PlantKind, PlantModel, PlantSettings, Preset, ReferenceMethod, Scheduling, SensorConfig,
-    SimConfig, WarmStart,
+    ControllerConfig, Discretization, Disturbance, FlatnessTuning, HorizontalLaw, KalmanTuning,
+    LqrTuning, ObserverKind, PayloadChange, PlantKind, PlantModel, PlantSettings, Preset,
+    ReferenceMethod, Scheduling, SensorConfig, SimConfig, WarmStart,
 };
 pub use sim::{simulate, simulate_with_plant, SimResult};
 pub use sim_io::{PayloadSchedule, Sample, SimIo, SimModel};

@@ -2,7 +2,8 @@
 //! the paper scenario, M = 35, exact parameters, no noise, no delay.
 
 use rf_control::{
-    simulate, ControllerConfig, Disturbance, ReferenceMethod, Scheduling, SimConfig, SimResult,
+    simulate, ControllerConfig, Disturbance, HorizontalLaw, ReferenceMethod, Scheduling, SimConfig,
+    SimResult,
 };
 use rf_model::Params;
 use rf_traj::{paper_scenario, Dwell, Limits, Trajectory};
@@ -36,7 +37,7 @@ fn paper_scenario_frozen_meets_the_bounds_and_beats_feedforward() {
     let mpc = run(ControllerConfig::default(), &traj, &sim);
     let ff = run(
         ControllerConfig {
-            mpc: false,
+            law: HorizontalLaw::FeedforwardOnly,
             ..ControllerConfig::default()
         },
         &traj,

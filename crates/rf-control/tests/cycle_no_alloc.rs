@@ -2,7 +2,7 @@
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_control::{
-    simulate, Controller, ControllerConfig, ReferenceMethod, Scheduling, SimConfig,
+    simulate, Controller, ControllerConfig, HorizontalLaw, ReferenceMethod, Scheduling, SimConfig,
     StateMeasurement, WarmStart,
 };
 use rf_model::plant::{DesignPlant, Plant};
@@ -43,7 +43,7 @@ fn control_cycles_allocate_nothing() {
             ..ControllerConfig::default()
         },
         ControllerConfig {
-            mpc: false,
+            law: HorizontalLaw::FeedforwardOnly,
             ..ControllerConfig::default()
         },
         ControllerConfig {
@@ -53,6 +53,19 @@ fn control_cycles_allocate_nothing() {
         ControllerConfig {
             reference: ReferenceMethod::Blended,
             scheduling: Scheduling::Planned,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::LqrPreview,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::LqrPreview,
+            reference: ReferenceMethod::Blended,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::Flatness2Dof,
             ..ControllerConfig::default()
         },
     ] {

@@ -2,7 +2,8 @@
 
 use rf_control::settings::{choice_names, controller_from_table, from_table, Choices};
 use rf_control::{
-    ControllerConfig, ObserverKind, PlantModel, PlantSettings, Preset, ReferenceMethod,
+    ControllerConfig, HorizontalLaw, ObserverKind, PlantModel, PlantSettings, Preset,
+    ReferenceMethod,
 };
 use rf_model::CageInertia;
 
@@ -20,6 +21,10 @@ fn every_choice_is_spelled_snake_case_and_reads_back() {
     assert_eq!(ReferenceMethod::names(), ["paper", "blended"]);
     assert_eq!(Preset::names(), ["paper", "robust"]);
     assert_eq!(PlantModel::names(), ["design", "truth"]);
+    assert_eq!(
+        HorizontalLaw::names(),
+        ["mpc", "lqr_preview", "flatness", "feedforward_only"]
+    );
     for (field, names) in choice_names() {
         let key = field.rsplit('.').next().unwrap();
         for name in &names {

@@ -217,7 +217,7 @@ fn _controller_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, P
     settings_to_py(py, &preset.config())
 }
 
-/// The schema: `{"controller": defaults, "kalman": defaults, "plant":
+/// The schema: `{"controller": defaults, "kalman"/"lqr"/"flatness": defaults, "plant":
 /// defaults, "sensors": defaults, "choices": {"controller.observer": [...], ...}}`.
 #[pyfunction]
 fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
@@ -225,6 +225,8 @@ fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let c = ControllerConfig::default();
     out.set_item("controller", settings_to_py(py, &c)?)?;
     out.set_item("kalman", settings_to_py(py, &c.kalman)?)?;
+    out.set_item("lqr", settings_to_py(py, &c.lqr)?)?;
+    out.set_item("flatness", settings_to_py(py, &c.flatness)?)?;
     out.set_item("plant", settings_to_py(py, &PlantSettings::default())?)?;
     out.set_item("sensors", settings_to_py(py, &SensorConfig::default())?)?;
     let choices = PyDict::new(py);

@@ -1,5 +1,6 @@
 //! The controller's settings (section 3 and 4.4) and its two presets.
 
+use super::law::{FlatnessTuning, HorizontalLaw, LqrTuning};
 use super::observer::{KalmanTuning, ObserverKind};
 use crate::error::ControlError;
 use mpc_core::{ArmijoConfig, MpcConfig};
@@ -112,8 +113,12 @@ pub struct ControllerConfig {
     pub u_max: Option<f64>,
     /// Weight w of the penalties g1, g2 (40).
     pub penalty_weight: f64,
-    /// MPC on; off = feedforward u_d only (for comparison).
-    pub mpc: bool,
+    /// The horizontal control law (the MPC, or a peer for comparison).
+    pub law: HorizontalLaw,
+    /// Weights of the LQR with preview (`law = "lqr_preview"`).
+    pub lqr: LqrTuning,
+    /// Gains of the flatness-based 2-DOF law (`law = "flatness"`).
+    pub flatness: FlatnessTuning,
     /// Scheduling of the prediction model.
     pub scheduling: Scheduling,
     /// Discretisation of the prediction model.
@@ -153,7 +158,9 @@ impl Default for ControllerConfig {
             u_min: None,
             u_max: None,
             penalty_weight: mpc.penalty_weight,
-            mpc: true,
+            law: HorizontalLaw::Mpc,
+            lqr: LqrTuning::default(),
+            flatness: FlatnessTuning::default(),
             scheduling: Scheduling::Frozen,
             discretization: Discretization::Euler,
             warm_start: WarmStart::Reference,
@@ -242,6 +249,8 @@ impl ControllerConfig {
             }
         }
         self.kalman.validate()?;
+        self.lqr.validate()?;
+        self.flatness.validate()?;
         self.mpc_config().validate()?;
         Ok(())
     }

@@ -4,6 +4,8 @@
 //! - [`controller`]: [`ControllerConfig`] (horizon, μ, η, scheduling,
 //!   observer, limits …) and its presets [`ControllerConfig::paper`],
 //!   [`ControllerConfig::robust`].
+//! - [`law`]: [`HorizontalLaw`] (MPC or a peer law) and the peers' tuning
+//!   [`LqrTuning`], [`FlatnessTuning`].
 //! - [`observer`]: [`ObserverKind`], [`KalmanTuning`].
 //! - [`plant`]: [`PlantSettings`] (the simulated plant, sensors, delay,
 //!   disturbance, payload) and the resolved [`SimConfig`].
@@ -14,12 +16,14 @@
 //! ([`controller_from_table`]).
 
 pub mod controller;
+pub mod law;
 pub mod observer;
 pub mod plant;
 
 pub use controller::{
     ControllerConfig, Discretization, Preset, ReferenceMethod, Scheduling, WarmStart,
 };
+pub use law::{FlatnessTuning, HorizontalLaw, LqrTuning};
 pub use observer::{KalmanTuning, ObserverKind, MAX_DELAY};
 pub use plant::{
     Disturbance, PayloadChange, PlantKind, PlantModel, PlantSettings, SensorConfig, SimConfig,
@@ -63,6 +67,7 @@ pub(crate) use choices;
 /// test and for documentation).
 pub fn choice_names() -> Vec<(&'static str, Vec<String>)> {
     vec![
+        ("controller.law", HorizontalLaw::names()),
         ("controller.scheduling", Scheduling::names()),
         ("controller.discretization", Discretization::names()),
         ("controller.warm_start", WarmStart::names()),
