@@ -436,6 +436,10 @@ def figures(rows: list[Row], traj: rf.Trajectory, out: Path) -> list[Path]:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """The ``rackfeeder compare`` command: table on stdout, report + figures in ``--out``."""
+    if getattr(args, "peers", False):
+        from rackfeeder.peers import cmd_peers
+
+        return cmd_peers(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
@@ -476,4 +480,16 @@ def add_parser(sub: Any) -> None:
     c.add_argument("--quick", action="store_true", help="the first move only (for CI)")
     c.add_argument("--params", help="controller parameter TOML (default: lab_rig)")
     c.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    c.add_argument(
+        "--peers",
+        action="store_true",
+        help="every horizontal law on the same loop, tuned on a training sample of the "
+        "mismatch box and scored held out (DIR/results.csv, DIR/report.md)",
+    )
+    c.add_argument("--budget", type=int, default=8, help="--peers: candidates per law")
+    c.add_argument("--train", type=int, default=4, help="--peers: training points")
+    c.add_argument("--test", type=int, default=4, help="--peers: held-out interior points")
+    c.add_argument(
+        "--backend", default="serial", choices=["serial", "processes", "ray"], help="--peers"
+    )
     c.set_defaults(func=cmd_compare)

@@ -1,0 +1,84 @@
+"""The peer comparison: every horizontal law on the same Rust loop, tuned on a
+training sample of the mismatch box and scored on held-out points."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rackfeeder as rf
+from rackfeeder import peers
+from rackfeeder.compare import first_move
+
+LAWS = ("mpc", "lqr_preview", "flatness", "feedforward_only")
+
+
+@pytest.fixture(scope="module")
+def short() -> rf.Trajectory:
+    return first_move(rf.scenarios.paper(rf.Params.lab_rig()))
+
+
+def test_held_out_points_are_not_training_points() -> None:
+    train, test = peers.samples(rf.Params.lab_rig(), 3, 3)
+    seen = {tuple(sorted(c.factors.items())) for c in train}
+    assert not seen & {tuple(sorted(c.factors.items())) for c in test}
+    assert {c.seed for c in train}.isdisjoint({c.seed for c in test})
+    # The held-out points include the box's corners.
+    assert sum(1 for c in test if c.seed == 1) == 8 + 3
+
+
+def test_candidates_share_the_budget_and_change_only_their_law(short: rf.Trajectory) -> None:
+    robust = rf.ControllerConfig.robust()
+    for law in LAWS:
+        cands = peers.candidates(law, 5)
+        assert len(cands) == (1 if law == "feedforward_only" else 5)
+        assert cands[0] == dataclasses.replace(robust, law=law)
+        for c in cands:
+            # The shared path: estimator, model, reference, vertical channel.
+            for f in ("observer", "kalman", "cage_inertia", "reference", "K_R", "v_S_max"):
+                assert getattr(c, f) == getattr(robust, f), (law, f)
+        assert len(set(cands)) == len(cands)
+
+
+def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path) -> None:
+    tuned, rows = peers.run_peers(budget=2, n_train=2, n_test=0, scenario=short, laws=LAWS)
+    assert [t.law for t in tuned] == list(LAWS)
+    # The tuned MPC row is one of its candidates, scored on the training points;
+    # rerunning a held-out case of it with rf.simulate gives the same move figures.
+    mpc = tuned[0]
+    assert mpc.controller in peers.candidates("mpc", 2)
+    case = peers.samples(rf.Params.lab_rig(), 2, 0, short)[1][3]
+    res = rf.simulate(
+        short,
+        params=case.design_params(),
+        plant_params=case.resolved_plant_params(),
+        controller=mpc.controller,
+        plant=peers.PLANT,
+        seed=case.seed,
+    )
+    mine = [r for r in rows if r["controller"] == "mpc" and r["case"] == case.case_id]
+    assert [r["max_abs_e_y"] for r in mine] == [m.max_abs_e_y for m in res.moves]
+    # 8 corners x 2 seeds x 1 move per law, no failures.
+    assert len(rows) == len(LAWS) * 16 and not any(r.get("error") for r in rows)
+
+    def median(law: str, key: str) -> float:
+        return float(np.median([r[key] for r in rows if r["controller"] == law]))
+
+    # Every feedback law removes the rest error the feedforward alone leaves.
+    ff_rest = median("feedforward_only", "max_abs_e_y_rest")
+    for law in LAWS[:3]:
+        assert median(law, "max_abs_e_y_rest") < 0.2 * ff_rest, law
+
+    report = peers.write_report(tmp_path, tuned, rows, "test")
+    with (tmp_path / "results.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == len(rows)
+    for col in ("controller", "case", "seed", "move", "max_abs_e_y", "settling_time"):
+        assert col in table[0]
+    text = report.read_text()
+    for law in LAWS:
+        assert f"| {law} |" in text
