@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -82,3 +83,16 @@ def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path) -> Non
     text = report.read_text()
     for law in LAWS:
         assert f"| {law} |" in text
+
+
+@pytest.mark.skipif(os.environ.get("RF_SLOW") != "1", reason="slow: set RF_SLOW=1")
+def test_full_peer_comparison_on_the_paper_scenario(tmp_path: Path) -> None:
+    """The default comparison (budget 8, 4 training, 8 corners + 4 held-out points,
+    two seeds, the whole paper scenario): every feedback law beats the feedforward
+    held out, and our MPC's worst max |e_y| is below every peer's worst."""
+    tuned, rows = peers.run_peers()
+    worst = {t.law: max(r["max_abs_e_y"] for r in rows if r["controller"] == t.law) for t in tuned}
+    for law in LAWS[:3]:
+        assert worst[law] < worst["feedforward_only"], worst
+    assert worst["mpc"] <= min(worst[law] for law in LAWS[1:]), worst
+    peers.write_report(tmp_path, tuned, rows, "test")

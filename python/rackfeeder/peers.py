@@ -212,6 +212,11 @@ SUMMARY = [
 ]
 
 
+def _fmt(v: float) -> str:
+    """A figure, or "never" for the settling time of a move that never settles."""
+    return f"{v:.3f}" if math.isfinite(v) else "never"
+
+
 def summary_table(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]]) -> str:
     """Median / worst over the held-out moves per controller (markdown)."""
     head = "| controller | candidates | train score [mm] | " + " | ".join(
@@ -228,7 +233,7 @@ def summary_table(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]]) -> 
                 cells.append("—")
                 continue
             med, worst = np.nanmedian(v) * scale, np.max(v) * scale
-            cells.append(f"{med:.3f} / {worst:.3f}" if math.isfinite(worst) else f"{med:.3f} / ∞")
+            cells.append(f"{_fmt(med)} / {_fmt(worst)}")
         if failed:
             cells[0] += f" ({failed} runs failed)"
         lines.append("| " + " | ".join(cells) + " |")

@@ -90,6 +90,22 @@ fn payload_update_between_moves_allocates_nothing() {
 }
 
 #[test]
+fn lqr_grid_update_between_moves_allocates_nothing() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let cfg = ControllerConfig {
+        law: HorizontalLaw::LqrPreview,
+        ..ControllerConfig::robust()
+    };
+    let mut ctrl = Controller::new(p, cfg, &traj).unwrap();
+    let heavier = p.with("m_K", 12.0).unwrap();
+    let (r, n) = count_allocations(|| ctrl.set_params(heavier));
+    r.unwrap();
+    assert_eq!(n, 0);
+    assert_eq!(ctrl.params().m_K, 12.0);
+}
+
+#[test]
 fn closed_loop_is_bit_identical_across_runs() {
     let (a, _) = closed_loop_cycles(ControllerConfig::default());
     let (b, _) = closed_loop_cycles(ControllerConfig::default());
