@@ -36,6 +36,9 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     };
     let mut ctrl = ctrl;
     ctrl.kalman.q_d = 0.07;
+    ctrl.law = rf_control::HorizontalLaw::LqrPreview;
+    ctrl.lqr.r = 50.0;
+    ctrl.flatness.k_v1 = 0.2;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
         modes: 2,
@@ -55,7 +58,9 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
         "[controller]\n{}\n[plant]\n{}",
         toml::to_string(&ctrl)
             .unwrap()
-            .replace("[kalman]", "[controller.kalman]"),
+            .replace("[kalman]", "[controller.kalman]")
+            .replace("[lqr]", "[controller.lqr]")
+            .replace("[flatness]", "[controller.flatness]"),
         toml::to_string(&plant).unwrap()
     );
     let cfg = DaemonConfig::from_toml_str(&doc, Path::new(".")).unwrap();
