@@ -96,3 +96,14 @@ def test_full_peer_comparison_on_the_paper_scenario(tmp_path: Path) -> None:
         assert worst[law] < worst["feedforward_only"], worst
     assert worst["mpc"] <= min(worst[law] for law in LAWS[1:]), worst
     peers.write_report(tmp_path, tuned, rows, "test")
+
+
+def test_a_lowered_limit_binds_for_every_row(short: rf.Trajectory) -> None:
+    """The plan needs about 2 m/s; at 1.8 m/s every row is limited and none exceeds it."""
+    tuned, rows = peers.run_peers(budget=1, n_train=1, n_test=0, scenario=short, v_S_max=1.8)
+    assert tuned[0].controller.u_max == 1.8 and tuned[0].controller.u_min == -1.8
+    for t in tuned:
+        assert t.controller.v_S_max == 1.8
+        mine = [r for r in rows if r["controller"] == t.law]
+        assert all(r["max_abs_u_y"] <= 1.8 for r in mine), t.law
+        assert all(r["saturated"] > 0 for r in mine), t.law

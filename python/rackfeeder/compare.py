@@ -492,4 +492,11 @@ def add_parser(sub: Any) -> None:
     c.add_argument(
         "--backend", default="serial", choices=["serial", "processes", "ray"], help="--peers"
     )
+    c.add_argument(
+        "--v-S-max",
+        dest="v_S_max",
+        type=float,
+        default=None,
+        help="--peers: lower the carriage limit [m/s] for every row (and the MPC's penalty bound)",
+    )
     c.set_defaults(func=cmd_compare)

@@ -99,10 +99,24 @@ def _draw(
     return dataclasses.replace(base, **changes)
 
 
-def candidates(law: str, budget: int, seed: int = 0) -> list[rf.ControllerConfig]:
-    """``budget`` settings of ``law`` on the robust preset: its defaults, then
-    random draws from :data:`SPACES` (one candidate if the law has no knob)."""
+def base_config(law: str, v_S_max: float | None = None) -> rf.ControllerConfig:
+    """The robust preset with ``law``; with ``v_S_max`` the carriage limit
+    lowered for every law, and for the MPC also its penalty bounds (40)-(41)."""
     base = dataclasses.replace(rf.ControllerConfig.robust(), law=cast(Law, law))
+    if v_S_max is None:
+        return base
+    base = dataclasses.replace(base, v_S_max=v_S_max)
+    if law == "mpc":
+        base = dataclasses.replace(base, u_min=-v_S_max, u_max=v_S_max)
+    return base
+
+
+def candidates(
+    law: str, budget: int, seed: int = 0, v_S_max: float | None = None
+) -> list[rf.ControllerConfig]:
+    """``budget`` settings of ``law`` on :func:`base_config`: its defaults, then
+    random draws from :data:`SPACES` (one candidate if the law has no knob)."""
+    base = base_config(law, v_S_max)
     knobs = SPACES[law]
     if not knobs:
         return [base]
@@ -141,9 +155,10 @@ def tune(
     budget: int,
     backend: str = "serial",
     seed: int = 0,
+    v_S_max: float | None = None,
 ) -> Tuned:
     """The candidate of ``law`` with the best training score."""
-    cands = candidates(law, budget, seed)
+    cands = candidates(law, budget, seed, v_S_max)
     rows = _run(_cases(train, cands), backend)
     n = len(train)
     scores = [_score(rows[i * n : (i + 1) * n]) for i in range(len(cands))]
@@ -180,7 +195,12 @@ def held_out_rows(
     n = len(test)
     for i, t in enumerate(tuned):
         for case, r in zip(test, rows[i * n : (i + 1) * n], strict=True):
-            base = {"controller": t.law, "case": case.case_id, "seed": case.seed}
+            base = {
+                "controller": t.law,
+                "case": case.case_id,
+                "seed": case.seed,
+                "saturated": r.get("saturated"),
+            }
             base.update({f"factor.{k}": v for k, v in case.factors.items()})
             if r.get("error"):
                 out.append({**base, "move": -1, "error": r["error"]})
@@ -209,6 +229,7 @@ SUMMARY = [
     ("residual_v_1", "max\\|v_1\\| rest [mm]", 1e3),
     ("settling_time", "settling [s]", 1.0),
     ("max_abs_u_y", "max\\|v_S\\| [m/s]", 1.0),
+    ("saturated", "limited cycles per run", 1.0),
 ]
 
 
@@ -250,15 +271,17 @@ def run_peers(
     laws: Sequence[str] = ("mpc", "lqr_preview", "flatness", "feedforward_only"),
     backend: str = "serial",
     progress: Callable[[str], None] | None = None,
+    v_S_max: float | None = None,
 ) -> tuple[list[Tuned], list[dict[str, Any]]]:
-    """Tunes each law on the training sample and scores it on the held-out points."""
+    """Tunes each law on the training sample and scores it on the held-out points;
+    ``v_S_max`` lowers the carriage limit for every row (bounds that bind)."""
     p = p if p is not None else rf.Params.lab_rig()
     train, test = samples(p, n_train, n_test, scenario)
     tuned = []
     for law in laws:
         if progress:
             progress(f"tuning {law} ({budget} candidates x {len(train)} training runs)")
-        tuned.append(tune(law, train, budget, backend))
+        tuned.append(tune(law, train, budget, backend, v_S_max=v_S_max))
     if progress:
         progress(f"scoring on {len(test)} held-out runs per law")
     return tuned, held_out_rows(tuned, test, backend)
@@ -309,6 +332,7 @@ def cmd_peers(args: Any) -> int:
     tuned, rows = run_peers(
         p,
         budget=args.budget,
+        v_S_max=args.v_S_max,
         n_train=args.train,
         n_test=args.test,
         scenario=scenario,
@@ -318,7 +342,9 @@ def cmd_peers(args: Any) -> int:
     cmd = (
         "rackfeeder compare --peers"
         + (" --quick" if args.quick else "")
-        + f" --budget {args.budget} --train {args.train} --test {args.test} --out {args.out}"
+        + f" --budget {args.budget} --train {args.train} --test {args.test}"
+        + (f" --v-S-max {args.v_S_max}" if args.v_S_max is not None else "")
+        + f" --out {args.out}"
     )
     report = write_report(Path(args.out), tuned, rows, cmd)
     print()
