@@ -107,3 +107,12 @@ def test_a_lowered_limit_binds_for_every_row(short: rf.Trajectory) -> None:
         mine = [r for r in rows if r["controller"] == t.law]
         assert all(r["max_abs_u_y"] <= 1.8 for r in mine), t.law
         assert all(r["saturated"] > 0 for r in mine), t.law
+
+
+def test_the_weak_observer_ablation_changes_only_the_observer() -> None:
+    robust = rf.ControllerConfig.robust()
+    for law in LAWS:
+        weak = peers.candidates(law, 3, weak_observer=True)
+        strong = peers.candidates(law, 3)
+        assert [dataclasses.replace(c, observer=robust.observer) for c in weak] == strong
+        assert all(c.observer == "kalman" for c in weak)

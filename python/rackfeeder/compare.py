@@ -499,4 +499,9 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="--peers: lower the carriage limit [m/s] for every row (and the MPC's penalty bound)",
     )
+    c.add_argument(
+        "--weak-observer",
+        action="store_true",
+        help="--peers: every row on the one-mode Kalman filter (ablation, labelled as such)",
+    )
     c.set_defaults(func=cmd_compare)

@@ -99,10 +99,20 @@ def _draw(
     return dataclasses.replace(base, **changes)
 
 
-def base_config(law: str, v_S_max: float | None = None) -> rf.ControllerConfig:
+#: The "weak observer" ablation: the one-mode Kalman filter (disturbance state
+#: and delay compensation, but the gauge read as mode 1 alone).
+WEAK_OBSERVER: Literal["kalman"] = "kalman"
+
+
+def base_config(
+    law: str, v_S_max: float | None = None, weak_observer: bool = False
+) -> rf.ControllerConfig:
     """The robust preset with ``law``; with ``v_S_max`` the carriage limit
-    lowered for every law, and for the MPC also its penalty bounds (40)-(41)."""
+    lowered for every law, and for the MPC also its penalty bounds (40)-(41);
+    ``weak_observer`` swaps in :data:`WEAK_OBSERVER` for every law (an ablation)."""
     base = dataclasses.replace(rf.ControllerConfig.robust(), law=cast(Law, law))
+    if weak_observer:
+        base = dataclasses.replace(base, observer=WEAK_OBSERVER)
     if v_S_max is None:
         return base
     base = dataclasses.replace(base, v_S_max=v_S_max)
@@ -112,11 +122,15 @@ def base_config(law: str, v_S_max: float | None = None) -> rf.ControllerConfig:
 
 
 def candidates(
-    law: str, budget: int, seed: int = 0, v_S_max: float | None = None
+    law: str,
+    budget: int,
+    seed: int = 0,
+    v_S_max: float | None = None,
+    weak_observer: bool = False,
 ) -> list[rf.ControllerConfig]:
     """``budget`` settings of ``law`` on :func:`base_config`: its defaults, then
     random draws from :data:`SPACES` (one candidate if the law has no knob)."""
-    base = base_config(law, v_S_max)
+    base = base_config(law, v_S_max, weak_observer)
     knobs = SPACES[law]
     if not knobs:
         return [base]
@@ -156,9 +170,10 @@ def tune(
     backend: str = "serial",
     seed: int = 0,
     v_S_max: float | None = None,
+    weak_observer: bool = False,
 ) -> Tuned:
     """The candidate of ``law`` with the best training score."""
-    cands = candidates(law, budget, seed, v_S_max)
+    cands = candidates(law, budget, seed, v_S_max, weak_observer)
     rows = _run(_cases(train, cands), backend)
     n = len(train)
     scores = [_score(rows[i * n : (i + 1) * n]) for i in range(len(cands))]
@@ -272,23 +287,31 @@ def run_peers(
     backend: str = "serial",
     progress: Callable[[str], None] | None = None,
     v_S_max: float | None = None,
+    weak_observer: bool = False,
 ) -> tuple[list[Tuned], list[dict[str, Any]]]:
     """Tunes each law on the training sample and scores it on the held-out points;
-    ``v_S_max`` lowers the carriage limit for every row (bounds that bind)."""
+    ``v_S_max`` lowers the carriage limit for every row (bounds that bind);
+    ``weak_observer`` runs every row on the one-mode Kalman filter (ablation)."""
     p = p if p is not None else rf.Params.lab_rig()
     train, test = samples(p, n_train, n_test, scenario)
     tuned = []
     for law in laws:
         if progress:
             progress(f"tuning {law} ({budget} candidates x {len(train)} training runs)")
-        tuned.append(tune(law, train, budget, backend, v_S_max=v_S_max))
+        tuned.append(
+            tune(law, train, budget, backend, v_S_max=v_S_max, weak_observer=weak_observer)
+        )
     if progress:
         progress(f"scoring on {len(test)} held-out runs per law")
     return tuned, held_out_rows(tuned, test, backend)
 
 
 def write_report(
-    out: Path, tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]], cmd: str
+    out: Path,
+    tuned: Sequence[Tuned],
+    rows: Sequence[Mapping[str, Any]],
+    cmd: str,
+    note: str = "",
 ) -> Path:
     """``out/results.csv`` and ``out/report.md``; returns the report's path."""
     out.mkdir(parents=True, exist_ok=True)
@@ -312,6 +335,7 @@ def write_report(
         "random search with the same budget on a training sample of the box "
         f"{BOX} (noise seed 0), scored on held-out points (corners + fresh interior "
         "points, noise seeds 1 and 2), per move.\n\n"
+        + (f"**{note}**\n\n" if note else "")
         + summary_table(tuned, rows)
         + "\nChosen settings:\n\n"
         + settings
@@ -333,6 +357,7 @@ def cmd_peers(args: Any) -> int:
         p,
         budget=args.budget,
         v_S_max=args.v_S_max,
+        weak_observer=args.weak_observer,
         n_train=args.train,
         n_test=args.test,
         scenario=scenario,
@@ -344,9 +369,16 @@ def cmd_peers(args: Any) -> int:
         + (" --quick" if args.quick else "")
         + f" --budget {args.budget} --train {args.train} --test {args.test}"
         + (f" --v-S-max {args.v_S_max}" if args.v_S_max is not None else "")
+        + (" --weak-observer" if args.weak_observer else "")
         + f" --out {args.out}"
     )
-    report = write_report(Path(args.out), tuned, rows, cmd)
+    note = (
+        f"Ablation (weak observer): every row on observer = {WEAK_OBSERVER!r}, not the "
+        "robust preset's modal Kalman observer."
+        if args.weak_observer
+        else ""
+    )
+    report = write_report(Path(args.out), tuned, rows, cmd, note)
     print()
     print(summary_table(tuned, rows))
     print(f"wrote {report} and results.csv ({time.perf_counter() - t0:.1f} s)")
