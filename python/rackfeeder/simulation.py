@@ -112,7 +112,9 @@ class ControllerConfig:
     ``ts`` [s] sampling time; ``horizon`` M [samples]; ``mu`` regularisation of
     (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
     ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
-    penalty bounds (40)-(41) with ``penalty_weight``; ``law`` the horizontal
+    bounds on v_S with ``bounds`` "penalty" ((40)-(41) with ``penalty_weight``,
+    soft: the paper) or "active_set" (hard bounds, at most ``active_set_passes``
+    active-set passes per step; needs mu > 0); ``law`` the horizontal
     law, "mpc" (the paper's MPC), "lqr_preview" (LQR gain plus preview of the
     reference, tuned by ``lqr``), "flatness" (feedforward u_d plus PI on the
     carriage and optional gauge damping, tuned by ``flatness``) or
@@ -144,6 +146,8 @@ class ControllerConfig:
     u_min: float | None = _C["u_min"]
     u_max: float | None = _C["u_max"]
     penalty_weight: float = _C["penalty_weight"]
+    bounds: Literal["penalty", "active_set"] = _C["bounds"]
+    active_set_passes: int = _C["active_set_passes"]
     law: Literal["mpc", "lqr_preview", "flatness", "feedforward_only"] = _C["law"]
     lqr: LqrTuning = field(default_factory=LqrTuning)
     flatness: FlatnessTuning = field(default_factory=FlatnessTuning)
@@ -202,7 +206,7 @@ class PlantConfig:
     ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
     ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
     positions and the foot strain gauge); ``substeps`` RK4 steps per sample
-    (the truth plant uses at least 10). ``noise`` switches on the rig's sensor
+    of the design plant (the truth plant picks its own from its stability guard). ``noise`` switches on the rig's sensor
     noise and quantisation (positions sigma 5 um with 10 um steps, deflection
     sigma 20 um, velocities sigma 1 mm/s); ``sigma`` and ``quantum`` replace
     the six standard deviations / steps of [y_S, v_1, y_S', v_1', x_K, x_K']

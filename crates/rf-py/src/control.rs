@@ -18,11 +18,7 @@ use rf_control::ControlError;
 pub fn control_err(e: ControlError) -> PyErr {
     match e {
         ControlError::Model(m) => crate::errors::model_err(m),
-        ControlError::Mpc(m @ mpc_core::MpcError::NotPositiveDefinite { .. })
-        | ControlError::Mpc(m @ mpc_core::MpcError::NonFinite { .. }) => {
-            SolverError::new_err(m.to_string())
-        }
-        ControlError::Mpc(m) => value_error(m.to_string()),
+        ControlError::Mpc(m) => crate::errors::mpc_err(m),
         ControlError::Trajectory(t) => value_error(t.to_string()),
         other @ (ControlError::NonFiniteMeasurement { .. }
         | ControlError::MeasuredKappaOutOfRange { .. }) => SolverError::new_err(other.to_string()),
