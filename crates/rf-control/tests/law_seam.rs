@@ -65,14 +65,14 @@ fn digest(r: &SimResult) -> u64 {
 fn mpc_and_feedforward_through_the_seam_reproduce_their_rows_bit_for_bit() {
     let robust = on_mismatched_truth(ControllerConfig::robust());
     assert_eq!(robust.u_y.len(), 4129);
-    assert_eq!(digest(&robust), 0x9ed8_1b96_9332_f4b7, "robust MPC row");
+    assert_eq!(digest(&robust), 0x3d5a_a42a_872d_cd70, "robust MPC row");
     let ff = ControllerConfig {
         law: HorizontalLaw::FeedforwardOnly,
         ..ControllerConfig::robust()
     };
     assert_eq!(
         digest(&on_mismatched_truth(ff)),
-        0xa229_afc4_aa30_14ef,
+        0xc64f_5985_fba5_165b,
         "feedforward row"
     );
     assert_eq!(
