@@ -62,6 +62,7 @@ super::choices!(Discretization: Euler, Zoh);
 super::choices!(WarmStart: Reference, Shift);
 super::choices!(ReferenceMethod: Paper, Blended);
 super::choices!(CageInertia: AsPrinted, FromEnergy);
+super::choices!(BoundTreatment: Penalty, ActiveSet);
 
 /// A named set of tuned settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

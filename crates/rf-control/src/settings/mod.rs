@@ -68,6 +68,7 @@ pub(crate) use choices;
 pub fn choice_names() -> Vec<(&'static str, Vec<String>)> {
     vec![
         ("controller.law", HorizontalLaw::names()),
+        ("controller.bounds", mpc_core::BoundTreatment::names()),
         ("controller.scheduling", Scheduling::names()),
         ("controller.discretization", Discretization::names()),
         ("controller.warm_start", WarmStart::names()),
