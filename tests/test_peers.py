@@ -100,7 +100,14 @@ def test_full_peer_comparison_on_the_paper_scenario(tmp_path: Path) -> None:
 
 def test_a_lowered_limit_binds_for_every_row(short: rf.Trajectory) -> None:
     """The plan needs about 2 m/s; at 1.8 m/s every row is limited and none exceeds it."""
-    tuned, rows = peers.run_peers(budget=1, n_train=1, n_test=0, scenario=short, v_S_max=1.8)
+    tuned, rows = peers.run_peers(
+        budget=1,
+        n_train=1,
+        n_test=0,
+        scenario=short,
+        v_S_max=1.8,
+        laws=(*LAWS, "mpc_active_set"),
+    )
     assert tuned[0].controller.u_max == 1.8 and tuned[0].controller.u_min == -1.8
     for t in tuned:
         assert t.controller.v_S_max == 1.8
@@ -116,3 +123,11 @@ def test_the_weak_observer_ablation_changes_only_the_observer() -> None:
         strong = peers.candidates(law, 3)
         assert [dataclasses.replace(c, observer=robust.observer) for c in weak] == strong
         assert all(c.observer == "kalman" for c in weak)
+
+
+def test_the_hard_bounded_mpc_row_keeps_its_bounds_at_the_limit() -> None:
+    for c in peers.candidates("mpc_active_set", 3, v_S_max=1.8):
+        assert c.law == "mpc" and c.bounds == "active_set"
+        assert (c.u_min, c.u_max, c.v_S_max) == (-1.8, 1.8, 1.8)
+    c = peers.base_config("mpc_active_set")
+    assert (c.u_min, c.u_max) == (-c.v_S_max, c.v_S_max)

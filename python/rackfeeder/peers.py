@@ -65,6 +65,9 @@ SPACES: dict[str, list[Knob]] = {
     ],
     "feedforward_only": [],
 }
+#: Our MPC with hard bounds (active-set passes in the N x N system) at the
+#: carriage limit: a row of its own, tuned over the MPC's knobs.
+SPACES["mpc_active_set"] = SPACES["mpc"]
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,11 @@ def base_config(
 ) -> rf.ControllerConfig:
     """The robust preset with ``law``; with ``v_S_max`` the carriage limit
     lowered for every law, and for the MPC also its penalty bounds (40)-(41);
-    ``weak_observer`` swaps in :data:`WEAK_OBSERVER` for every law (an ablation)."""
+    ``weak_observer`` swaps in :data:`WEAK_OBSERVER` for every law (an ablation).
+    ``"mpc_active_set"`` is the MPC with hard bounds at the carriage limit."""
+    if law == "mpc_active_set":
+        mpc = base_config("mpc", v_S_max, weak_observer)
+        return dataclasses.replace(mpc, bounds="active_set", u_min=-mpc.v_S_max, u_max=mpc.v_S_max)
     base = dataclasses.replace(rf.ControllerConfig.robust(), law=cast(Law, law))
     if weak_observer:
         base = dataclasses.replace(base, observer=WEAK_OBSERVER)
@@ -353,8 +360,12 @@ def cmd_peers(args: Any) -> int:
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
     scenario: str | rf.Trajectory = first_move(rf.scenarios.paper(p)) if args.quick else "paper"
     t0 = time.perf_counter()
+    laws = ["mpc", "lqr_preview", "flatness", "feedforward_only"]
+    if args.v_S_max is not None:
+        laws.insert(1, "mpc_active_set")
     tuned, rows = run_peers(
         p,
+        laws=laws,
         budget=args.budget,
         v_S_max=args.v_S_max,
         weak_observer=args.weak_observer,
