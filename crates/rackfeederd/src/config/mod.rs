@@ -66,6 +66,9 @@ pub struct DaemonConfig {
     pub control: ControlSection,
     #[serde(default)]
     pub run: RunSection,
+    /// Transport orders over the control socket (docs/daemon.md).
+    #[serde(default)]
+    pub orders: crate::orders::OrdersSection,
     /// Directory relative paths are resolved against (the config file's).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -221,6 +224,7 @@ impl DaemonConfig {
         self.safety.validate()?;
         self.telemetry.validate()?;
         self.udp.validate()?;
+        self.orders.validate()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
         let plant_params = self.plant_params()?;
