@@ -6,7 +6,10 @@ use crate::error::ControlError;
 use serde::{Deserialize, Serialize};
 
 /// The horizontal control law: what turns the estimate and the reference
-/// into the carriage command v_S.
+/// into the carriage command v_S. `scheduling`, `warm_start`, `bounds` and the
+/// MPC's numerical settings (`mu` … `active_set_passes`) act on the MPC only;
+/// the LQR uses the model at the measured κ with `discretization` and
+/// `cage_inertia`; every law is limited to `v_S_max`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HorizontalLaw {
