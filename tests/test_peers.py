@@ -81,6 +81,8 @@ def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path) -> Non
     for col in ("controller", "case", "seed", "move", "max_abs_e_y", "settling_time"):
         assert col in table[0]
     text = report.read_text()
+    if (tmp_path / "peers_e_y.png").exists():
+        assert "![peers_e_y](peers_e_y.png)" in text
     for law in LAWS:
         assert f"| {law} |" in text
 

@@ -313,6 +313,38 @@ def run_peers(
     return tuned, held_out_rows(tuned, test, backend)
 
 
+def figure(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+    """Box plots of the held-out per-move max |e_y| and RMS e_y per controller
+    (``None`` without matplotlib)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, (key, label) in zip(
+        axes,
+        [("max_abs_e_y", "max |e_y| per move [mm]"), ("rms_e_y", "RMS e_y per move [mm]")],
+        strict=True,
+    ):
+        data = [
+            [1e3 * r[key] for r in rows if r["controller"] == t.law and not r.get("error")]
+            for t in tuned
+        ]
+        ax.boxplot(data, tick_labels=[t.law for t in tuned])
+        ax.set_ylabel(label)
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.tick_params(axis="x", labelrotation=20)
+    fig.suptitle("held-out points of the mismatch box, per move")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_report(
     out: Path,
     tuned: Sequence[Tuned],
@@ -323,6 +355,7 @@ def write_report(
     """``out/results.csv`` and ``out/report.md``; returns the report's path."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "results.csv")
+    fig = figure(tuned, rows, out / "peers_e_y.png")
     settings = "\n".join(
         f"- `{t.law}`: "
         + ", ".join(
@@ -347,6 +380,7 @@ def write_report(
         + "\nChosen settings:\n\n"
         + settings
         + "\n\nPer-move figures: results.csv.\n"
+        + (f"\n![{fig.stem}]({fig.name})\n" if fig is not None else "")
     )
     return report
 
