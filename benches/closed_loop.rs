@@ -9,7 +9,9 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use rf_benches::closed_loop::{at_sample, measure, modal_kalman, paper, truth_plant, truth_sim};
-use rf_control::{simulate, simulate_with_plant, ControllerConfig, Scheduling, SimConfig};
+use rf_control::{
+    simulate, simulate_with_plant, ControllerConfig, HorizontalLaw, Scheduling, SimConfig,
+};
 use rf_model::truth::Integrator;
 use std::hint::black_box;
 
@@ -29,7 +31,7 @@ fn cycle(c: &mut Criterion) {
         (
             "feedforward_only",
             ControllerConfig {
-                mpc: false,
+                law: HorizontalLaw::FeedforwardOnly,
                 ..ControllerConfig::default()
             },
         ),

@@ -2,7 +2,7 @@
 
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_control::{
-    simulate, Controller, ControllerConfig, ReferenceMethod, Scheduling, SimConfig,
+    simulate, Controller, ControllerConfig, HorizontalLaw, ReferenceMethod, Scheduling, SimConfig,
     StateMeasurement, WarmStart,
 };
 use rf_model::plant::{DesignPlant, Plant};
@@ -43,7 +43,7 @@ fn control_cycles_allocate_nothing() {
             ..ControllerConfig::default()
         },
         ControllerConfig {
-            mpc: false,
+            law: HorizontalLaw::FeedforwardOnly,
             ..ControllerConfig::default()
         },
         ControllerConfig {
@@ -53,6 +53,19 @@ fn control_cycles_allocate_nothing() {
         ControllerConfig {
             reference: ReferenceMethod::Blended,
             scheduling: Scheduling::Planned,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::LqrPreview,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::LqrPreview,
+            reference: ReferenceMethod::Blended,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            law: HorizontalLaw::Flatness2Dof,
             ..ControllerConfig::default()
         },
     ] {
@@ -73,6 +86,22 @@ fn payload_update_between_moves_allocates_nothing() {
     assert_eq!(ctrl.params().m_K, 12.0);
     // An invalid parameter set cannot be built, so it cannot reach the controller.
     assert!(p.with("m_K", -1.0).is_err());
+    assert_eq!(ctrl.params().m_K, 12.0);
+}
+
+#[test]
+fn lqr_grid_update_between_moves_allocates_nothing() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let cfg = ControllerConfig {
+        law: HorizontalLaw::LqrPreview,
+        ..ControllerConfig::robust()
+    };
+    let mut ctrl = Controller::new(p, cfg, &traj).unwrap();
+    let heavier = p.with("m_K", 12.0).unwrap();
+    let (r, n) = count_allocations(|| ctrl.set_params(heavier));
+    r.unwrap();
+    assert_eq!(n, 0);
     assert_eq!(ctrl.params().m_K, 12.0);
 }
 

@@ -1,5 +1,6 @@
 //! The controller's settings (section 3 and 4.4) and its two presets.
 
+use super::law::{FlatnessTuning, HorizontalLaw, LqrTuning};
 use super::observer::{KalmanTuning, ObserverKind};
 use crate::error::ControlError;
 use mpc_core::{ArmijoConfig, BoundTreatment, MpcConfig};
@@ -118,8 +119,12 @@ pub struct ControllerConfig {
     pub bounds: BoundTreatment,
     /// The most active-set passes per Gauss-Newton step (`bounds = "active_set"`).
     pub active_set_passes: u32,
-    /// MPC on; off = feedforward u_d only (for comparison).
-    pub mpc: bool,
+    /// The horizontal control law (the MPC, or a peer for comparison).
+    pub law: HorizontalLaw,
+    /// Weights of the LQR with preview (`law = "lqr_preview"`).
+    pub lqr: LqrTuning,
+    /// Gains of the flatness-based 2-DOF law (`law = "flatness"`).
+    pub flatness: FlatnessTuning,
     /// Scheduling of the prediction model.
     pub scheduling: Scheduling,
     /// Discretisation of the prediction model.
@@ -161,7 +166,9 @@ impl Default for ControllerConfig {
             penalty_weight: mpc.penalty_weight,
             bounds: mpc.bounds,
             active_set_passes: mpc.active_set_passes,
-            mpc: true,
+            law: HorizontalLaw::Mpc,
+            lqr: LqrTuning::default(),
+            flatness: FlatnessTuning::default(),
             scheduling: Scheduling::Frozen,
             discretization: Discretization::Euler,
             warm_start: WarmStart::Reference,
@@ -252,6 +259,8 @@ impl ControllerConfig {
             }
         }
         self.kalman.validate()?;
+        self.lqr.validate()?;
+        self.flatness.validate()?;
         self.mpc_config().validate()?;
         Ok(())
     }
