@@ -11,6 +11,7 @@ use std::ops::Deref;
 /// [`Params::validate`].
 ///
 /// A `Params` value is always valid. Construct it with [`Params::lab_rig`],
+/// [`Params::industrial_mast`],
 /// [`Params::from_toml_str`], [`Params::from_array`] or `Params::try_from(raw)`
 /// (a [`RawParams`] literal names every field),
 /// and change it with [`Params::set`] / [`Params::with`], all of which
@@ -66,6 +67,33 @@ impl Params {
             k_d: 4.0e-4,
             T_1y: 0.020,
             T_1x: 0.025,
+            g: 9.81,
+        })
+    }
+
+    /// A representative industrial stacker crane with a 30 m mast.
+    /// **Representative, not measured**: chosen from the orders of magnitude
+    /// of single-mast high-bay rack feeders (steel box-section mast, ≈ 196 kg/m;
+    /// 6 t travelling unit; 1.2 t lifting carriage without payload, which may
+    /// double it; drives with lags of tens of milliseconds) so that the design
+    /// model's first bending mode (velocity-controlled horizontal axis) is
+    /// ≈ 1.14 Hz at κ = 0, 1.02 Hz at κ = 0.5 and 0.88 Hz at κ = 1 with a
+    /// damping ratio ≈ 0.8-1.1 %. Its kinematic limits are
+    /// `rf_traj::Limits::INDUSTRIAL` (4 m/s horizontally).
+    pub const fn industrial_mast() -> Self {
+        Params(RawParams {
+            m_S: 6000.0,
+            m_K: 1200.0,
+            theta_K: 400.0,
+            m_E: 400.0,
+            rho: 7850.0,
+            A: 0.025,
+            E: 2.1e11,
+            I_zB: 4.0e-3,
+            l: 30.0,
+            k_d: 3.0e-3,
+            T_1y: 0.080,
+            T_1x: 0.060,
             g: 9.81,
         })
     }

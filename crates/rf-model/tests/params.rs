@@ -170,3 +170,34 @@ fn a_raw_record_becomes_params_only_if_valid() {
     ));
     assert_eq!(RawParams::from_array(raw.to_array()), raw);
 }
+
+#[test]
+fn industrial_mast_is_valid_and_has_its_documented_first_mode() {
+    use rf_model::DesignModel;
+    let p = Params::industrial_mast();
+    assert!(p.validate().is_ok());
+    let model = DesignModel::paper(p);
+    // κ = 0: the cage sits at the foot and drops out of m22 and K22, leaving a
+    // cantilever with its Rayleigh mass (33/140 of the beam) and the top mass m_E;
+    // the stiffness is 3 E I / l³ minus the gravity terms of eq. (7).
+    let m22_0 = 33.0 / 140.0 * p.rho * p.A * p.l + 6.0 * p.rho * p.I_zB / (5.0 * p.l) + p.m_E;
+    let k22_0 = 3.0 * p.E * p.I_zB / p.l.powi(3)
+        - 0.375 * p.rho * p.A * p.g
+        - 6.0 * p.m_E * p.g / (5.0 * p.l);
+    let f0 = (k22_0 / m22_0).sqrt() / (2.0 * std::f64::consts::PI);
+    let (f, zeta) = model.first_mode(0.0).unwrap();
+    assert!((f - f0).abs() / f0 < 1e-12, "{f} vs {f0}");
+    // The figures of the doc comment: 1.14 / 1.02 / 0.88 Hz, ζ ≈ 0.8-1.1 %.
+    for (kappa, expected) in [(0.0, 1.14), (0.5, 1.02), (1.0, 0.88)] {
+        let (f, z) = model.first_mode(kappa).unwrap();
+        assert!((f - expected).abs() < 0.005, "f1({kappa}) = {f}");
+        assert!((0.008..0.0115).contains(&z), "zeta({kappa}) = {z}");
+    }
+    assert!((0.0108..0.0110).contains(&zeta));
+    // A different machine from the lab rig: about three times slower.
+    let lab = DesignModel::paper(Params::lab_rig())
+        .first_mode(0.0)
+        .unwrap()
+        .0;
+    assert!(lab / f > 3.0 && lab / f < 3.6);
+}

@@ -136,6 +136,14 @@ impl PyParams {
         }
     }
 
+    /// A representative industrial stacker crane with a 30 m mast (not measured: see the docs).
+    #[staticmethod]
+    fn industrial_mast() -> Self {
+        PyParams {
+            inner: Params::industrial_mast(),
+        }
+    }
+
     /// A validated copy with some fields changed, e.g. `p.replace(m_K=8.0)`.
     #[pyo3(signature = (**changes))]
     fn replace(&self, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {

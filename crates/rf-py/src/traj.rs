@@ -47,6 +47,15 @@ impl PyLimits {
         }
     }
 
+    /// Representative limits of an industrial stacker crane (not measured):
+    /// 4 m/s, 1.5 m/s², 3 m/s³ horizontally; 1.5 m/s, 1 m/s², 2 m/s³ vertically.
+    #[staticmethod]
+    fn industrial() -> Self {
+        PyLimits {
+            inner: Limits::INDUSTRIAL,
+        }
+    }
+
     #[getter]
     fn v_y(&self) -> f64 {
         self.inner.v_y
@@ -483,6 +492,15 @@ fn paper_scenario(l: f64, ts: f64) -> PyResult<PyTrajectory> {
         .map_err(traj_err)
 }
 
+/// The industrial scenario for mast length `l` (m), sampled at `ts`.
+#[pyfunction]
+#[pyo3(signature = (l, ts = 0.003))]
+fn industrial_scenario(l: f64, ts: f64) -> PyResult<PyTrajectory> {
+    rf_traj::industrial_scenario(l, ts)
+        .map(PyTrajectory::new)
+        .map_err(traj_err)
+}
+
 /// Reads a trajectory CSV file (ValueError naming line and column if malformed).
 #[pyfunction]
 fn read_trajectory_csv(path: PathBuf) -> PyResult<PyTrajectory> {
@@ -542,6 +560,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTrajectory>()?;
     m.add_function(wrap_pyfunction!(plan_moves, m)?)?;
     m.add_function(wrap_pyfunction!(paper_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(industrial_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(read_trajectory_csv, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_from_csv_string, m)?)?;
     m.add_function(wrap_pyfunction!(min_move_time, m)?)?;

@@ -10,6 +10,7 @@
 //!   `x` with 1..=2), plus the plan itself.
 //! * [`csv`]: a documented CSV format (bit-exact round trip).
 //! * [`paper_scenario`]: the paper's Fig. 4 scenario.
+//! * [`industrial_scenario`]: the same pattern on an industrial aisle (30 m mast).
 //!
 //! The core is pure: the only I/O is in [`csv`], on `std::io::Read`/`Write`.
 
@@ -25,7 +26,10 @@ pub use crate::csv::{from_csv_str, read_csv, to_csv_string, write_csv, CSV_COLUM
 pub use error::TrajError;
 pub use limits::{axis_min_time, axis_min_times, Axis, Binding, LimitKind, Limits, LIMIT_FIELDS};
 pub use plan::{min_move_time, plan_moves, Dwell, Move, Plan};
-pub use scenario::{paper_plan, paper_scenario, paper_waypoints, LAB_BEAM_LENGTH, PAPER_DWELL};
+pub use scenario::{
+    industrial_plan, industrial_scenario, industrial_waypoints, paper_plan, paper_scenario,
+    paper_waypoints, INDUSTRIAL_DWELL, LAB_BEAM_LENGTH, PAPER_DWELL,
+};
 pub use trajectory::{Trajectory, GRID_TOLERANCE};
 
 /// The default sampling time of the controller, s (3 ms).

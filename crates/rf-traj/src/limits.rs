@@ -37,6 +37,18 @@ impl Limits {
         j_x: 60.0,
     };
 
+    /// Representative limits of an industrial stacker crane (the
+    /// `Params::industrial_mast` machine; representative, not measured):
+    /// 4 m/s, 1.5 m/s², 3 m/s³ horizontally; 1.5 m/s, 1 m/s², 2 m/s³ vertically.
+    pub const INDUSTRIAL: Limits = Limits {
+        v_y: 4.0,
+        a_y: 1.5,
+        j_y: 3.0,
+        v_x: 1.5,
+        a_x: 1.0,
+        j_x: 2.0,
+    };
+
     /// Validated limits (every field finite and > 0).
     pub fn new(
         v_y: f64,

@@ -563,3 +563,29 @@ fn from_samples_validates() {
     assert!(rf_traj::Trajectory::from_samples(0.1, t.clone(), yn, x.clone()).is_err());
     assert!(rf_traj::Trajectory::from_samples(0.0, t, y, x).is_err());
 }
+
+#[test]
+fn industrial_scenario_fits_a_30_m_mast() {
+    use rf_traj::{industrial_plan, industrial_scenario, INDUSTRIAL_DWELL};
+    let l = 30.0;
+    let plan = industrial_plan(l).unwrap();
+    let traj = industrial_scenario(l, 0.003).unwrap();
+    assert_eq!(traj.plan.as_ref(), Some(&plan));
+    assert_eq!(plan.start(), [0.0, 7.5]);
+    let m = plan.moves();
+    assert_eq!(m.len(), 4);
+    let lim = Limits::INDUSTRIAL;
+    // Each axis' own minimum time; the move takes the longer one, and the two
+    // are within a second of each other (the axes are used together).
+    let ty = rf_traj::axis_min_time(15.0, lim.v_y, lim.a_y, lim.j_y).0;
+    let tx = rf_traj::axis_min_time(0.2 * l, lim.v_x, lim.a_x, lim.j_x).0;
+    assert!((ty - tx).abs() < 1.0, "t_y {ty} t_x {tx}");
+    for mv in m {
+        assert!((mv.duration() - ty.max(tx)).abs() < 1e-9);
+        let pk = mv.peaks();
+        assert!(pk[0] <= lim.v_y + 1e-12 && pk[1] <= lim.a_y + 1e-12 && pk[2] <= lim.j_y + 1e-9);
+        assert!(pk[3] <= lim.v_x + 1e-12 && pk[4] <= lim.a_x + 1e-12 && pk[5] <= lim.j_x + 1e-9);
+    }
+    let expect = 5.0 * INDUSTRIAL_DWELL + 4.0 * ty.max(tx);
+    assert!((plan.duration() - expect).abs() < 1e-9);
+}
