@@ -19,6 +19,7 @@
 
 #![allow(non_snake_case)]
 
+pub mod adaptation;
 pub mod config;
 pub mod control_loop;
 pub mod controller;

@@ -1,0 +1,361 @@
+//! Online estimate of the cage mass m_K (cage plus payload) from the bending
+//! response of the beam, for updating the controller's design model.
+//!
+//! The second row of the design model (3)-(7), with q = (y_S, v_1):
+//!
+//! M21(κ) ÿ_S + m22(κ) v̈_1 + D22 v̇_1 + K22(κ) v_1 = 0,
+//!
+//! holds whatever drives the carriage, and m_K enters it linearly:
+//! M21 = c_M + m_K v̄₁(κl) (eq. 5), m22 = c_m + m_K g_m(κ) (the cage term of
+//! [`CageInertia`]), K22 = c_K − m_K g_K(κ) (eq. 7). With both measured
+//! signals (carriage position y_S, deflection v_1 from the gauge) passed
+//! through the same low-pass filter F (corner ω_f, against the noise) and
+//! differentiated by central differences of its output, the row becomes the
+//! scalar regression b_k + m_K φ_k = 0 with
+//!
+//! b = c_M ÿ_S^F + c_m v̈_1^F + D22 v̇_1^F + c_K v_1^F,
+//! φ = v̄₁ ÿ_S^F + g_m v̈_1^F − g_K v_1^F.
+//!
+//! The estimate is the least-squares solution with the prior m_prior (the
+//! nominal m_K, or an announced payload) weighted by `prior_weight`:
+//! m̂ = (w m_prior − Σ φ b) / (w + Σ φ²). It is *valid* only if the data
+//! excited the regression (enough carriage acceleration, a standard error
+//! below `max_rel_std_error` of the prior) and m̂ lies within the plausible range;
+//! otherwise [`CageMassEstimator::estimate`] falls back to the prior.
+//!
+//! Everything is allocated at construction; [`CageMassEstimator::update`]
+//! does a fixed number of flops and allocates nothing (a counting-allocator
+//! test proves it).
+
+use crate::error::ControlError;
+use nalgebra::{Matrix2, Vector2};
+use rf_model::coefficients::{d22, k22, m12, m22, ritz_at_cage};
+use rf_model::{CageInertia, Params};
+
+/// Settings of the cage-mass estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CageMassSettings {
+    /// Corner frequency of the state-variable filter, as a multiple of the
+    /// nominal first-mode frequency at κ = 0.5 \[-\] (> 0).
+    pub filter_factor: f64,
+    /// Plausible range of m_K as factors of the nominal value \[-\]
+    /// (0 < low < 1 < high).
+    pub range: (f64, f64),
+    /// Weight of the prior: it counts as `prior_weight` samples of the
+    /// regressor of a 1 m/s² carriage acceleration at κ = 0.5 \[-\] (≥ 0).
+    pub prior_weight: f64,
+    /// The estimate is valid only if its standard error is below this share
+    /// of the prior \[-\] (> 0).
+    pub max_rel_std_error: f64,
+    /// The estimate is valid only after this many samples since the last reset.
+    pub min_samples: usize,
+    /// The estimate is valid only if the filtered carriage acceleration
+    /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
+    /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
+    pub min_excitation: f64,
+}
+
+impl Default for CageMassSettings {
+    fn default() -> Self {
+        CageMassSettings {
+            filter_factor: 3.0,
+            range: (0.5, 3.0),
+            prior_weight: 10.0,
+            max_rel_std_error: 0.05,
+            min_samples: 100,
+            min_excitation: 0.5,
+        }
+    }
+}
+
+impl CageMassSettings {
+    /// Checks every rule; the error names the field and the value.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |field: &'static str, value: f64, rule: &'static str| {
+            Err(ControlError::InvalidConfig { field, value, rule })
+        };
+        if !(self.filter_factor.is_finite() && self.filter_factor > 0.0) {
+            return bad(
+                "adaptation.filter_factor",
+                self.filter_factor,
+                "finite and > 0",
+            );
+        }
+        let (lo, hi) = self.range;
+        if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
+            return bad("adaptation.range.0", lo, "in (0, 1)");
+        }
+        if !(hi.is_finite() && hi > 1.0) {
+            return bad("adaptation.range.1", hi, "finite and > 1");
+        }
+        if !(self.prior_weight.is_finite() && self.prior_weight >= 0.0) {
+            return bad(
+                "adaptation.prior_weight",
+                self.prior_weight,
+                "finite and >= 0",
+            );
+        }
+        if !(self.max_rel_std_error.is_finite() && self.max_rel_std_error > 0.0) {
+            return bad(
+                "adaptation.max_rel_std_error",
+                self.max_rel_std_error,
+                "finite and > 0",
+            );
+        }
+        if !(self.min_excitation.is_finite() && self.min_excitation >= 0.0) {
+            return bad(
+                "adaptation.min_excitation",
+                self.min_excitation,
+                "finite and >= 0",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The estimator's present answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CageMassEstimate {
+    /// The cage mass to use \[kg\]: the estimate if valid, else the prior.
+    pub m_K: f64,
+    /// The least-squares value, valid or not \[kg\] (NaN before any data).
+    pub raw: f64,
+    /// Standard error of `raw` \[kg\] (∞ while unexcited).
+    pub std_error: f64,
+    /// Samples since the last reset.
+    pub samples: usize,
+    /// ∫ ÿ_S² dt of the filtered carriage acceleration since the last reset \[m²/s³\].
+    pub excitation: f64,
+    /// Whether `m_K` is the estimate (true) or the fallback prior (false).
+    pub valid: bool,
+}
+
+/// Critically damped second-order low-pass ω²/(s + ω)² (Tustin), followed
+/// by central differences over its last three outputs. Because the filter is
+/// linear and time-invariant, it commutes with the differences: the filtered
+/// signals satisfy the row of the model to the accuracy of the central
+/// differences, O((ω₁ t_s)²) relative (≈ 0.03 % for the lab rig's first mode).
+#[derive(Debug, Clone, Copy)]
+struct Filtered {
+    phi: Matrix2<f64>,
+    gamma: Vector2<f64>,
+    x: Vector2<f64>,
+    /// The last three low-pass outputs, newest first.
+    w: [f64; 3],
+    ts: f64,
+}
+
+impl Filtered {
+    fn new(omega: f64, ts: f64) -> Filtered {
+        let a = Matrix2::new(0.0, 1.0, -omega * omega, -2.0 * omega);
+        let b = Vector2::new(0.0, omega * omega);
+        let i = Matrix2::identity();
+        // (I − A h/2) is invertible for ω, h > 0 (its determinant is (1 + ω h/2)²).
+        let inv = (i - a * (0.5 * ts)).try_inverse().unwrap_or(i);
+        Filtered {
+            phi: inv * (i + a * (0.5 * ts)),
+            gamma: inv * b * ts,
+            x: Vector2::zeros(),
+            w: [0.0; 3],
+            ts,
+        }
+    }
+
+    /// Starts at rest at the input `u`.
+    fn reset(&mut self, u: f64) {
+        self.x = Vector2::new(u, 0.0);
+        self.w = [u; 3];
+    }
+
+    /// Advances by one sample with input `u`; returns the filtered value, its
+    /// first and its second derivative, all one sample back (centred).
+    fn step(&mut self, u: f64) -> (f64, f64, f64) {
+        self.x = self.phi * self.x + self.gamma * u;
+        self.w = [self.x[0], self.w[0], self.w[1]];
+        let h = self.ts;
+        (
+            self.w[1],
+            (self.w[0] - self.w[2]) / (2.0 * h),
+            (self.w[0] - 2.0 * self.w[1] + self.w[2]) / (h * h),
+        )
+    }
+}
+
+/// Least-squares estimator of m_K from y_S, v_1 and κ, sample by sample.
+#[derive(Debug, Clone)]
+pub struct CageMassEstimator {
+    nominal: Params,
+    cage: CageInertia,
+    ts: f64,
+    settings: CageMassSettings,
+    f_y: Filtered,
+    f_v: Filtered,
+    /// κ one sample back (aligned with the centred differences).
+    kappa_prev: f64,
+    prior: f64,
+    weight: f64,
+    s_pp: f64,
+    s_pb: f64,
+    s_bb: f64,
+    s_aa: f64,
+    n: usize,
+    started: bool,
+}
+
+impl CageMassEstimator {
+    /// An estimator for the design parameters `nominal` (their m_K is the
+    /// first prior) and the cage term `cage`, sampled every `ts` seconds.
+    pub fn new(
+        nominal: Params,
+        cage: CageInertia,
+        ts: f64,
+        settings: CageMassSettings,
+    ) -> Result<Self, ControlError> {
+        settings.validate()?;
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "ts",
+                value: ts,
+                rule: "finite and > 0 s",
+            });
+        }
+        let (f1, _) = rf_model::DesignModel::new(nominal, cage)
+            .first_mode(0.5)
+            .map_err(ControlError::Model)?;
+        let omega = 2.0 * std::f64::consts::PI * f1 * settings.filter_factor;
+        // The prior counts as `prior_weight` samples of the regressor of a
+        // 1 m/s² filtered carriage acceleration at κ = 0.5 (φ = v̄₁(κl) ÿ_S).
+        let scale = ritz_at_cage(0.5).powi(2);
+        let mut e = CageMassEstimator {
+            nominal,
+            cage,
+            ts,
+            settings,
+            f_y: Filtered::new(omega, ts),
+            f_v: Filtered::new(omega, ts),
+            kappa_prev: 0.0,
+            prior: nominal.m_K,
+            weight: settings.prior_weight * scale,
+            s_pp: 0.0,
+            s_pb: 0.0,
+            s_bb: 0.0,
+            s_aa: 0.0,
+            n: 0,
+            started: false,
+        };
+        e.reset(None);
+        Ok(e)
+    }
+
+    /// Forgets the data; `prior` (e.g. the payload announced with the next
+    /// move, cage included) \[kg\] replaces the nominal m_K as prior if given.
+    /// An invalid prior (not finite, outside the plausible range) is an error
+    /// and leaves the estimator unchanged.
+    pub fn reset_with_prior(&mut self, prior: f64) -> Result<(), ControlError> {
+        let (lo, hi) = self.range();
+        if !(prior.is_finite() && prior >= lo && prior <= hi) {
+            return Err(ControlError::InvalidConfig {
+                field: "adaptation.prior",
+                value: prior,
+                rule: "within the plausible range of m_K",
+            });
+        }
+        self.reset(Some(prior));
+        Ok(())
+    }
+
+    /// Forgets the data; the prior becomes `prior` or the nominal m_K.
+    pub fn reset(&mut self, prior: Option<f64>) {
+        self.prior = prior.unwrap_or(self.nominal.m_K);
+        self.s_pp = 0.0;
+        self.s_pb = 0.0;
+        self.s_bb = 0.0;
+        self.s_aa = 0.0;
+        self.n = 0;
+        self.started = false;
+    }
+
+    /// The plausible range of m_K \[kg\].
+    pub fn range(&self) -> (f64, f64) {
+        let m = self.nominal.m_K;
+        (self.settings.range.0 * m, self.settings.range.1 * m)
+    }
+
+    /// One sample: measured carriage position `y_S` \[m\], deflection `v_1`
+    /// \[m\] and cage height ratio `kappa` \[-\]. Non-finite inputs are skipped.
+    pub fn update(&mut self, y_S: f64, v_1: f64, kappa: f64) {
+        if !(y_S.is_finite() && v_1.is_finite() && kappa.is_finite()) {
+            return;
+        }
+        let kappa = kappa.clamp(0.0, 1.0);
+        if !self.started {
+            self.f_y.reset(y_S);
+            self.f_v.reset(v_1);
+            self.kappa_prev = kappa;
+            self.started = true;
+        }
+        let (_, _, y_dd) = self.f_y.step(y_S);
+        let (v, v_d, v_dd) = self.f_v.step(v_1);
+        let kappa = std::mem::replace(&mut self.kappa_prev, kappa);
+        let p = self.nominal.raw();
+        let without = rf_model::RawParams { m_K: 0.0, ..p };
+        let one = rf_model::RawParams { m_K: 1.0, ..p };
+        let (c_m, c_M, c_K) = (
+            m22(&without, kappa, self.cage),
+            m12(&without, kappa),
+            k22(&without, kappa),
+        );
+        let g_m = m22(&one, kappa, self.cage) - c_m;
+        let g_M = m12(&one, kappa) - c_M;
+        let g_K = c_K - k22(&one, kappa);
+        let b = c_M * y_dd + c_m * v_dd + d22(&p) * v_d + c_K * v;
+        let phi = g_M * y_dd + g_m * v_dd - g_K * v;
+        self.s_pp += phi * phi;
+        self.s_pb += phi * b;
+        self.s_bb += b * b;
+        self.s_aa += y_dd * y_dd * self.ts;
+        self.n += 1;
+    }
+
+    /// The estimate, or the prior if unexcited or implausible.
+    pub fn estimate(&self) -> CageMassEstimate {
+        let denom = self.weight + self.s_pp;
+        let raw = if denom > 0.0 {
+            (self.weight * self.prior - self.s_pb) / denom
+        } else {
+            f64::NAN
+        };
+        // Residual variance of b + m φ at the least-squares m (without prior).
+        let std_error = if self.n > 2 && self.s_pp > 0.0 {
+            let ls = -self.s_pb / self.s_pp;
+            let sse = (self.s_bb + 2.0 * ls * self.s_pb + ls * ls * self.s_pp).max(0.0);
+            (sse / (self.n - 1) as f64 / self.s_pp).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let (lo, hi) = self.range();
+        let valid = raw.is_finite()
+            && self.n >= self.settings.min_samples
+            && self.s_aa >= self.settings.min_excitation
+            && std_error <= self.settings.max_rel_std_error * self.prior
+            && raw >= lo
+            && raw <= hi;
+        CageMassEstimate {
+            m_K: if valid { raw } else { self.prior },
+            raw,
+            std_error,
+            samples: self.n,
+            excitation: self.s_aa,
+            valid,
+        }
+    }
+
+    /// The design parameters with the present estimate of m_K (the nominal
+    /// ones with the prior while the estimate is not valid).
+    pub fn params(&self) -> Params {
+        let m = self.estimate().m_K;
+        // Within the plausible range (checked in `estimate` or on the prior),
+        // so the change validates; fall back to the nominal set otherwise.
+        self.nominal.with("m_K", m).unwrap_or(self.nominal)
+    }
+}
