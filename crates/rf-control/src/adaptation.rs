@@ -359,3 +359,85 @@ impl CageMassEstimator {
         self.nominal.with("m_K", m).unwrap_or(self.nominal)
     }
 }
+
+/// When the estimate is applied: the data of each move of a plan, from its
+/// start until `settle` seconds after its arrival (or the next move's start),
+/// give an estimate that updates the controller's model at the end of that
+/// window; the estimator then restarts with the applied value as its prior.
+/// Holds the plan's move times (allocated at construction).
+#[derive(Debug, Clone)]
+pub struct MoveAdapter {
+    est: CageMassEstimator,
+    /// `(t_start, t_window_end)` of each move.
+    windows: Vec<(f64, f64)>,
+    next: usize,
+    applied: f64,
+}
+
+impl MoveAdapter {
+    /// For the moves `(t_start, t_end)` of a plan (in time order) and the
+    /// estimator `est`; `settle` \[s\] (≥ 0) extends each window after arrival.
+    pub fn new(
+        est: CageMassEstimator,
+        moves: impl IntoIterator<Item = (f64, f64)>,
+        settle: f64,
+    ) -> Result<Self, ControlError> {
+        if !(settle.is_finite() && settle >= 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "adaptation.settle",
+                value: settle,
+                rule: "finite and >= 0 s",
+            });
+        }
+        let moves: Vec<(f64, f64)> = moves.into_iter().collect();
+        let mut windows = Vec::with_capacity(moves.len());
+        for (i, &(t0, t1)) in moves.iter().enumerate() {
+            let next_start = moves.get(i + 1).map_or(f64::INFINITY, |m| m.0);
+            windows.push((t0, (t1 + settle).min(next_start)));
+        }
+        let applied = est.estimate().m_K;
+        Ok(MoveAdapter {
+            est,
+            windows,
+            next: 0,
+            applied,
+        })
+    }
+
+    /// One sample at time `t` with the measured carriage position `y_S`, the
+    /// gauge deflection `v_1` and `kappa`; returns the design parameters to
+    /// hand the controller when a window closes with a valid estimate that
+    /// differs from the one applied. Allocates nothing.
+    pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<Params> {
+        let &(t0, t1) = self.windows.get(self.next)?;
+        if t < t0 {
+            return None;
+        }
+        if t < t1 {
+            self.est.update(y_S, v_1, kappa);
+            return None;
+        }
+        self.next += 1;
+        let e = self.est.estimate();
+        let out = if e.valid && e.m_K != self.applied {
+            self.applied = e.m_K;
+            Some(self.est.params())
+        } else {
+            None
+        };
+        // The applied value is the prior of the next move (within range by construction).
+        let prior = self.applied;
+        self.est.reset(Some(prior));
+        out
+    }
+
+    /// The cage mass the controller's model uses now \[kg\].
+    pub fn applied_m_K(&self) -> f64 {
+        self.applied
+    }
+
+    /// The estimator (its present estimate and state).
+    pub fn estimator(&self) -> &CageMassEstimator {
+        &self.est
+    }
+}

@@ -38,7 +38,7 @@ pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, KalmanTuning, Measurement, ObserverKind};
 pub use sim::{
-    simulate, simulate_with_plant, Disturbance, PayloadChange, PlantKind, SensorConfig, SimConfig,
-    SimResult,
+    simulate, simulate_adaptive, simulate_with_plant, Disturbance, PayloadChange, PlantKind,
+    SensorConfig, SimConfig, SimResult,
 };
 pub use sim_io::{PayloadSchedule, Sample, SimIo, SimModel};

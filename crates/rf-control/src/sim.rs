@@ -8,7 +8,7 @@
 //! [`SimIo`], which the daemon's sim backend runs too.
 
 use crate::config::ControllerConfig;
-use crate::control_loop::ControlLoop;
+use crate::control_loop::{ControlLoop, Input};
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics, MoveMetrics};
 use crate::sim_io::{PayloadSchedule, SimIo, SimModel};
@@ -176,6 +176,9 @@ pub struct SimResult {
     pub metrics: Metrics,
     /// The figures of each move of the plan.
     pub moves: Vec<MoveMetrics>,
+    /// The cage mass of the controller's design model at each sample \[kg\]
+    /// (changes with payload scheduling and online adaptation).
+    pub m_K_model: Vec<f64>,
 }
 
 /// Runs the closed loop over the whole trajectory against the configured
@@ -189,7 +192,48 @@ pub fn simulate(
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    run(traj, params, ctrl_cfg, sim, &mut plant, SimModel::gauge)
+    run(
+        traj,
+        params,
+        ctrl_cfg,
+        sim,
+        &mut plant,
+        SimModel::gauge,
+        None,
+    )
+}
+
+/// [`simulate`] with online adaptation of the cage mass: a
+/// [`MoveAdapter`](crate::adaptation::MoveAdapter) with `adaptation` fed by
+/// the measurements of each move, applied 0.5 s after arrival.
+pub fn simulate_adaptive(
+    traj: &Trajectory,
+    params: &Params,
+    ctrl_cfg: &ControllerConfig,
+    sim: &SimConfig,
+    adaptation: &crate::adaptation::CageMassSettings,
+) -> Result<SimResult, ControlError> {
+    let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
+    let est = crate::adaptation::CageMassEstimator::new(
+        *params,
+        ctrl_cfg.cage_inertia,
+        ctrl_cfg.ts,
+        *adaptation,
+    )?;
+    let moves = traj
+        .plan
+        .iter()
+        .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
+    let adapter = crate::adaptation::MoveAdapter::new(est, moves, 0.5)?;
+    run(
+        traj,
+        params,
+        ctrl_cfg,
+        sim,
+        &mut plant,
+        SimModel::gauge,
+        Some(adapter),
+    )
 }
 
 /// [`simulate`] against any [`Plant`] (the caller sets its initial state);
@@ -201,7 +245,7 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
-    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1)
+    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1, None)
 }
 
 fn run<P: Plant>(
@@ -211,6 +255,7 @@ fn run<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
     gauge: fn(&P) -> f64,
+    mut adapter: Option<crate::adaptation::MoveAdapter>,
 ) -> Result<SimResult, ControlError> {
     let mut ctrl = ControlLoop::new(*params, *ctrl_cfg, traj, sim.delay_steps)?;
     let n = traj.len();
@@ -247,13 +292,27 @@ fn run<P: Plant>(
         v.reserve_exact(n);
     }
     r.cycle_ns.reserve_exact(n);
+    r.m_K_model.reserve_exact(n);
+    let mut m_K_model = params.m_K;
 
     for k in 0..n {
         let t = traj.t[k];
         let sample = io.read(plant, t)?;
         if let Some(p) = sample.rescheduled {
             ctrl.set_params(p)?;
+            m_K_model = p.m_K;
         }
+        if let Some(a) = adapter.as_mut() {
+            let (y_S, v_1, x_K) = match &sample.input {
+                Input::Sensors(m) => (m.y_S, m.v_1_gauge, m.x_K),
+                Input::State(m) => (m.y_S, m.v_1, m.x_K),
+            };
+            if let Some(p) = a.sample(t, y_S, v_1, x_K / params.l) {
+                ctrl.set_params(p)?;
+                m_K_model = p.m_K;
+            }
+        }
+        r.m_K_model.push(m_K_model);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));
