@@ -43,3 +43,140 @@ def test_mixed_scenario_has_a_long_y_a_y_only_and_an_x_only_move() -> None:
     assert c.start[0] == c.end[0] == 0.0 and c.end[1] == pytest.approx(0.25 * p.l)
     with pytest.raises(ValueError, match="y_long"):
         rf.scenarios.mixed(p, y_long=-1.0)
+
+
+# ---- the box study and rf.tune ----
+
+from rackfeeder.tuning import (  # noqa: E402
+    ISSUE_BOX,
+    Bounds,
+    evaluate,
+    machine_controller,
+    points,
+    static_deflection,
+    verdict,
+)
+
+
+def test_points_of_a_box() -> None:
+    corners = points(ISSUE_BOX, "corners")
+    assert len(corners) == 16
+    assert {tuple(c.values()) for c in corners} >= {(0.75, 0.9, 0.8, 0.9), (2.0, 1.1, 1.2, 1.1)}
+    mids = points(ISSUE_BOX, "midpoints")
+    assert len(mids) == 9 and mids[0] == {"m_K": 1.375, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}
+    train = points(ISSUE_BOX, "train", samples=4, seed=0)
+    assert len(train) == 20
+    held = corners + mids + points(ISSUE_BOX, "random", samples=8, seed=1)
+    assert not {tuple(t.values()) for t in train} & {tuple(h.values()) for h in held}
+    for t in train:
+        for k, (lo, hi) in ISSUE_BOX.items():
+            assert lo <= t[k] <= hi
+    assert points(ISSUE_BOX, "random", samples=3, seed=5) == points(
+        ISSUE_BOX, "random", samples=3, seed=5
+    )
+
+
+def test_bounds_scale_with_the_static_deflection() -> None:
+    assert Bounds.for_machine(rf.Params.lab_rig(), rf.Limits.paper()) == Bounds()
+    p, lim = rf.Params.industrial_mast(), rf.Limits.industrial()
+    # |v_1| = M21 / K22 * a: the deflection the carriage acceleration causes at rest.
+    m, _, k = rf.model.mass_damping_stiffness(p, 0.5)
+    assert static_deflection(p, lim) == pytest.approx(m[1][0] / k[1][1] * 1.5, rel=1e-12)
+    s = 1.5 * static_deflection(p, lim) / static_deflection(rf.Params.lab_rig(), rf.Limits.paper())
+    b = Bounds.for_machine(p, lim)
+    assert b.first_move == pytest.approx(s * 4e-3) and b.later_moves == pytest.approx(s * 2e-3)
+    assert b.e_x == Bounds().e_x
+    assert 3.0 < s < 6.0
+
+
+def _row(first: float, later: float, rest: float, e_x: float) -> dict[str, object]:
+    moves = [
+        {"max_abs_e_y": first, "max_abs_e_y_rest": rest},
+        {"max_abs_e_y": later, "max_abs_e_y_rest": 0.0},
+    ]
+    return {
+        "moves": moves,
+        "error": None,
+        "max_abs_e_x": e_x,
+        "max_abs_e_y_motion": max(first, later),
+        "max_abs_e_y_rest": rest,
+    }
+
+
+def test_verdict_scores_against_each_bound() -> None:
+    b = Bounds()
+    v = verdict(_row(3e-3, 1e-3, 1e-5, 0.5e-3), b)
+    assert v.passes and v.bounded and v.score == pytest.approx(0.75)
+    v = verdict(_row(3e-3, 3e-3, 1e-5, 0.5e-3), b)
+    assert not v.passes and v.score == pytest.approx(1.5)
+    v = verdict(_row(1e-3, 1e-3, 1e-4, 0.5e-3), b)
+    assert v.score == pytest.approx(2.0)
+    v = verdict(_row(1e-3, 25e-3, 1e-5, 0.5e-3), b)
+    assert not v.bounded
+    failed = verdict({"moves": None, "error": "SolverError: x"}, b)
+    assert failed.score == math.inf and not failed.bounded
+
+
+def test_tune_reports_held_out_runs_and_writes_a_run_file(tmp_path: object) -> None:
+    from pathlib import Path
+
+    from rackfeeder.runconfig import run_from_toml
+
+    p = rf.Params.lab_rig()
+    traj = {"first": rf.plan_moves([[0.0, 0.45], [1.5, 1.53]], dwell=1.0)}
+    plant = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
+    res = rf.tune(
+        p,
+        {"m_K": (0.9, 1.1)},
+        traj,
+        budget=2,
+        train_samples=1,
+        test_samples=1,
+        test_seeds=(1,),
+        plant=plant,
+        backend="serial",
+    )
+    assert len(res.candidates) == 2 and res.train_runs == 2 * 3
+    assert res.candidates[0].controller == machine_controller(p, rf.Limits.paper())
+    # Held out: 2 corners, 3 midpoints, 1 random point; none of them a training point.
+    assert len(res.held_out) == 6 and {r.seed for r in res.held_out} == {1}
+    train = {tuple(t.values()) for t in points({"m_K": (0.9, 1.1)}, "train", samples=1)}
+    assert not train & {tuple(r.factors.values()) for r in res.held_out}
+    best = min(res.candidates, key=lambda c: (c.worst_score, c.median_score))
+    assert res.controller == best.controller
+    path = Path(str(tmp_path)) / "tuned.toml"
+    res.write_toml(path)
+    text = path.read_text() + '\n[trajectory]\nscenario = "paper"\n'
+    path.write_text(text)
+    direct = rf.simulate(rf.scenarios.paper(p), params=p, controller=res.controller)
+    assert run_from_toml(path).metrics == direct.metrics
+    with pytest.raises(ValueError, match="differ"):
+        rf.tune(p, {"m_K": (0.9, 1.1)}, traj, budget=1, test_seeds=(0,), backend="serial")
+
+
+# ---- pinned box corners for both machines (the tuned run files of docs/robustness) ----
+
+_LAB_WORST = {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 1.1}
+
+
+@pytest.mark.parametrize(
+    ("machine", "limits", "factors", "passes"),
+    [
+        ("lab_rig", "paper", {"m_K": 1.0, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}, True),
+        ("lab_rig", "paper", {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 1.1}, True),
+        ("lab_rig", "paper", _LAB_WORST, False),
+        ("industrial_mast", "industrial", {"m_K": 1.0, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}, True),
+        ("industrial_mast", "industrial", {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}, True),
+        ("industrial_mast", "industrial", _LAB_WORST, False),
+    ],
+)
+def test_pinned_corners(machine: str, limits: str, factors: dict[str, float], passes: bool) -> None:
+    from rackfeeder.tuning import machine_scenarios
+
+    p = getattr(rf.Params, machine)()
+    lim = getattr(rf.Limits, limits)()
+    c = machine_controller(p, lim)
+    b = Bounds.for_machine(p, lim)
+    runs = evaluate(p, c, [factors], machine_scenarios(p, lim), [3], b, backend="serial")
+    assert all(r.verdict.bounded for r in runs)
+    assert all(r.verdict.passes for r in runs) == passes, [r.verdict for r in runs]

@@ -82,3 +82,9 @@ from rackfeeder import results, sweep  # noqa: E402
 from rackfeeder.results import Metrics, MoveMetrics  # noqa: E402
 
 __all__ += ["Metrics", "MoveMetrics", "results", "sweep"]
+
+# ---- robust tuning and the box study ----
+from rackfeeder import tuning  # noqa: E402
+from rackfeeder.tuning import tune  # noqa: E402
+
+__all__ += ["tune", "tuning"]

@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rackfeeder.sweep.cli import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)  # rackfeeder sweep SWEEP.toml --out DIR
+    from rackfeeder.tuning.cli import add_parser as add_tune_parser
+
+    add_tune_parser(sub)  # rackfeeder tune [--machine M] [--box ...] --out tuned.toml
     return parser
 
 

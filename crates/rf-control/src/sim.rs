@@ -191,40 +191,36 @@ pub fn simulate(
     ctrl_cfg: &ControllerConfig,
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
-    let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        &mut plant,
-        SimModel::gauge,
-        None,
-    )
+    simulate_adaptive(traj, params, ctrl_cfg, sim, None)
 }
 
-/// [`simulate`] with online adaptation of the cage mass: a
-/// [`MoveAdapter`](crate::adaptation::MoveAdapter) with `adaptation` fed by
-/// the measurements of each move, applied 0.5 s after arrival.
+/// [`simulate`] with online adaptation of the cage mass if `adaptation` is
+/// given: a [`MoveAdapter`](crate::adaptation::MoveAdapter) with these
+/// settings fed by the measurements of each move, applied 0.5 s after arrival.
 pub fn simulate_adaptive(
     traj: &Trajectory,
     params: &Params,
     ctrl_cfg: &ControllerConfig,
     sim: &SimConfig,
-    adaptation: &crate::adaptation::CageMassSettings,
+    adaptation: Option<&crate::adaptation::CageMassSettings>,
 ) -> Result<SimResult, ControlError> {
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    let est = crate::adaptation::CageMassEstimator::new(
-        *params,
-        ctrl_cfg.cage_inertia,
-        ctrl_cfg.ts,
-        *adaptation,
-    )?;
-    let moves = traj
-        .plan
-        .iter()
-        .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
-    let adapter = crate::adaptation::MoveAdapter::new(est, moves, 0.5)?;
+    let adapter = match adaptation {
+        Some(settings) => {
+            let est = crate::adaptation::CageMassEstimator::new(
+                *params,
+                ctrl_cfg.cage_inertia,
+                ctrl_cfg.ts,
+                *settings,
+            )?;
+            let moves = traj
+                .plan
+                .iter()
+                .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
+            Some(crate::adaptation::MoveAdapter::new(est, moves, 0.5)?)
+        }
+        None => None,
+    };
     run(
         traj,
         params,
@@ -232,7 +228,7 @@ pub fn simulate_adaptive(
         sim,
         &mut plant,
         SimModel::gauge,
-        Some(adapter),
+        adapter,
     )
 }
 

@@ -58,7 +58,7 @@ fn adaptation_learns_the_payload_in_the_first_move_and_tracks_better_after_it() 
             &p,
             &controller(),
             &sim(plant, seed),
-            &CageMassSettings::default(),
+            Some(&CageMassSettings::default()),
         )
         .unwrap();
         let later = |r: &rf_control::SimResult| {
