@@ -120,7 +120,7 @@ def test_verdict_scores_against_each_bound() -> None:
 def test_tune_reports_held_out_runs_and_writes_a_run_file(tmp_path: object) -> None:
     from pathlib import Path
 
-    from rackfeeder.runconfig import run_from_toml
+    from rackfeeder.runconfig import load_run
 
     p = rf.Params.lab_rig()
     traj = {"first": rf.plan_moves([[0.0, 0.45], [1.5, 1.53]], dwell=1.0)}
@@ -146,36 +146,38 @@ def test_tune_reports_held_out_runs_and_writes_a_run_file(tmp_path: object) -> N
     assert res.controller == best.controller
     path = Path(str(tmp_path)) / "tuned.toml"
     res.write_toml(path)
-    text = path.read_text() + '\n[trajectory]\nscenario = "paper"\n'
-    path.write_text(text)
-    direct = rf.simulate(rf.scenarios.paper(p), params=p, controller=res.controller)
-    assert run_from_toml(path).metrics == direct.metrics
+    run = load_run(path)
+    assert run["controller"] == res.controller and run["params"] == p
     with pytest.raises(ValueError, match="differ"):
         rf.tune(p, {"m_K": (0.9, 1.1)}, traj, budget=1, test_seeds=(0,), backend="serial")
 
 
-# ---- pinned box corners for both machines (the tuned run files of docs/robustness) ----
+# ---- pinned box corners for both machines: the run files `benches/robustness.py` wrote ----
 
-_LAB_WORST = {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 1.1}
+_DOCS = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs" / "robustness"
+_WORST = {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 1.1}
+_NOMINAL = {"m_K": 1.0, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}
+_LIGHT = {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}
 
 
 @pytest.mark.parametrize(
     ("machine", "limits", "factors", "passes"),
     [
-        ("lab_rig", "paper", {"m_K": 1.0, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}, True),
-        ("lab_rig", "paper", {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 1.1}, True),
-        ("lab_rig", "paper", _LAB_WORST, False),
-        ("industrial_mast", "industrial", {"m_K": 1.0, "E": 1.0, "T_1y": 1.0, "T_1x": 1.0}, True),
-        ("industrial_mast", "industrial", {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}, True),
-        ("industrial_mast", "industrial", _LAB_WORST, False),
+        ("lab_rig", "paper", _NOMINAL, True),
+        ("lab_rig", "paper", _LIGHT, True),
+        ("lab_rig", "paper", _WORST, False),
+        ("industrial_mast", "industrial", _NOMINAL, True),
+        ("industrial_mast", "industrial", _LIGHT, True),
+        ("industrial_mast", "industrial", _WORST, True),
     ],
 )
 def test_pinned_corners(machine: str, limits: str, factors: dict[str, float], passes: bool) -> None:
+    from rackfeeder.runconfig import load_run
     from rackfeeder.tuning import machine_scenarios
 
-    p = getattr(rf.Params, machine)()
+    run = load_run(_DOCS / f"{machine}.toml")
+    p, c = run["params"], run["controller"]
     lim = getattr(rf.Limits, limits)()
-    c = machine_controller(p, lim)
     b = Bounds.for_machine(p, lim)
     runs = evaluate(p, c, [factors], machine_scenarios(p, lim), [3], b, backend="serial")
     assert all(r.verdict.bounded for r in runs)

@@ -307,6 +307,7 @@ def test_to_pandas_without_pandas_says_so(monkeypatch, p: rf.Params, traj) -> No
 
 SWEEP_FILE = """
 [trajectory]
+source = "waypoints"
 waypoints = [[0.0, 0.45], [0.5, 0.9], [0.0, 0.45]]
 dwell = 0.6
 

@@ -129,6 +129,12 @@ class MpcInfo:
     def penalty_active(self) -> bool: ...
     @property
     def line_search_failed(self) -> bool: ...
+    @property
+    def bound_passes(self) -> int: ...
+    @property
+    def active_bounds(self) -> int: ...
+    @property
+    def bounds_converged(self) -> bool: ...
 
 @_typing.final
 class TerminalMpc:
@@ -148,6 +154,8 @@ class TerminalMpc:
         armijo_max_trials: int = 10,
         armijo_c1: float = 1e-4,
         armijo_rho: float = 0.5,
+        bounds: _typing.Literal["penalty", "active_set"] = "penalty",
+        active_set_passes: int = 64,
     ) -> TerminalMpc: ...
     def step(
         self,
@@ -178,6 +186,10 @@ class TerminalMpc:
     def u_max(self) -> float | None: ...
     @property
     def penalty_weight(self) -> float: ...
+    @property
+    def bounds(self) -> str: ...
+    @property
+    def active_set_passes(self) -> int: ...
 
 # ---- trajectory (rf-traj) ----
 from collections.abc import Iterator, Sequence  # noqa: E402
@@ -307,10 +319,8 @@ class Plant:
         cls,
         params: Params | None = None,
         *,
+        sensors: Any = None,
         modes: int = 3,
-        noise: bool = True,
-        delay_steps: int = 1,
-        seed: int = 0,
         ts: float = 0.003,
         y_S: float = 0.0,
         x_K: float = 0.45,
@@ -318,12 +328,6 @@ class Plant:
         drive_omega: float | None = None,
         drive_zeta: float | None = None,
         substeps: int = 10,
-        sigma_y: float = 5e-06,
-        quantum_y: float = 1e-05,
-        sigma_x: float = 5e-06,
-        quantum_x: float = 1e-05,
-        sigma_gauge: float = 2e-05,
-        quantum_gauge: float = 0.0,
     ) -> Plant: ...
     def step(self, v_S: float, v_K: float) -> Measurement: ...
     @property
@@ -366,7 +370,6 @@ def _simulate(
     plant_params: Params | None,
     controller: dict[str, Any],
     plant: dict[str, Any],
-    seed: int = 0,
 ) -> dict[str, Any]: ...
 
 # ---- results (rf-control metrics) ----
@@ -382,3 +385,8 @@ def _metrics(
     u_x: Sequence[float],
     lookahead: float,
 ) -> tuple[dict[str, float], list[dict[str, float]]]: ...
+
+# ---- settings schema (rf-control settings) ----
+def _controller_preset(name: str) -> dict[str, Any]: ...
+def _settings_schema() -> dict[str, Any]: ...
+def _load_run_config(path: str, text: str | None = None) -> dict[str, Any]: ...

@@ -60,7 +60,7 @@ fn fast_first_move_matches_simulate_bit_identically() {
 /// delayed by one sample, the three-mode Kalman observer, the
 /// energy-consistent design model, M = 50, eta = 0.2.
 const REALISTIC: &str = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
-horizon = 50\neta = 0.2\n\n[sim]\nplant = \"truth\"\nmodes = 3\nrig_noise = true\n\
+horizon = 50\neta = 0.2\n\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\n\
 delay_steps = 1\nseed = 7\n";
 
 #[test]
@@ -73,9 +73,9 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
         rf_control::PlantKind::Truth(rf_model::truth::TruthConfig { modes: 3, .. })
     ));
     assert!(p.sim.rig_noise && p.sim.delay_steps == 1 && p.sim.seed == 7);
-    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::ModalKalman);
+    assert_eq!(p.ctrl.observer, rf_control::ObserverKind::KalmanModal);
     assert_eq!(p.ctrl.cage_inertia, rf_model::CageInertia::FromEnergy);
-    assert_eq!((p.ctrl.horizon, p.ctrl.mpc.eta), (50, 0.2));
+    assert_eq!((p.ctrl.horizon, p.ctrl.eta), (50, 0.2));
     let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
@@ -116,7 +116,7 @@ fn estimate_columns_with_the_state_observer_are_the_measured_state() {
 #[test]
 fn fast_with_noisy_delayed_sensors_matches_simulate() {
     let dir = tmpdir("noisy");
-    let extra = "[sim]\nsensors = \"rig\"\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
+    let extra = "[plant]\nnoise = true\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
     let cfg = config(&first_move_toml(extra), &dir);
     let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done);
@@ -201,7 +201,8 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     // The rig's sensors on the design plant (its gauge reads v_1) with
     // noise and a delay of two samples, the one-mode Kalman observer.
     let dir = tmpdir("fast-design-kalman");
-    let extra = "[controller]\nobserver = \"kalman\"\n\n[sim]\nrig_noise = true\ndelay_steps = 2\nseed = 5\n";
+    let extra =
+        "[controller]\nobserver = \"kalman\"\n\n[plant]\nnoise = true\ndelay_steps = 2\nseed = 5\n";
     let cfg = config(&first_move_toml(extra), &dir);
     let p = cfg.prepare().unwrap();
     assert_eq!(p.ctrl.observer, rf_control::ObserverKind::Kalman);

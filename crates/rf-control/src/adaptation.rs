@@ -28,90 +28,10 @@
 //! test proves it).
 
 use crate::error::ControlError;
+pub use crate::settings::AdaptationSettings;
 use nalgebra::{Matrix2, Vector2};
 use rf_model::coefficients::{d22, k22, m12, m22, ritz_at_cage};
 use rf_model::{CageInertia, Params};
-
-/// Settings of the cage-mass estimator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CageMassSettings {
-    /// Corner frequency of the state-variable filter, as a multiple of the
-    /// nominal first-mode frequency at κ = 0.5 \[-\] (> 0).
-    pub filter_factor: f64,
-    /// Plausible range of m_K as factors of the nominal value \[-\]
-    /// (0 < low < 1 < high).
-    pub range: (f64, f64),
-    /// Weight of the prior: it counts as `prior_weight` samples of the
-    /// regressor of a 1 m/s² carriage acceleration at κ = 0.5 \[-\] (≥ 0).
-    pub prior_weight: f64,
-    /// The estimate is valid only if its standard error is below this share
-    /// of the prior \[-\] (> 0).
-    pub max_rel_std_error: f64,
-    /// The estimate is valid only after this many samples since the last reset.
-    pub min_samples: usize,
-    /// The estimate is valid only if the filtered carriage acceleration
-    /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
-    /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
-    pub min_excitation: f64,
-}
-
-impl Default for CageMassSettings {
-    fn default() -> Self {
-        CageMassSettings {
-            filter_factor: 3.0,
-            range: (0.5, 3.0),
-            prior_weight: 10.0,
-            max_rel_std_error: 0.05,
-            min_samples: 100,
-            min_excitation: 0.5,
-        }
-    }
-}
-
-impl CageMassSettings {
-    /// Checks every rule; the error names the field and the value.
-    pub fn validate(&self) -> Result<(), ControlError> {
-        let bad = |field: &'static str, value: f64, rule: &'static str| {
-            Err(ControlError::InvalidConfig { field, value, rule })
-        };
-        if !(self.filter_factor.is_finite() && self.filter_factor > 0.0) {
-            return bad(
-                "adaptation.filter_factor",
-                self.filter_factor,
-                "finite and > 0",
-            );
-        }
-        let (lo, hi) = self.range;
-        if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
-            return bad("adaptation.range.0", lo, "in (0, 1)");
-        }
-        if !(hi.is_finite() && hi > 1.0) {
-            return bad("adaptation.range.1", hi, "finite and > 1");
-        }
-        if !(self.prior_weight.is_finite() && self.prior_weight >= 0.0) {
-            return bad(
-                "adaptation.prior_weight",
-                self.prior_weight,
-                "finite and >= 0",
-            );
-        }
-        if !(self.max_rel_std_error.is_finite() && self.max_rel_std_error > 0.0) {
-            return bad(
-                "adaptation.max_rel_std_error",
-                self.max_rel_std_error,
-                "finite and > 0",
-            );
-        }
-        if !(self.min_excitation.is_finite() && self.min_excitation >= 0.0) {
-            return bad(
-                "adaptation.min_excitation",
-                self.min_excitation,
-                "finite and >= 0",
-            );
-        }
-        Ok(())
-    }
-}
 
 /// The estimator's present answer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -187,7 +107,7 @@ pub struct CageMassEstimator {
     nominal: Params,
     cage: CageInertia,
     ts: f64,
-    settings: CageMassSettings,
+    settings: AdaptationSettings,
     f_y: Filtered,
     f_v: Filtered,
     /// κ one sample back (aligned with the centred differences).
@@ -209,7 +129,7 @@ impl CageMassEstimator {
         nominal: Params,
         cage: CageInertia,
         ts: f64,
-        settings: CageMassSettings,
+        settings: AdaptationSettings,
     ) -> Result<Self, ControlError> {
         settings.validate()?;
         if !(ts.is_finite() && ts > 0.0) {
@@ -264,7 +184,8 @@ impl CageMassEstimator {
         Ok(())
     }
 
-    /// Forgets the data; the prior becomes `prior` or the nominal m_K.
+    /// Forgets the data (the filters keep running: no start-up transient on
+    /// a moving signal); the prior becomes `prior` or the nominal m_K.
     pub fn reset(&mut self, prior: Option<f64>) {
         self.prior = prior.unwrap_or(self.nominal.m_K);
         self.s_pp = 0.0;
@@ -272,18 +193,23 @@ impl CageMassEstimator {
         self.s_bb = 0.0;
         self.s_aa = 0.0;
         self.n = 0;
-        self.started = false;
     }
 
     /// The plausible range of m_K \[kg\].
     pub fn range(&self) -> (f64, f64) {
         let m = self.nominal.m_K;
-        (self.settings.range.0 * m, self.settings.range.1 * m)
+        (self.settings.min_factor * m, self.settings.max_factor * m)
     }
 
     /// One sample: measured carriage position `y_S` \[m\], deflection `v_1`
     /// \[m\] and cage height ratio `kappa` \[-\]. Non-finite inputs are skipped.
     pub fn update(&mut self, y_S: f64, v_1: f64, kappa: f64) {
+        self.observe(y_S, v_1, kappa, true);
+    }
+
+    /// One sample through the filters; its data enter the estimate only if
+    /// `accumulate` (between moves the filters run on, the sums do not).
+    pub fn observe(&mut self, y_S: f64, v_1: f64, kappa: f64, accumulate: bool) {
         if !(y_S.is_finite() && v_1.is_finite() && kappa.is_finite()) {
             return;
         }
@@ -297,6 +223,9 @@ impl CageMassEstimator {
         let (_, _, y_dd) = self.f_y.step(y_S);
         let (v, v_d, v_dd) = self.f_v.step(v_1);
         let kappa = std::mem::replace(&mut self.kappa_prev, kappa);
+        if !accumulate {
+            return;
+        }
         let p = self.nominal.raw();
         let without = rf_model::RawParams { m_K: 0.0, ..p };
         let one = rf_model::RawParams { m_K: 1.0, ..p };
@@ -410,11 +339,8 @@ impl MoveAdapter {
     /// differs from the one applied. Allocates nothing.
     pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<Params> {
         let &(t0, t1) = self.windows.get(self.next)?;
-        if t < t0 {
-            return None;
-        }
         if t < t1 {
-            self.est.update(y_S, v_1, kappa);
+            self.est.observe(y_S, v_1, kappa, t >= t0);
             return None;
         }
         self.next += 1;

@@ -21,9 +21,9 @@
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::observer::{
-    check_measurement, check_settings, measurement_update, InputHistory, KalmanTuning,
-    VerticalKalman,
+    check_measurement, check_settings, measurement_update, InputHistory, VerticalKalman,
 };
+use crate::settings::KalmanTuning;
 use nalgebra::{SMatrix, SVector};
 use rf_model::discretize::exp_and_integral;
 use rf_model::sensors::Measurement;

@@ -7,150 +7,16 @@
 //! over t_s while the plant integrates (RK4 sub-steps). The plant side is
 //! [`SimIo`], which the daemon's sim backend runs too.
 
-use crate::config::ControllerConfig;
-use crate::control_loop::{ControlLoop, Input};
+use crate::adaptation::{CageMassEstimator, MoveAdapter};
+use crate::control_loop::ControlLoop;
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics, MoveMetrics};
+use crate::settings::{ControllerConfig, SimConfig};
 use crate::sim_io::{PayloadSchedule, SimIo, SimModel};
 use rf_model::plant::Plant;
-use rf_model::sensors::SensorConfig as RigSensorConfig;
-use rf_model::truth::TruthConfig;
 use rf_model::Params;
 use rf_traj::Trajectory;
 use std::time::Instant;
-
-/// Noise and quantisation of the six measured channels
-/// \[y_S, v_1, ẏ_S, v̇_1, x_K, ẋ_K\] (SI units; 0 = off).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorConfig {
-    /// Standard deviation of the additive Gaussian noise per channel.
-    pub sigma: [f64; 6],
-    /// Quantisation step per channel (0 = none).
-    pub quantum: [f64; 6],
-}
-
-impl SensorConfig {
-    /// No noise, no quantisation.
-    pub const IDEAL: SensorConfig = SensorConfig {
-        sigma: [0.0; 6],
-        quantum: [0.0; 6],
-    };
-
-    /// Representative rig sensors for a fully measured design-model plant:
-    /// positions σ 5 µm with 10 µm quantisation, the strain-gauge deflection
-    /// σ 20 µm; the velocities (not measured on the rig, here taken as
-    /// if differentiated and filtered) σ 1 mm/s.
-    pub const RIG: SensorConfig = SensorConfig {
-        sigma: [5e-6, 20e-6, 1e-3, 1e-3, 5e-6, 1e-3],
-        quantum: [10e-6, 0.0, 0.0, 0.0, 10e-6, 0.0],
-    };
-
-    pub(crate) fn validate(&self) -> Result<(), ControlError> {
-        for (s, q) in self.sigma.iter().zip(&self.quantum) {
-            if !(s.is_finite() && *s >= 0.0) {
-                return Err(ControlError::InvalidConfig {
-                    field: "sensor.sigma",
-                    value: *s,
-                    rule: "finite and >= 0",
-                });
-            }
-            if !(q.is_finite() && *q >= 0.0) {
-                return Err(ControlError::InvalidConfig {
-                    field: "sensor.quantum",
-                    value: *q,
-                    rule: "finite and >= 0",
-                });
-            }
-        }
-        Ok(())
-    }
-}
-
-/// The paper's Fig. 8: the beam deflected at rest, control switched on later.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Disturbance {
-    /// Initial tip deflection v_1(0) \[m\].
-    pub v_1: f64,
-    /// Time the controller is switched on \[s\] (before: zero commands;
-    /// `f64::INFINITY` = never).
-    pub t_on: f64,
-}
-
-/// Which plant is simulated.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PlantKind {
-    /// The design model (one Ritz function, A_y(κ(t))), [`DesignPlant`](rf_model::plant::DesignPlant).
-    Design,
-    /// The truth plant with N Ritz functions and the cage-motion coupling, [`TruthPlant`](rf_model::truth::TruthPlant).
-    Truth(TruthConfig),
-}
-
-/// A payload change: the cage mass jumps when the plan reaches a waypoint.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PayloadChange {
-    /// Index of the waypoint (1 = the end of the first move) at which it happens.
-    pub waypoint: usize,
-    /// The plant's new cage mass m_K \[kg\].
-    pub m_K: f64,
-    /// Whether the controller's model is updated too (payload scheduling).
-    pub scheduled: bool,
-}
-
-/// Options of a closed-loop simulation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SimConfig {
-    /// The simulated plant.
-    pub plant: PlantKind,
-    /// The plant's own parameters (model mismatch); `None` = the controller's.
-    pub plant_params: Option<Params>,
-    /// RK4 sub-steps per sample.
-    pub substeps: usize,
-    /// Sensor model of the full-state path ([`ObserverKind::State`](crate::ObserverKind::State)).
-    pub sensors: SensorConfig,
-    /// Rig sensors (positions, gauge) with noise on/off for the other observers.
-    pub rig_noise: bool,
-    /// Measurement delay in whole samples.
-    pub delay_steps: usize,
-    /// Fig. 8 disturbance, if any.
-    pub disturbance: Option<Disturbance>,
-    /// Seed of the noise generator.
-    pub seed: u64,
-    /// An optional payload change at a waypoint.
-    pub payload: Option<PayloadChange>,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        SimConfig {
-            plant: PlantKind::Design,
-            plant_params: None,
-            substeps: 4,
-            sensors: SensorConfig::IDEAL,
-            delay_steps: 0,
-            disturbance: None,
-            seed: 0,
-            rig_noise: false,
-            payload: None,
-        }
-    }
-}
-
-impl SimConfig {
-    /// The rig sensors of this run (the Kalman and finite-difference
-    /// observers): the documented noise with `rig_noise`, else ideal, with
-    /// this run's delay and seed.
-    pub fn rig_sensor_config(&self) -> RigSensorConfig {
-        let mut cfg = if self.rig_noise {
-            RigSensorConfig::default()
-        } else {
-            RigSensorConfig::ideal(self.delay_steps)
-        };
-        cfg.delay_steps = self.delay_steps;
-        cfg.seed = self.seed;
-        cfg
-    }
-}
 
 /// Recorded signals of a run (one entry per sample) and its metrics.
 #[allow(non_snake_case)]
@@ -191,36 +57,8 @@ pub fn simulate(
     ctrl_cfg: &ControllerConfig,
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
-    simulate_adaptive(traj, params, ctrl_cfg, sim, None)
-}
-
-/// [`simulate`] with online adaptation of the cage mass if `adaptation` is
-/// given: a [`MoveAdapter`](crate::adaptation::MoveAdapter) with these
-/// settings fed by the measurements of each move, applied 0.5 s after arrival.
-pub fn simulate_adaptive(
-    traj: &Trajectory,
-    params: &Params,
-    ctrl_cfg: &ControllerConfig,
-    sim: &SimConfig,
-    adaptation: Option<&crate::adaptation::CageMassSettings>,
-) -> Result<SimResult, ControlError> {
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    let adapter = match adaptation {
-        Some(settings) => {
-            let est = crate::adaptation::CageMassEstimator::new(
-                *params,
-                ctrl_cfg.cage_inertia,
-                ctrl_cfg.ts,
-                *settings,
-            )?;
-            let moves = traj
-                .plan
-                .iter()
-                .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
-            Some(crate::adaptation::MoveAdapter::new(est, moves, 0.5)?)
-        }
-        None => None,
-    };
+    let adapter = adapter(traj, params, ctrl_cfg)?;
     run(
         traj,
         params,
@@ -232,6 +70,29 @@ pub fn simulate_adaptive(
     )
 }
 
+/// With `ctrl_cfg.adaptation.enabled`: a [`MoveAdapter`] fed by the
+/// measurements of each move of the plan, applied 0.5 s after arrival.
+fn adapter(
+    traj: &Trajectory,
+    params: &Params,
+    ctrl_cfg: &ControllerConfig,
+) -> Result<Option<MoveAdapter>, ControlError> {
+    if !ctrl_cfg.adaptation.enabled {
+        return Ok(None);
+    }
+    let est = CageMassEstimator::new(
+        *params,
+        ctrl_cfg.cage_inertia,
+        ctrl_cfg.ts,
+        ctrl_cfg.adaptation,
+    )?;
+    let moves = traj
+        .plan
+        .iter()
+        .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
+    Ok(Some(MoveAdapter::new(est, moves, 0.5)?))
+}
+
 /// [`simulate`] against any [`Plant`] (the caller sets its initial state);
 /// the strain gauge reads the plant's v_1.
 pub fn simulate_with_plant<P: Plant>(
@@ -241,7 +102,16 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
-    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1, None)
+    let adapter = adapter(traj, params, ctrl_cfg)?;
+    run(
+        traj,
+        params,
+        ctrl_cfg,
+        sim,
+        plant,
+        |p| p.state().v_1,
+        adapter,
+    )
 }
 
 fn run<P: Plant>(
@@ -251,9 +121,14 @@ fn run<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
     gauge: fn(&P) -> f64,
-    mut adapter: Option<crate::adaptation::MoveAdapter>,
+    mut adapter: Option<MoveAdapter>,
 ) -> Result<SimResult, ControlError> {
-    let mut ctrl = ControlLoop::new(*params, *ctrl_cfg, traj, sim.delay_steps)?;
+    let mut ctrl = ControlLoop::new(
+        *params,
+        *ctrl_cfg,
+        traj,
+        ctrl_cfg.delay_steps.unwrap_or(sim.delay_steps),
+    )?;
     let n = traj.len();
     let ts = ctrl_cfg.ts;
     let t_on = sim.disturbance.map_or(f64::NEG_INFINITY, |d| d.t_on);
@@ -298,16 +173,6 @@ fn run<P: Plant>(
             ctrl.set_params(p)?;
             m_K_model = p.m_K;
         }
-        if let Some(a) = adapter.as_mut() {
-            let (y_S, v_1, x_K) = match &sample.input {
-                Input::Sensors(m) => (m.y_S, m.v_1_gauge, m.x_K),
-                Input::State(m) => (m.y_S, m.v_1, m.x_K),
-            };
-            if let Some(p) = a.sample(t, y_S, v_1, x_K / params.l) {
-                ctrl.set_params(p)?;
-                m_K_model = p.m_K;
-            }
-        }
         r.m_K_model.push(m_K_model);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
@@ -332,6 +197,16 @@ fn run<P: Plant>(
         } else {
             (0.0, 0.0, 0.0, 0)
         };
+        if let Some(a) = adapter.as_mut() {
+            // The observer's estimate of the first Ritz coordinate, not the raw
+            // gauge: the foot strain also sees the higher modes and the
+            // quasi-static shape, which bias a one-mode regression.
+            let e = ctrl.last_estimate();
+            if let Some(p) = a.sample(t, e.y_S, e.v_1, e.x_K / params.l) {
+                ctrl.set_params(p)?;
+                m_K_model = p.m_K;
+            }
+        }
         r.u_y.push(v_S);
         r.u_x.push(v_K);
         r.u_d.push(u_d);

@@ -5,7 +5,7 @@
 use alloc_counter::{count_allocations, CountingAlloc};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use rf_control::adaptation::{CageMassEstimator, CageMassSettings};
+use rf_control::adaptation::{AdaptationSettings, CageMassEstimator};
 use rf_control::ControlError;
 use rf_model::plant::{DesignPlant, Plant};
 use rf_model::{CageInertia, Params, TruthConfig, TruthPlant};
@@ -73,9 +73,9 @@ fn recovers_the_cage_mass_of_the_design_model() {
             nominal,
             CageInertia::AsPrinted,
             TS,
-            CageMassSettings {
+            AdaptationSettings {
                 prior_weight: 0.0,
-                ..CageMassSettings::default()
+                ..AdaptationSettings::default()
             },
         )
         .unwrap();
@@ -153,44 +153,44 @@ fn falls_back_to_the_prior_when_unexcited_and_takes_an_announced_payload() {
 #[test]
 fn settings_are_validated_by_field() {
     let p = Params::lab_rig();
-    let cases: [(CageMassSettings, &str); 6] = [
+    let cases: [(AdaptationSettings, &str); 6] = [
         (
-            CageMassSettings {
+            AdaptationSettings {
                 min_excitation: -1.0,
                 ..Default::default()
             },
             "adaptation.min_excitation",
         ),
         (
-            CageMassSettings {
+            AdaptationSettings {
                 filter_factor: 0.0,
                 ..Default::default()
             },
             "adaptation.filter_factor",
         ),
         (
-            CageMassSettings {
-                range: (1.2, 3.0),
+            AdaptationSettings {
+                min_factor: 1.2,
                 ..Default::default()
             },
-            "adaptation.range.0",
+            "adaptation.min_factor",
         ),
         (
-            CageMassSettings {
-                range: (0.5, 0.9),
+            AdaptationSettings {
+                max_factor: 0.9,
                 ..Default::default()
             },
-            "adaptation.range.1",
+            "adaptation.max_factor",
         ),
         (
-            CageMassSettings {
+            AdaptationSettings {
                 prior_weight: -1.0,
                 ..Default::default()
             },
             "adaptation.prior_weight",
         ),
         (
-            CageMassSettings {
+            AdaptationSettings {
                 max_rel_std_error: f64::NAN,
                 ..Default::default()
             },
@@ -229,4 +229,35 @@ fn update_and_estimate_allocate_nothing_and_are_deterministic() {
     };
     let (a, b) = (run(), run());
     assert_eq!(a.raw.to_bits(), b.raw.to_bits());
+}
+
+#[test]
+fn the_move_adapter_applies_an_estimate_per_move_without_allocating() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let plant_p = nominal.with("m_K", 1.5 * nominal.m_K).unwrap();
+    let mut plant = DesignPlant::new(plant_p, 0.0, 0.5 * nominal.l, 4).unwrap();
+    let est =
+        CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, Default::default()).unwrap();
+    // Two moves of the `command` profile: [0, 2] s and [4, 6] s, 0.5 s settling.
+    let mut ad = MoveAdapter::new(est, [(0.0, 2.0), (4.0, 6.0)], 0.5).unwrap();
+    let mut applied = Vec::with_capacity(4);
+    let (_, n) = count_allocations(|| {
+        for k in 0..(8.0 / TS) as usize {
+            let t = k as f64 * TS;
+            plant.step(command(t, 1.5), 0.0, TS).unwrap();
+            let s = plant.state();
+            if let Some(p) = ad.sample(t, s.y_S, s.v_1, s.x_K / nominal.l) {
+                applied.push((t, p.m_K));
+            }
+        }
+    });
+    assert_eq!(n, 0);
+    assert_eq!(applied.len(), 2, "{applied:?}");
+    assert!((applied[0].0 - 2.5).abs() < TS + 1e-12);
+    for (_, m) in &applied {
+        assert!((m - plant_p.m_K).abs() < 0.02 * plant_p.m_K, "{applied:?}");
+    }
+    assert_eq!(ad.applied_m_K(), applied[1].1);
+    assert!(MoveAdapter::new(ad.estimator().clone(), [], f64::NAN).is_err());
 }

@@ -2,27 +2,12 @@
 //! rig noise, one-sample delay, T_1x + 10 %, the controller given the nominal
 //! lab rig and not told the payload (row 3d's tuning).
 
-use mpc_core::MpcConfig;
-use rf_control::adaptation::CageMassSettings;
-use rf_control::{
-    simulate, simulate_adaptive, ControllerConfig, ObserverKind, PlantKind, ReferenceMethod,
-    SimConfig,
-};
-use rf_model::{CageInertia, Params, TruthConfig};
+use rf_control::{simulate, AdaptationSettings, ControllerConfig, PlantKind, SimConfig};
+use rf_model::{Params, TruthConfig};
 
+/// Row 3d: the `robust` preset (M = 50, η = 0.5, μ = 1e-5, modal Kalman).
 fn controller() -> ControllerConfig {
-    ControllerConfig {
-        observer: ObserverKind::ModalKalman,
-        cage_inertia: CageInertia::FromEnergy,
-        reference: ReferenceMethod::Blended,
-        horizon: 50,
-        mpc: MpcConfig {
-            mu: 1e-5,
-            eta: 0.5,
-            ..MpcConfig::default()
-        },
-        ..ControllerConfig::default()
-    }
+    ControllerConfig::robust()
 }
 
 fn sim(plant: Params, seed: u64) -> SimConfig {
@@ -53,14 +38,14 @@ fn adaptation_learns_the_payload_in_the_first_move_and_tracks_better_after_it() 
             .and_then(|q| q.with("T_1x", 1.1 * p.T_1x))
             .unwrap();
         let base = simulate(&traj, &p, &controller(), &sim(plant, seed)).unwrap();
-        let adapt = simulate_adaptive(
-            &traj,
-            &p,
-            &controller(),
-            &sim(plant, seed),
-            Some(&CageMassSettings::default()),
-        )
-        .unwrap();
+        let adaptive = ControllerConfig {
+            adaptation: AdaptationSettings {
+                enabled: true,
+                ..AdaptationSettings::default()
+            },
+            ..controller()
+        };
+        let adapt = simulate(&traj, &p, &adaptive, &sim(plant, seed)).unwrap();
         let later = |r: &rf_control::SimResult| {
             r.moves[1..]
                 .iter()
@@ -86,4 +71,27 @@ fn adaptation_learns_the_payload_in_the_first_move_and_tracks_better_after_it() 
         // Later moves track at least as well (within the noise) as without.
         assert!(later(&adapt) <= later(&base) + 0.1e-3);
     }
+}
+
+#[test]
+fn adaptive_runs_are_bit_identical() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let plant = p.with("m_K", 1.5 * p.m_K).unwrap();
+    let cfg = ControllerConfig {
+        adaptation: AdaptationSettings {
+            enabled: true,
+            ..AdaptationSettings::default()
+        },
+        ..controller()
+    };
+    let a = simulate(&traj, &p, &cfg, &sim(plant, 5)).unwrap();
+    let b = simulate(&traj, &p, &cfg, &sim(plant, 5)).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.u_y), bits(&b.u_y));
+    assert_eq!(bits(&a.m_K_model), bits(&b.m_K_model));
+    assert!(
+        a.m_K_model.iter().any(|m| *m != p.m_K),
+        "the model was updated"
+    );
 }

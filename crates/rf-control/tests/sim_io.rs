@@ -63,7 +63,7 @@ fn by_hand_equals_simulate(cfg: ControllerConfig, sim: SimConfig) -> usize {
 #[test]
 fn truth_plant_rig_sensors_modal_kalman_and_a_scheduled_payload() {
     let cfg = ControllerConfig {
-        observer: ObserverKind::ModalKalman,
+        observer: ObserverKind::KalmanModal,
         horizon: 36,
         ..ControllerConfig::default()
     };

@@ -27,6 +27,7 @@ pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'p
         ("u_y", &r.u_y),
         ("u_x", &r.u_x),
         ("u_d", &r.u_d),
+        ("m_K_model", &r.m_K_model),
     ] {
         out.set_item(name, PyArray1::from_slice(py, v))?;
     }

@@ -1,12 +1,14 @@
-"""The sweep file: a run file (``rackfeeder simulate --config``) plus a ``[sweep]`` section.
+"""The sweep file: a run file (``rackfeeder simulate --config``, the daemon's schema) plus a
+``[sweep]`` section.
 
 ```toml
-params = "rig.toml"            # the controller's design parameters (default lab_rig)
-plant_params = { m_K = 7.5 }   # optional: the nominal plant (the box is around it)
+[params]                       # the controller's design parameters (file = "rig.toml", overrides)
+[plant_params]                 # optional: the nominal plant (the box is around it)
+m_K = 7.5
 [trajectory]
-scenario = "paper"
+source = "paper"               # a named scenario, or waypoints / csv as in the daemon's file
 [controller]                   # applied to every case
-observer = "kalman_modal"
+preset = "robust"
 [plant]
 kind = "truth"
 
@@ -38,7 +40,7 @@ from typing import Any
 
 from rackfeeder import runconfig
 from rackfeeder.simulation import ControllerConfig, PlantConfig
-from rackfeeder.sweep.cases import Case, box, grid
+from rackfeeder.sweep.cases import SCENARIOS, Case, box, grid
 from rackfeeder.sweep.runner import BACKENDS
 from rackfeeder.sweep.table import METRIC_COLUMNS
 
@@ -100,6 +102,19 @@ def _bounds(path: Path, table: Any) -> dict[str, float]:
     return out
 
 
+def _without_sweep(text: str) -> str:
+    """The file's text with its ``[sweep]`` and ``[sweep.*]`` tables blanked out (line
+    numbers kept, so the run file's errors point at the right line)."""
+    out, skip = [], False
+    for line in text.splitlines():
+        head = line.strip()
+        if head.startswith("[") and not head.startswith("[["):
+            name = head.strip("[]").split("#")[0].strip().strip("]").strip()
+            skip = name == "sweep" or name.startswith("sweep.")
+        out.append("" if skip else line)
+    return "\n".join(out) + "\n"
+
+
 def load(path: str | Path) -> SweepFile:
     """Parses the sweep file at ``path`` into its cases (no run yet)."""
     path = Path(path)
@@ -114,25 +129,18 @@ def load(path: str | Path) -> SweepFile:
     unknown = sorted(set(s) - set(_SWEEP_KEYS))
     if unknown:
         raise _err(path, unknown[0], f"unknown key; expected one of {', '.join(_SWEEP_KEYS)}")
-    top = sorted(set(doc) - runconfig._TOP)
-    if top:
-        raise ValueError(
-            f"{path}: unknown key {top[0]!r}; expected one of {sorted(runconfig._TOP)}"
-        )
-    base = path.parent
-    design = runconfig._params(doc.get("params"), base)
-    nominal = design.replace(**doc["plant_params"]) if "plant_params" in doc else design
-    traj_table = doc.get("trajectory", {"scenario": "paper"})
-    scenario: Any = (
-        traj_table["scenario"]
-        if set(traj_table) == {"scenario"}
-        else runconfig._trajectory(traj_table, design, base)
-    )
-    controller = runconfig._dataclass_from(
-        ControllerConfig, doc.get("controller", {}), "controller"
-    )
-    plant = runconfig._dataclass_from(PlantConfig, doc.get("plant", {}), "plant")
-    seeds: Any = s.get("seeds", [int(doc.get("seed", 0))])
+    # Everything but [sweep] is a run file, read by the daemon's own parser.
+    run = runconfig.load_run(path, _without_sweep(text))
+    design = run["params"]
+    nominal = run["plant_params"] if run["plant_params"] is not None else design
+    # A named scenario travels to the workers by name; any other plan as the trajectory.
+    traj_table = doc.get("trajectory", {})
+    source = traj_table.get("source", "paper")
+    named = source in SCENARIOS and set(traj_table) <= {"source"}
+    scenario: Any = source if named else run["traj"]
+    controller: ControllerConfig = run["controller"]
+    plant: PlantConfig = run["plant"]
+    seeds: Any = s.get("seeds", [plant.seed])
     if isinstance(seeds, int):
         seeds = list(range(_int(path, "seeds", seeds, 1)))
     if not isinstance(seeds, list):

@@ -1,0 +1,79 @@
+"""``rackfeeder tune``: choose M, eta and mu for a machine over an uncertainty box."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from rackfeeder._rackfeeder import Limits, Params
+from rackfeeder.tuning.search import tune
+from rackfeeder.tuning.study import ISSUE_BOX
+
+_MACHINES = {
+    "lab_rig": (Params.lab_rig, Limits.paper),
+    "industrial_mast": (Params.industrial_mast, Limits.industrial),
+}
+
+
+def parse_box(text: str) -> dict[str, tuple[float, float]]:
+    """``"m_K=0.75:2,E=0.9:1.1"`` -> ``{"m_K": (0.75, 2.0), "E": (0.9, 1.1)}``."""
+    box: dict[str, tuple[float, float]] = {}
+    for item in text.split(","):
+        name, sep, rng = item.strip().partition("=")
+        lo, sep2, hi = rng.partition(":")
+        if not sep or not sep2:
+            raise ValueError(f"--box: {item!r} is not NAME=LOW:HIGH")
+        try:
+            box[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError(f"--box: {item!r}: LOW and HIGH must be numbers") from None
+    return box
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    make_params, make_limits = _MACHINES[args.machine]
+    p = Params.from_toml(args.params) if args.params else make_params()
+    box = parse_box(args.box) if args.box else dict(ISSUE_BOX)
+    print(
+        f"rackfeeder tune: {args.params or args.machine}, box {box}, budget {args.budget} "
+        "candidates (training runs on shrunk corners + random points, noise seed 0)"
+    )
+    res = tune(
+        p,
+        box,
+        limits=make_limits(),
+        budget=args.budget,
+        workers=args.workers,
+        adaptive=args.adaptive,
+    )
+    s = res.held_out_summary()
+    c = res.controller
+    worst: Any = s["worst_score"]
+    print(f"chosen: M = {c.horizon}, eta = {c.eta:.4g}, mu = {c.mu:.3g}")
+    print(
+        f"held-out ({s['n']} runs, other points and seeds): {s['passes']} meet every bound, "
+        f"{s['bounded']} bounded, median max|e_y| motion {1e3 * s['median_motion']:.2f} mm; "  # type: ignore[operator]
+        f"worst score {worst.verdict.score:.2f} at {worst.factors} ({worst.scenario}, "
+        f"seed {worst.seed})"
+    )
+    res.write_toml(args.out)
+    print(f"wrote {args.out} (rackfeeder simulate --config {args.out})")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    t = sub.add_parser(
+        "tune", help="choose M, eta, mu over an uncertainty box (held-out figures) -> TOML"
+    )
+    t.add_argument("--machine", choices=sorted(_MACHINES), default="lab_rig")
+    t.add_argument("--params", help="nominal parameter TOML (default: the machine's set)")
+    t.add_argument(
+        "--box", help="NAME=LOW:HIGH factors, comma-separated (default: the acceptance box)"
+    )
+    t.add_argument(
+        "--adaptive", action="store_true", help="online cage-mass adaptation on in every candidate"
+    )
+    t.add_argument("--budget", type=int, default=16, help="candidates to try (default 16)")
+    t.add_argument("--workers", type=int, default=None, help="local processes")
+    t.add_argument("--out", default="tuned.toml", help="run file to write")
+    t.set_defaults(func=cmd_tune)

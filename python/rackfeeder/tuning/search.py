@@ -1,0 +1,232 @@
+"""``rf.tune``: one controller configuration for a machine and an uncertainty box.
+
+A budgeted quasi-random search (``scipy.stats.qmc.Sobol``, seeded) over the
+MPC horizon M, the step width eta and the regularisation mu; every candidate
+runs on a *training* sample of the box (:func:`rackfeeder.tuning.study.points`
+``"train"``: the box's corners shrunk towards the centre and random interior
+points, training noise seeds); the candidate with the smallest worst-case
+score (:func:`rackfeeder.tuning.criteria.verdict`; ties: the smaller median)
+wins and is then evaluated on *held-out* points (the box's own corners, its
+midpoints, random interior points of another seed) with other noise seeds.
+Only the held-out figures are reported as the result. The budget is
+``budget`` candidates x training points x scenarios x training seeds runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rackfeeder._rackfeeder import Limits, Params, Trajectory
+from rackfeeder.simulation import ControllerConfig, PlantConfig
+from rackfeeder.sweep.runner import Backend
+from rackfeeder.tuning.criteria import Bounds
+from rackfeeder.tuning.study import (
+    RIG_PLANT,
+    Run,
+    evaluate,
+    machine_controller,
+    machine_scenarios,
+    points,
+    summary,
+)
+
+__all__ = ["Candidate", "TuneResult", "tune"]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate of the search and its training figures."""
+
+    controller: ControllerConfig
+    worst_score: float
+    median_score: float
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The chosen configuration, the search and the held-out evaluation."""
+
+    nominal: Params
+    controller: ControllerConfig
+    candidates: list[Candidate]
+    train_runs: int
+    held_out: list[Run]
+    bounds: Bounds
+
+    def held_out_summary(self) -> dict[str, object]:
+        """:func:`rackfeeder.tuning.study.summary` of the held-out runs."""
+        return summary(self.held_out)
+
+    def to_toml(self) -> str:
+        """A run file in the daemon's config schema (``rackfeeder simulate --config``
+        and ``rackfeederd --config`` read it): the nominal parameters as
+        ``[params]`` and the chosen controller as ``preset = "robust"`` plus the
+        keys that differ from that preset."""
+        lines = ["# rackfeeder tune: the controller for the nominal parameters below", ""]
+        lines.append("[params]")
+        lines += [f"{k} = {v!r}" for k, v in self.nominal.to_dict().items()]
+        preset = dataclasses.asdict(ControllerConfig.robust())
+        chosen = dataclasses.asdict(self.controller)
+        if chosen["ts"] != preset["ts"]:
+            raise ValueError(
+                f"to_toml: ts = {chosen['ts']} s differs from the daemon's period; "
+                "write [rt] period_us by hand"
+            )
+        lines += ["", "[controller]", 'preset = "robust"']
+        tables: list[str] = []
+        for k, v in chosen.items():
+            if v == preset[k]:
+                continue
+            if isinstance(v, dict):
+                tables += ["", f"[controller.{k}]"]
+                tables += [
+                    f"{kk} = {_toml_value(vv)}" for kk, vv in v.items() if vv != preset[k][kk]
+                ]
+            elif v is None:
+                raise ValueError(f"to_toml: controller.{k} = None differs from the preset")
+            else:
+                lines.append(f"{k} = {_toml_value(v)}")
+        return "\n".join(lines + tables) + "\n"
+
+    def write_toml(self, path: str | Path) -> None:
+        """Writes :meth:`to_toml` to ``path``."""
+        Path(path).write_text(self.to_toml())
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def _candidates(
+    base: ControllerConfig,
+    horizon: tuple[int, int],
+    eta: tuple[float, float],
+    log10_mu: tuple[float, float],
+    budget: int,
+    seed: int,
+) -> list[ControllerConfig]:
+    from scipy.stats import qmc
+
+    out = [base]
+    n = budget - 1
+    if n <= 0:
+        return out
+    sobol = qmc.Sobol(d=3, scramble=True, seed=seed)
+    u = sobol.random(1 << max(0, math.ceil(math.log2(n))))[:n]
+    lo = np.array([horizon[0], eta[0], log10_mu[0]], dtype=float)
+    hi = np.array([horizon[1], eta[1], log10_mu[1]], dtype=float)
+    for row in qmc.scale(u, lo, hi):
+        out.append(
+            dataclasses.replace(
+                base,
+                horizon=round(float(row[0])),
+                eta=float(row[1]),
+                mu=float(10.0 ** row[2]),
+            )
+        )
+    return out
+
+
+def tune(
+    nominal: Params,
+    box: Mapping[str, tuple[float, float]],
+    scenarios: Mapping[str, Trajectory] | None = None,
+    *,
+    limits: Limits | None = None,
+    base: ControllerConfig | None = None,
+    adaptive: bool = False,
+    horizon: tuple[int, int] | None = None,
+    eta: tuple[float, float] = (0.1, 1.0),
+    log10_mu: tuple[float, float] = (-9.0, -3.0),
+    budget: int = 16,
+    train_samples: int = 4,
+    train_seed: int = 0,
+    train_seeds: Sequence[int] = (0,),
+    test_samples: int = 8,
+    test_seed: int = 1,
+    test_seeds: Sequence[int] = (1, 2),
+    plant: PlantConfig = RIG_PLANT,
+    bounds: Bounds | None = None,
+    backend: Backend = "processes",
+    workers: int | None = None,
+) -> TuneResult:
+    """Chooses M, eta and mu for ``nominal`` over ``box`` (factors of the nominal values).
+
+    ``scenarios`` default to :func:`rackfeeder.tuning.study.machine_scenarios`
+    for ``limits`` (default ``Limits.paper()``); ``base`` (default
+    :func:`~rackfeeder.tuning.study.machine_controller`) is candidate 0 and
+    gives every setting not searched; ``adaptive`` switches the online
+    cage-mass adaptation on in every candidate; ``horizon`` defaults to 0.25-0.6 first-
+    mode periods (kappa = 0.5) in samples; ``bounds`` to
+    ``Bounds.for_machine(nominal, limits)``. Deterministic for given seeds.
+    """
+    from rackfeeder import model
+
+    limits = limits if limits is not None else Limits.paper()
+    if train_seed == test_seed or set(train_seeds) & set(test_seeds):
+        raise ValueError(
+            "tune: the held-out points and noise seeds must differ from the training ones "
+            f"(train_seed {train_seed}, test_seed {test_seed}, "
+            f"train_seeds {list(train_seeds)}, test_seeds {list(test_seeds)})"
+        )
+    if budget < 1:
+        raise ValueError(f"budget = {budget!r}: expected at least 1 candidate")
+    base = base if base is not None else machine_controller(nominal, limits)
+    if adaptive:
+        base = dataclasses.replace(
+            base, adaptation=dataclasses.replace(base.adaptation, enabled=True)
+        )
+    trajectories = dict(scenarios) if scenarios is not None else machine_scenarios(nominal, limits)
+    bounds = bounds if bounds is not None else Bounds.for_machine(nominal, limits)
+    if horizon is None:
+        period = 1.0 / model.first_mode(nominal, 0.5)[0]
+        horizon = (round(0.25 * period / base.ts), round(0.6 * period / base.ts))
+    train = points(box, "train", samples=train_samples, seed=train_seed)
+    scored: list[Candidate] = []
+    for c in _candidates(base, horizon, eta, log10_mu, budget, train_seed):
+        runs = evaluate(
+            nominal,
+            c,
+            train,
+            trajectories,
+            train_seeds,
+            bounds,
+            plant=plant,
+            backend=backend,
+            workers=workers,
+        )
+        scores = [r.verdict.score for r in runs]
+        scored.append(Candidate(c, max(scores), statistics.median(scores)))
+    best = min(scored, key=lambda c: (c.worst_score, c.median_score))
+    held_pts = (
+        points(box, "corners")
+        + points(box, "midpoints")
+        + points(box, "random", samples=test_samples, seed=test_seed)
+    )
+    held = evaluate(
+        nominal,
+        best.controller,
+        held_pts,
+        trajectories,
+        test_seeds,
+        bounds,
+        plant=plant,
+        backend=backend,
+        workers=workers,
+    )
+    n_train = len(scored) * len(train) * len(trajectories) * len(train_seeds)
+    return TuneResult(nominal, best.controller, scored, n_train, held, bounds)

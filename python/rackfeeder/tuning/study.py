@@ -1,0 +1,208 @@
+"""The box study: one controller configuration over a box of plant parameters.
+
+:func:`points` gives the box's corners, midpoints and random interior points
+(and a training sample disjoint from them); :func:`evaluate` runs a
+controller on points x scenarios x noise seeds with ``rf.sweep`` and returns
+one :class:`~rackfeeder.tuning.criteria.Verdict` per run; :func:`summary` the
+issue's table row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import statistics
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from rackfeeder import scenarios, sweep
+from rackfeeder._rackfeeder import Limits, Params, Trajectory
+from rackfeeder.simulation import ControllerConfig, PlantConfig
+from rackfeeder.sweep.cases import Case
+from rackfeeder.tuning.criteria import Bounds, Verdict, verdict
+
+__all__ = [
+    "ISSUE_BOX",
+    "RIG_PLANT",
+    "Run",
+    "evaluate",
+    "machine_controller",
+    "machine_scenarios",
+    "points",
+    "summary",
+]
+
+#: The uncertainty box of the acceptance criteria (factors of the nominal values).
+ISSUE_BOX: dict[str, tuple[float, float]] = {
+    "m_K": (0.75, 2.0),
+    "E": (0.9, 1.1),
+    "T_1y": (0.8, 1.2),
+    "T_1x": (0.9, 1.1),
+}
+
+#: The plant of the study: truth plant N = 3, rig noise, one-sample measurement delay.
+RIG_PLANT = PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
+
+Kind = Literal["corners", "midpoints", "random", "train"]
+
+
+def points(
+    box: Mapping[str, tuple[float, float]],
+    kind: Kind,
+    *,
+    samples: int = 8,
+    seed: int = 0,
+    shrink: float = 0.8,
+) -> list[dict[str, float]]:
+    """Factor points of ``box``.
+
+    ``"corners"``: the 2^d corners; ``"midpoints"``: the centre and the 2 d
+    face centres; ``"random"``: ``samples`` uniform interior points from
+    ``numpy.random.default_rng(seed)``; ``"train"``: the corners of the box
+    shrunk by ``shrink`` towards its centre plus ``samples`` random points (a
+    training sample that reaches near the corners without containing them).
+    """
+    names = list(box)
+    lo = np.array([box[n][0] for n in names])
+    hi = np.array([box[n][1] for n in names])
+    centre = 0.5 * (lo + hi)
+    rows: list[np.ndarray] = []
+    if kind == "corners":
+        rows = [np.array(c) for c in itertools.product(*zip(lo, hi, strict=True))]
+    elif kind == "midpoints":
+        rows = [centre]
+        for i in range(len(names)):
+            for end in (lo, hi):
+                r = centre.copy()
+                r[i] = end[i]
+                rows.append(r)
+    elif kind in ("random", "train"):
+        if kind == "train":
+            half = 0.5 * shrink * (hi - lo)
+            rows = [
+                centre + np.array(s) * half
+                for s in itertools.product(*([(-1.0, 1.0)] * len(names)))
+            ]
+        rng = np.random.default_rng(seed)
+        rows += list(rng.uniform(lo, hi, size=(samples, len(names))))
+    else:
+        raise ValueError(f"points: unknown kind {kind!r}")
+    return [{n: float(v) for n, v in zip(names, r, strict=True)} for r in rows]
+
+
+def machine_controller(p: Params, limits: Limits, ts: float = 0.003) -> ControllerConfig:
+    """The ``robust`` preset (row 3d) scaled to machine ``p``.
+
+    The horizon covers the same fraction of the first-mode period (at kappa =
+    0.5) as the preset's M does on the lab rig; the command limits are the
+    same multiples of the kinematic limits as on the lab rig (1.5 v_y, 5/3 v_x).
+    """
+    from rackfeeder import model
+
+    base = ControllerConfig.robust()
+    f_lab = model.first_mode(Params.lab_rig(), 0.5)[0]
+    f = model.first_mode(p, 0.5)[0]
+    horizon = max(2, round(base.horizon * f_lab / f * base.ts / ts))
+    return dataclasses.replace(
+        base,
+        horizon=horizon,
+        ts=ts,
+        v_S_max=1.5 * limits.v_y,
+        v_K_max=5.0 / 3.0 * limits.v_x,
+    )
+
+
+def machine_scenarios(p: Params, limits: Limits) -> dict[str, Trajectory]:
+    """The two scenarios of the study for machine ``p``.
+
+    The lab rig (``limits == Limits.paper()``): the paper scenario and
+    ``scenarios.mixed`` with a 3 m y move; another machine: the industrial
+    scenario and ``mixed`` with a 30 m y move under ``limits``.
+    """
+    if limits == Limits.paper():
+        return {"paper": scenarios.paper(p), "mixed": scenarios.mixed(p, y_long=3.0)}
+    return {
+        "industrial": scenarios.industrial(p),
+        "mixed": scenarios.mixed(p, limits=limits, y_long=30.0),
+    }
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: where, which scenario and seed, and its verdict."""
+
+    factors: dict[str, float]
+    scenario: str
+    seed: int
+    verdict: Verdict
+
+
+def evaluate(
+    nominal: Params,
+    controller: ControllerConfig,
+    pts: Sequence[Mapping[str, float]],
+    trajectories: Mapping[str, Trajectory],
+    seeds: Sequence[int],
+    bounds: Bounds,
+    *,
+    plant: PlantConfig = RIG_PLANT,
+    backend: sweep.runner.Backend = "processes",
+    workers: int | None = None,
+    design: Callable[[Params], Params] | None = None,
+) -> list[Run]:
+    """Runs ``controller`` (designed on ``nominal``) on every point x scenario x seed.
+
+    ``design`` maps the plant's parameters at a point to the controller's
+    design parameters there (default: always ``nominal``; e.g. the payload told
+    to the controller: ``lambda pp: nominal.replace(m_K=pp.m_K)``).
+    """
+    cases: list[Case] = []
+    meta: list[tuple[dict[str, float], str, int]] = []
+    values = nominal.to_dict()
+    for pt in pts:
+        pp = nominal.replace(**{k: f * values[k] for k, f in pt.items()})
+        dp = design(pp) if design is not None else nominal
+        for name, traj in trajectories.items():
+            for s in seeds:
+                cases.append(
+                    Case(
+                        case_id=len(cases),
+                        controller=controller,
+                        plant=plant,
+                        params=dp,
+                        plant_params=pp,
+                        scenario=traj,
+                        seed=s,
+                        factors=dict(pt),
+                    )
+                )
+                meta.append((dict(pt), name, s))
+    table = sweep.run(cases, backend=backend, workers=workers, progress=False)
+    rows = table.to_pylist()
+    return [
+        Run(f, name, s, verdict(row, bounds)) for (f, name, s), row in zip(meta, rows, strict=True)
+    ]
+
+
+def summary(runs: Sequence[Run]) -> dict[str, object]:
+    """Passing / bounded counts, median max |e_y| in motion, the runs with the
+    largest max |e_y| in motion and with the largest score."""
+    passing = sum(r.verdict.passes for r in runs)
+    bounded = sum(r.verdict.bounded for r in runs)
+    motion = [r.verdict.motion for r in runs]
+    return {
+        "n": len(runs),
+        "passes": passing,
+        "bounded": bounded,
+        "median_motion": statistics.median(motion),
+        "worst_motion": max(runs, key=lambda r: r.verdict.motion),
+        "worst_score": max(runs, key=lambda r: r.verdict.score),
+    }
+
+
+def with_factor(run_pts: Sequence[Mapping[str, float]], **fixed: float) -> list[dict[str, float]]:
+    """The points with some factors fixed (e.g. ``T_1x=1.1``)."""
+    return [{**p, **fixed} for p in run_pts]
