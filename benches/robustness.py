@@ -33,6 +33,39 @@ CONTROLLER_3 = dataclasses.replace(ROW_3D, horizon=36, eta=0.15, mu=1e-7)
 ADAPTIVE = dataclasses.replace(ROW_3D, adaptation=rf.AdaptationSettings(enabled=True))
 
 
+NOTES = [
+    "## Method and limits",
+    "",
+    "- **Adaptation** (`rf_control::adaptation`, `controller.adaptation.enabled`): a least-"
+    "squares estimate of the cage mass m_K from the beam row of the design model, "
+    "M21 y_S'' + m22 v_1'' + D22 v_1' + K22 v_1 = 0, which is linear in m_K; the signals "
+    "are the observer's carriage position and first-Ritz-coordinate estimate (the raw "
+    "gauge biased the estimate by about +30 %: the foot strain also sees the higher "
+    "modes), low-passed and differentiated by central differences. Each move's data "
+    "give one estimate, applied (`set_params`) 0.5 s after arrival if valid (enough "
+    "samples and carriage acceleration, standard error < 5 % of the prior, within "
+    "0.5-3 x nominal), else the prior stays; the next move starts from it as prior. "
+    "Allocation-free and deterministic (tests in crates/rf-control/tests/adaptation.rs "
+    "and adaptive_loop.rs).",
+    "- The estimate is an *effective* m_K: it absorbs the E and T_1y mismatch (at m_K x 2, "
+    "E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). Estimating E jointly "
+    "(the row is linear in E too) is not done yet.",
+    "- The **first move** is run on the nominal model: adaptation cannot help it, and no "
+    "tuning of M, eta, mu found keeps it within 4 mm at m_K x 2 (the worst held-out "
+    "first-move error is in the tables above). A design that is robust in the first "
+    "move (two-mode prediction model, observer noise matched to the uncertainty, an "
+    "announced payload as prior) is not done.",
+    "- `rf.tune` searches M, eta and mu only (the Kalman noise levels are not searched "
+    "yet); the budget is stated per machine above. The held-out points and seeds are "
+    "never used in the search.",
+    "- Not measured here: truth plant N = 6, Fig. 8 damping over the box, the payload "
+    "announced per move, the Criterion cycle bench with adaptation on. The daemon "
+    "(`rackfeederd`) reads `[controller.adaptation]` through the shared schema but does "
+    "not run the estimator yet.",
+    "",
+]
+
+
 def _mm(x: float) -> str:
     return f"{1e3 * x:.2f}" if x < 1.0 else "diverges"
 
@@ -199,8 +232,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.workers,
             tomls / "industrial_mast.toml",
         ),
-        f"Total wall clock {time.perf_counter() - t0:.0f} s.",
+        f"Total wall clock {time.perf_counter() - t0:.0f} s (2 processes, shared machine).",
         "",
+        *NOTES,
     ]
     out.write_text("\n".join(lines))
     print(out.read_text())

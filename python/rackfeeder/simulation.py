@@ -194,19 +194,18 @@ class PlantConfig:
     """Settings of the simulated plant: the Rust ``PlantSettings`` (same keys as
     the daemon's ``[plant]`` table; validated in Rust).
 
-    ``kind`` "design" (the design model, RK4 between samples) or "truth" (N =
-    ``modes`` Ritz functions with the cage-motion coupling, rig sensors on
-    positions and the foot strain gauge); ``substeps`` RK4 steps per sample
-    of the design plant (the truth plant picks its own from its stability guard). ``noise`` switches on the rig's sensor
-    noise and quantisation (positions sigma 5 um with 10 um steps, deflection
-    sigma 20 um, velocities sigma 1 mm/s); ``sigma`` and ``quantum`` replace
-    the six standard deviations / steps of [y_S, v_1, y_S', v_1', x_K, x_K']
-    of the full-state path; ``delay_steps`` a measurement delay in samples;
-    ``seed`` of the noise. ``disturbance_v_1`` [m] deflects the beam at rest at
-    t = 0 and ``disturbance_t_on`` [s] switches the controller on later (Fig.
-    8; ``float('inf')`` = never). ``payload_waypoint`` (1 = end of the first
-    move) and ``payload_m_K`` [kg] change the plant's cage mass there;
-    ``payload_scheduled`` updates the controller's model with it.
+    ``kind`` "design" (the design model, RK4 between samples) or "truth" (N = ``modes`` Ritz
+    functions with the cage-motion coupling, rig sensors on positions and the foot strain
+    gauge); ``substeps`` RK4 steps per sample of the design plant (the truth plant picks its
+    own from its stability guard). ``noise`` switches on the rig's sensor noise and
+    quantisation (positions sigma 5 um with 10 um steps, deflection sigma 20 um, velocities
+    sigma 1 mm/s); ``sigma`` and ``quantum`` replace the six standard deviations / steps of
+    [y_S, v_1, y_S', v_1', x_K, x_K'] of the full-state path; ``delay_steps`` a measurement
+    delay in samples; ``seed`` of the noise. ``disturbance_v_1`` [m] deflects the beam at
+    rest at t = 0 and ``disturbance_t_on`` [s] switches the controller on later (Fig. 8;
+    ``float('inf')`` = never). ``payload_waypoint`` (1 = end of the first move) and
+    ``payload_m_K`` [kg] change the plant's cage mass there; ``payload_scheduled`` updates
+    the controller's model with it.
     """
 
     kind: Literal["design", "truth"] = _P["kind"]

@@ -36,6 +36,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     };
     let mut ctrl = ctrl;
     ctrl.kalman.q_d = 0.07;
+    ctrl.adaptation.min_samples = 50;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
         modes: 2,
@@ -55,7 +56,8 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
         "[controller]\n{}\n[plant]\n{}",
         toml::to_string(&ctrl)
             .unwrap()
-            .replace("[kalman]", "[controller.kalman]"),
+            .replace("[kalman]", "[controller.kalman]")
+            .replace("[adaptation]", "[controller.adaptation]"),
         toml::to_string(&plant).unwrap()
     );
     let cfg = DaemonConfig::from_toml_str(&doc, Path::new(".")).unwrap();
@@ -168,4 +170,15 @@ fn a_params_file_that_does_not_parse_is_named_by_path_and_position_only() {
     assert!(msg.contains("bad_params.toml:2:"), "{msg}");
     assert!(!msg.contains("SECRET_CONTENT"), "{msg}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
+    let body = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n";
+    let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
+    assert!(cfg.controller_config().unwrap().adaptation.enabled);
+    match cfg.prepare() {
+        Err(ConfigError::Invalid { key, .. }) => assert_eq!(key, "controller.adaptation.enabled"),
+        other => panic!("{:?}", other.err()),
+    }
 }

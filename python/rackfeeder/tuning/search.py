@@ -119,7 +119,7 @@ def _candidates(
     budget: int,
     seed: int,
 ) -> list[ControllerConfig]:
-    from scipy.stats import qmc
+    from scipy.stats import qmc  # type: ignore[import-untyped]
 
     out = [base]
     n = budget - 1

@@ -223,6 +223,13 @@ impl DaemonConfig {
         self.udp.validate()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
+        if ctrl.adaptation.enabled {
+            return Err(ConfigError::invalid(
+                "controller.adaptation.enabled",
+                true,
+                "false: the daemon does not run the online adaptation yet (rf.simulate does)",
+            ));
+        }
         let plant_params = self.plant_params()?;
         let sim = self
             .plant
