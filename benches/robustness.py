@@ -60,8 +60,9 @@ NOTES = [
     "never used in the search.",
     "- Not measured here: truth plant N = 6, Fig. 8 damping over the box, the payload "
     "announced per move, the Criterion cycle bench with adaptation on. The daemon "
-    "(`rackfeederd`) reads `[controller.adaptation]` through the shared schema but does "
-    "not run the estimator yet.",
+    "(`rackfeederd`) does not run the estimator yet and refuses "
+    "`controller.adaptation.enabled = true`; the tuned run files here are for "
+    "`rackfeeder simulate --config`.",
     "",
 ]
 

@@ -166,6 +166,9 @@ _LIGHT = {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}
         ("lab_rig", "paper", _NOMINAL, True),
         ("lab_rig", "paper", _LIGHT, True),
         ("lab_rig", "paper", _WORST, False),
+        # The held-out worst of docs/robustness.md for each machine.
+        ("lab_rig", "paper", {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}, False),
+        ("industrial_mast", "industrial", {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 0.9}, True),
         ("industrial_mast", "industrial", _NOMINAL, True),
         ("industrial_mast", "industrial", _LIGHT, True),
         ("industrial_mast", "industrial", _WORST, True),
