@@ -10,6 +10,7 @@ use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 use pyo3::types::{PyDict, PyTuple};
 use rf_traj::{Dwell, Limits, Move, Trajectory, LIMIT_FIELDS};
 
@@ -83,11 +84,11 @@ impl PyLimits {
 
     /// The limits as a dict {field: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in LIMIT_FIELDS.iter().zip(self.inner.as_array()) {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        LIMIT_FIELDS
+            .iter()
+            .copied()
+            .zip(self.inner.as_array())
+            .into_py_dict(py)
     }
 
     fn __repr__(&self) -> String {
@@ -148,11 +149,11 @@ impl PyMove {
     }
     /// Analytic peaks {"v_y", "a_y", "j_y", "v_x", "a_x", "j_x"} over the move.
     fn peaks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in LIMIT_FIELDS.iter().zip(self.inner.peaks()) {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        LIMIT_FIELDS
+            .iter()
+            .copied()
+            .zip(self.inner.peaks())
+            .into_py_dict(py)
     }
     fn __len__(&self) -> usize {
         2
@@ -173,17 +174,16 @@ impl PyMove {
             .into_any())
     }
     fn __repr__(&self) -> String {
-        let m = &self.inner;
+        let Move {
+            t_start: t0,
+            t_end: t1,
+            from: [y0, x0],
+            to: [y1, x1],
+            binding,
+        } = self.inner;
+        let binding = binding.map_or("None".to_owned(), |b| format!("'{}'", b.field()));
         format!(
-            "Move(t_start={:?}, t_end={:?}, start=({:?}, {:?}), end=({:?}, {:?}), binding={})",
-            m.t_start,
-            m.t_end,
-            m.from[0],
-            m.from[1],
-            m.to[0],
-            m.to[1],
-            m.binding
-                .map_or("None".to_owned(), |b| format!("'{}'", b.field()))
+            "Move(t_start={t0:?}, t_end={t1:?}, start=({y0:?}, {x0:?}), end=({y1:?}, {x1:?}), binding={binding})"
         )
     }
 }
