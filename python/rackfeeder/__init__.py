@@ -53,6 +53,7 @@ __all__ += ["ChannelNoise", "Measurement", "Plant", "SensorConfig"]
 
 # ---- closed loop (rf-control) ----
 from rackfeeder.simulation import (  # noqa: E402
+    AdaptationSettings,
     ControllerConfig,
     FlatnessTuning,
     KalmanTuning,
@@ -63,6 +64,7 @@ from rackfeeder.simulation import (  # noqa: E402
 )
 
 __all__ += [
+    "AdaptationSettings",
     "ControllerConfig",
     "FlatnessTuning",
     "KalmanTuning",
@@ -99,3 +101,9 @@ from rackfeeder import results, sweep  # noqa: E402
 from rackfeeder.results import Metrics, MoveMetrics  # noqa: E402
 
 __all__ += ["Metrics", "MoveMetrics", "results", "sweep"]
+
+# ---- robust tuning and the box study ----
+from rackfeeder import tuning  # noqa: E402
+from rackfeeder.tuning import tune  # noqa: E402
+
+__all__ += ["tune", "tuning"]

@@ -234,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--wait", action="store_true", help="wait until done; print its figures")
     o.add_argument("--timeout", type=float, help="with --wait: give up after this many s")
     o.set_defaults(func=_cmd_order)
+    from rackfeeder.tuning.cli import add_parser as add_tune_parser
+
+    add_tune_parser(sub)  # rackfeeder tune [--machine M] [--box ...] --out tuned.toml
     return parser
 
 

@@ -140,7 +140,9 @@ class SimResult:
     and commands ``u_y`` (v_S), ``u_x`` (v_K), ``u_d`` [m/s]; ``cycle_time``
     [s] the controller's compute time per cycle (0 while off); ``saturated``
     the number of limited cycles; ``metrics`` the run's :class:`Metrics`,
-    ``moves`` one :class:`MoveMetrics` per move.
+    ``moves`` one :class:`MoveMetrics` per move; ``m_K_model`` [kg] the cage
+    mass of the controller's design model per sample (payload scheduling,
+    online adaptation).
     """
 
     t: FloatArray
@@ -160,6 +162,7 @@ class SimResult:
     saturated: int
     metrics: Metrics
     moves: tuple[MoveMetrics, ...] = ()
+    m_K_model: FloatArray | None = None
 
     @classmethod
     def _from_raw(cls, raw: Mapping[str, Any]) -> SimResult:

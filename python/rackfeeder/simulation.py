@@ -39,6 +39,7 @@ _C: dict[str, Any] = _SCHEMA["controller"]
 _K: dict[str, Any] = _SCHEMA["kalman"]
 _L: dict[str, Any] = _SCHEMA["lqr"]
 _F: dict[str, Any] = _SCHEMA["flatness"]
+_A: dict[str, Any] = _SCHEMA["adaptation"]
 _P: dict[str, Any] = _SCHEMA["plant"]
 
 
@@ -97,6 +98,32 @@ class FlatnessTuning:
 
 
 @dataclass(frozen=True)
+class AdaptationSettings:
+    """Online adaptation of the controller's cage mass m_K (Rust
+    ``rf_control::AdaptationSettings``; off by default).
+
+    While ``enabled``, the measurements of each move (carriage position, gauge,
+    cage height) give a least-squares estimate of m_K from the beam row of the
+    model, applied 0.5 s after arrival when valid: at least ``min_samples``
+    samples, ``min_excitation`` [m^2/s^3] of filtered carriage acceleration
+    (integral of its square), a standard error below ``max_rel_std_error`` of
+    the prior, within ``min_factor``..``max_factor`` times the nominal m_K; else the prior
+    stays. ``filter_factor`` sets the low-pass corner (multiple of the nominal
+    first mode at kappa = 0.5); ``prior_weight`` the prior's weight (samples of
+    a 1 m/s^2 acceleration). ``SimResult.m_K_model`` records the model's m_K.
+    """
+
+    enabled: bool = _A["enabled"]
+    filter_factor: float = _A["filter_factor"]
+    min_factor: float = _A["min_factor"]
+    max_factor: float = _A["max_factor"]
+    prior_weight: float = _A["prior_weight"]
+    max_rel_std_error: float = _A["max_rel_std_error"]
+    min_samples: int = _A["min_samples"]
+    min_excitation: float = _A["min_excitation"]
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Settings of the decentralised controller: the Rust ``ControllerConfig``
     (same keys as the daemon's ``[controller]`` table; validated in Rust).
@@ -133,8 +160,9 @@ class ControllerConfig:
     delay compensation) or "kalman_modal" (the same on a three-mode beam
     model, handing the MPC only the first mode); ``delay_steps`` [samples] the
     delay the observers compensate (None = the plant's); ``kalman`` their
-    noise levels; ``K_R`` [1/s] of (16); ``v_S_max``, ``v_K_max`` [m/s] the
-    command limits.
+    noise levels; ``adaptation`` the online estimate of the cage mass
+    (:class:`AdaptationSettings`, off by default); ``K_R`` [1/s] of (16);
+    ``v_S_max``, ``v_K_max`` [m/s] the command limits.
     """
 
     ts: float = _C["ts"]
@@ -159,16 +187,22 @@ class ControllerConfig:
     observer: Literal["state", "finite_difference", "kalman", "kalman_modal"] = _C["observer"]
     delay_steps: int | None = _C["delay_steps"]
     kalman: KalmanTuning = field(default_factory=KalmanTuning)
+    adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
     K_R: float = _C["K_R"]
     v_S_max: float = _C["v_S_max"]
     v_K_max: float = _C["v_K_max"]
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ControllerConfig:
-        """From a dict of fields (``kalman``, ``lqr``, ``flatness`` dicts too),
-        e.g. a preset's."""
+        """From a dict of fields (``kalman``, ``lqr``, ``flatness``, ``adaptation``
+        dicts too), e.g. a preset's."""
         d = dict(d)
-        subs = (("kalman", KalmanTuning), ("lqr", LqrTuning), ("flatness", FlatnessTuning))
+        subs = (
+            ("kalman", KalmanTuning),
+            ("lqr", LqrTuning),
+            ("flatness", FlatnessTuning),
+            ("adaptation", AdaptationSettings),
+        )
         for key, sub in subs:
             value = d.pop(key, None)
             if isinstance(value, dict):

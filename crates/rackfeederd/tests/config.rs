@@ -39,6 +39,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     ctrl.law = rf_control::HorizontalLaw::LqrPreview;
     ctrl.lqr.r = 50.0;
     ctrl.flatness.k_v1 = 0.2;
+    ctrl.adaptation.min_samples = 50;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
         modes: 2,
@@ -60,7 +61,8 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
             .unwrap()
             .replace("[kalman]", "[controller.kalman]")
             .replace("[lqr]", "[controller.lqr]")
-            .replace("[flatness]", "[controller.flatness]"),
+            .replace("[flatness]", "[controller.flatness]")
+            .replace("[adaptation]", "[controller.adaptation]"),
         toml::to_string(&plant).unwrap()
     );
     let cfg = DaemonConfig::from_toml_str(&doc, Path::new(".")).unwrap();
@@ -173,4 +175,15 @@ fn a_params_file_that_does_not_parse_is_named_by_path_and_position_only() {
     assert!(msg.contains("bad_params.toml:2:"), "{msg}");
     assert!(!msg.contains("SECRET_CONTENT"), "{msg}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
+    let body = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n";
+    let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
+    assert!(cfg.controller_config().unwrap().adaptation.enabled);
+    match cfg.prepare() {
+        Err(ConfigError::Invalid { key, .. }) => assert_eq!(key, "controller.adaptation.enabled"),
+        other => panic!("{:?}", other.err()),
+    }
 }

@@ -21,6 +21,7 @@
 
 #![allow(non_snake_case)]
 
+pub mod adaptation;
 pub mod control_loop;
 pub mod controller;
 pub mod error;
@@ -39,9 +40,9 @@ pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, Measurement};
 pub use settings::{
-    ControllerConfig, Discretization, Disturbance, FlatnessTuning, HorizontalLaw, KalmanTuning,
-    LqrTuning, ObserverKind, PayloadChange, PlantKind, PlantModel, PlantSettings, Preset,
-    ReferenceMethod, Scheduling, SensorConfig, SimConfig, WarmStart,
+    AdaptationSettings, ControllerConfig, Discretization, Disturbance, FlatnessTuning,
+    HorizontalLaw, KalmanTuning, LqrTuning, ObserverKind, PayloadChange, PlantKind, PlantModel,
+    PlantSettings, Preset, ReferenceMethod, Scheduling, SensorConfig, SimConfig, WarmStart,
 };
 pub use sim::{simulate, simulate_with_plant, SimResult};
 pub use sim_io::{PayloadSchedule, Sample, SimIo, SimModel};

@@ -142,6 +142,8 @@ pub struct ControllerConfig {
     pub delay_steps: Option<usize>,
     /// Noise levels of the Kalman observers.
     pub kalman: KalmanTuning,
+    /// Online adaptation of the design model's cage mass (off by default).
+    pub adaptation: super::AdaptationSettings,
     /// Proportional gain K_R of the vertical axis (16) \[1/s\].
     pub K_R: f64,
     /// Limit of the carriage's velocity command |v_S| \[m/s\].
@@ -177,6 +179,7 @@ impl Default for ControllerConfig {
             observer: ObserverKind::State,
             delay_steps: None,
             kalman: KalmanTuning::default(),
+            adaptation: super::AdaptationSettings::default(),
             K_R: 20.0,
             v_S_max: 3.0,
             v_K_max: 2.5,
@@ -261,6 +264,7 @@ impl ControllerConfig {
         self.kalman.validate()?;
         self.lqr.validate()?;
         self.flatness.validate()?;
+        self.adaptation.validate()?;
         self.mpc_config().validate()?;
         Ok(())
     }

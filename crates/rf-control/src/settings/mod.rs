@@ -7,6 +7,7 @@
 //! - [`law`]: [`HorizontalLaw`] (MPC or a peer law) and the peers' tuning
 //!   [`LqrTuning`], [`FlatnessTuning`].
 //! - [`observer`]: [`ObserverKind`], [`KalmanTuning`].
+//! - [`adaptation`]: [`AdaptationSettings`] (online estimate of the cage mass).
 //! - [`plant`]: [`PlantSettings`] (the simulated plant, sensors, delay,
 //!   disturbance, payload) and the resolved [`SimConfig`].
 //!
@@ -15,11 +16,13 @@
 //! `preset = "paper" | "robust"`, then its other keys override
 //! ([`controller_from_table`]).
 
+pub mod adaptation;
 pub mod controller;
 pub mod law;
 pub mod observer;
 pub mod plant;
 
+pub use adaptation::AdaptationSettings;
 pub use controller::{
     ControllerConfig, Discretization, Preset, ReferenceMethod, Scheduling, WarmStart,
 };

@@ -1,0 +1,246 @@
+"""The robustness study: writes docs/robustness.md (and the tuned run files).
+
+    python benches/robustness.py [--budget 16] [--workers 2] [--out docs/robustness.md]
+
+1. The issue's table on the 36-machine box (m_K x {0.75, 1, 1.5, 2}, E x {0.9,
+   1, 1.1}, T_1y x {0.8, 1, 1.2}, T_1x x 1.1; paper scenario, truth plant N = 3,
+   rig noise, one-sample delay, noise seed 0) for controller 3 and row 3d,
+   row 3d with the payload told and with the plant's exact parameters.
+2. ``rf.tune`` for the lab rig and for the industrial mast over the box of the
+   acceptance criteria (m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2],
+   T_1x x [0.9, 1.1]), two scenarios each; held-out figures only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import rackfeeder as rf
+from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios, summary, tune
+
+ISSUE_GRID = [
+    {"m_K": a, "E": b, "T_1y": c, "T_1x": 1.1}
+    for a in (0.75, 1.0, 1.5, 2.0)
+    for b in (0.9, 1.0, 1.1)
+    for c in (0.8, 1.0, 1.2)
+]
+ROW_3D = rf.ControllerConfig.robust()
+CONTROLLER_3 = dataclasses.replace(ROW_3D, horizon=36, eta=0.15, mu=1e-7)
+ADAPTIVE = dataclasses.replace(ROW_3D, adaptation=rf.AdaptationSettings(enabled=True))
+
+
+NOTES = [
+    "## Method and limits",
+    "",
+    "- **Adaptation** (`rf_control::adaptation`, `controller.adaptation.enabled`): a least-"
+    "squares estimate of the cage mass m_K from the beam row of the design model, "
+    "M21 y_S'' + m22 v_1'' + D22 v_1' + K22 v_1 = 0, which is linear in m_K; the signals "
+    "are the observer's carriage position and first-Ritz-coordinate estimate (the raw "
+    "gauge biased the estimate by about +30 %: the foot strain also sees the higher "
+    "modes), low-passed and differentiated by central differences. Each move's data "
+    "give one estimate, applied (`set_params`) 0.5 s after arrival if valid (enough "
+    "samples and carriage acceleration, standard error < 5 % of the prior, within "
+    "0.5-3 x nominal), else the prior stays; the next move starts from it as prior. "
+    "Allocation-free and deterministic (tests in crates/rf-control/tests/adaptation.rs "
+    "and adaptive_loop.rs).",
+    "- The estimate is an *effective* m_K: it absorbs the E and T_1y mismatch (at m_K x 2, "
+    "E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). Estimating E jointly "
+    "(the row is linear in E too) is not done yet.",
+    "- The **first move** is run on the nominal model: adaptation cannot help it, and no "
+    "tuning of M, eta, mu found keeps it within 4 mm at m_K x 2 (the worst held-out "
+    "first-move error is in the tables above). A design that is robust in the first "
+    "move (two-mode prediction model, observer noise matched to the uncertainty, an "
+    "announced payload as prior) is not done.",
+    "- `rf.tune` searches M, eta and mu only (the Kalman noise levels are not searched "
+    "yet); the budget is stated per machine above. The held-out points and seeds are "
+    "never used in the search.",
+    "- Not measured here: truth plant N = 6, Fig. 8 damping over the box, the payload "
+    "announced per move, the Criterion cycle bench with adaptation on. The daemon "
+    "(`rackfeederd`) does not run the estimator yet and refuses "
+    "`controller.adaptation.enabled = true`; the tuned run files here are for "
+    "`rackfeeder simulate --config`.",
+    "",
+]
+
+
+def _mm(x: float) -> str:
+    return f"{1e3 * x:.2f}" if x < 1.0 else "diverges"
+
+
+def _where(r: Run) -> str:
+    f = ", ".join(f"{k} x {v:.3g}" for k, v in r.factors.items())
+    return f"{f} ({r.scenario}, seed {r.seed})"
+
+
+def issue_table(workers: int | None) -> list[str]:
+    p = rf.Params.lab_rig()
+    paper = {"paper": rf.scenarios.paper(p)}
+    motion_rest = Bounds(first_move=2e-3, later_moves=2e-3, rest=0.05e-3)
+    rows = [
+        ("controller 3 (M 36, eta 0.15, mu 1e-7)", CONTROLLER_3, None),
+        ("row 3d (M 50, eta 0.5, mu 1e-5)", ROW_3D, None),
+        ("row 3d, payload told", ROW_3D, lambda pp: p.replace(m_K=pp.m_K)),
+        ("row 3d + online m_K adaptation", ADAPTIVE, None),
+        ("row 3d, plant's exact parameters", ROW_3D, lambda pp: pp),
+    ]
+    out = [
+        "| setting | meets 2.0 mm motion / 0.05 mm rest | meets 4 / 2 / 0.05 / 1 mm "
+        "| bounded (< 20 mm) | median max\\|e_y\\| motion [mm] | worst [mm] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, c, design in rows:
+        runs = evaluate(p, c, ISSUE_GRID, paper, [0], Bounds(), workers=workers, design=design)
+        strict = evaluate(p, c, ISSUE_GRID, paper, [0], motion_rest, workers=workers, design=design)
+        s = summary(runs)
+        s2 = summary(strict)
+        worst: Run = s["worst_motion"]  # type: ignore[assignment]
+        out.append(
+            f"| {name} | {s2['passes']} / {s2['n']} | {s['passes']} / {s['n']} "
+            f"| {s['bounded']} / {s['n']} | {_mm(s['median_motion'])} "  # type: ignore[arg-type]
+            f"| {_mm(worst.verdict.motion)} at {_where(worst)} |"
+        )
+    return out
+
+
+def _bin(x: float, lo: float, hi: float, n: int) -> int:
+    return min(n - 1, max(0, int((x - lo) / (hi - lo) * n)))
+
+
+def heat_map(runs: Sequence[Run], nm: int = 4, nt: int = 3) -> list[str]:
+    """Worst score per (m_K, T_1y) cell of the box (``nm`` x ``nt`` equal bins),
+    over the other factors, the scenarios and the seeds."""
+    (mlo, mhi), (tlo, thi) = rf.tuning.ISSUE_BOX["m_K"], rf.tuning.ISSUE_BOX["T_1y"]
+    cells: dict[tuple[int, int], float] = {}
+    for r in runs:
+        key = (_bin(r.factors["m_K"], mlo, mhi, nm), _bin(r.factors["T_1y"], tlo, thi, nt))
+        cells[key] = max(cells.get(key, 0.0), r.verdict.score)
+    tw, mw = (thi - tlo) / nt, (mhi - mlo) / nm
+    head = "| m_K \\ T_1y | " + " | ".join(
+        f"{tlo + j * tw:.2f}-{tlo + (j + 1) * tw:.2f}" for j in range(nt)
+    )
+    out = [head + " |", "|---" * (nt + 1) + "|"]
+    for i in range(nm):
+        row = [f"{cells[(i, j)]:.2f}" if (i, j) in cells else "" for j in range(nt)]
+        out.append(f"| {mlo + i * mw:.2f}-{mlo + (i + 1) * mw:.2f} | " + " | ".join(row) + " |")
+    return out
+
+
+def tuned_section(
+    name: str,
+    p: rf.Params,
+    limits: rf.Limits,
+    budget: int,
+    workers: int | None,
+    toml_path: Path,
+) -> list[str]:
+    t0 = time.perf_counter()
+    res = tune(p, rf.tuning.ISSUE_BOX, limits=limits, budget=budget, workers=workers, adaptive=True)
+    dt = time.perf_counter() - t0
+    res.write_toml(toml_path)
+    s = res.held_out_summary()
+    worst: Run = s["worst_score"]  # type: ignore[assignment]
+    c = res.controller
+    b = res.bounds
+    scen = ", ".join(machine_scenarios(p, limits))
+    out = [
+        f"### {name}",
+        "",
+        f"Bounds (mm): first move {1e3 * b.first_move:.2f}, later moves "
+        f"{1e3 * b.later_moves:.2f}, rest {1e3 * b.rest:.3f}, e_x {1e3 * b.e_x:.2f}, "
+        f"bounded {1e3 * b.bounded:.1f}. Scenarios: {scen}.",
+        "",
+        f"Search: {len(res.candidates)} candidates x {res.train_runs // len(res.candidates)} "
+        f"training runs = {res.train_runs} runs; held-out {s['n']} runs; {dt:.0f} s wall "
+        f"clock. Chosen: M = {c.horizon}, eta = {c.eta:.3g}, mu = {c.mu:.3g} "
+        f"(written to `{toml_path}`).",
+        "",
+        "| held-out | value |",
+        "|---|---|",
+        f"| meets every bound | {s['passes']} / {s['n']} |",
+        f"| bounded | {s['bounded']} / {s['n']} |",
+        f"| median max\\|e_y\\| motion | {_mm(s['median_motion'])} mm |",  # type: ignore[arg-type]
+        f"| worst score (1 = at a bound) | {worst.verdict.score:.2f} at {_where(worst)} |",
+        f"| worst: first / later / rest / e_x [mm] | {_mm(worst.verdict.first_move)} / "
+        f"{_mm(worst.verdict.later_moves)} / {1e3 * worst.verdict.rest:.3f} / "
+        f"{_mm(worst.verdict.e_x)} |",
+        "",
+        "Heat map: the worst held-out score (1 = at a bound) per cell of m_K and T_1y "
+        "factors, over E, T_1x, the scenarios and the seeds:",
+        "",
+        *heat_map(res.held_out),
+        "",
+        "Training figures of the candidates (worst / median score):",
+        "",
+        "| M | eta | mu | worst | median |",
+        "|---|---|---|---|---|",
+    ]
+    for cand in sorted(res.candidates, key=lambda k: (k.worst_score, k.median_score)):
+        cc = cand.controller
+        out.append(
+            f"| {cc.horizon} | {cc.eta:.3g} | {cc.mu:.2g} | {cand.worst_score:.2f} "
+            f"| {cand.median_score:.2f} |"
+        )
+    return out + [""]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--budget", type=int, default=16, help="candidates per machine")
+    ap.add_argument("--workers", type=int, default=None, help="local processes")
+    ap.add_argument("--out", default="docs/robustness.md")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    tomls = out.parent / "robustness"
+    tomls.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    lines = [
+        "# Robustness: one configuration over an uncertainty box",
+        "",
+        f"Made by `python benches/robustness.py --budget {args.budget}`. "
+        "Truth plant N = 3, rig noise, one-sample measurement delay; the controller "
+        "is given the nominal parameters and is not told the payload.",
+        "",
+        "## The issue's table (36-machine box, paper scenario, T_1x x 1.1, seed 0)",
+        "",
+        *issue_table(args.workers),
+        "",
+        "## `rf.tune`: held-out figures",
+        "",
+        "Box m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2], T_1x x [0.9, 1.1]. "
+        "Training: the box's corners shrunk to 80 % towards the centre and 4 random "
+        "points (seed 0), noise seed 0. Held out: the 16 corners, the centre and 8 face "
+        "centres, 8 random points (seed 1), noise seeds 1 and 2. "
+        "Bounds: see `rackfeeder.tuning.criteria` (the industrial machine's y bounds are "
+        "scaled by 1.5 x its first-mode static deflection over the lab rig's).",
+        "",
+        *tuned_section(
+            "Lab rig (`Params.lab_rig()`)",
+            rf.Params.lab_rig(),
+            rf.Limits.paper(),
+            args.budget,
+            args.workers,
+            tomls / "lab_rig.toml",
+        ),
+        *tuned_section(
+            "Industrial mast (`Params.industrial_mast()`, `Limits.industrial()`)",
+            rf.Params.industrial_mast(),
+            rf.Limits.industrial(),
+            args.budget,
+            args.workers,
+            tomls / "industrial_mast.toml",
+        ),
+        f"Total wall clock {time.perf_counter() - t0:.0f} s (2 processes, shared machine).",
+        "",
+        *NOTES,
+    ]
+    out.write_text("\n".join(lines))
+    print(out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,369 @@
+//! Online estimate of the cage mass m_K (cage plus payload) from the bending
+//! response of the beam, for updating the controller's design model.
+//!
+//! The second row of the design model (3)-(7), with q = (y_S, v_1):
+//!
+//! M21(κ) ÿ_S + m22(κ) v̈_1 + D22 v̇_1 + K22(κ) v_1 = 0,
+//!
+//! holds whatever drives the carriage, and m_K enters it linearly:
+//! M21 = c_M + m_K v̄₁(κl) (eq. 5), m22 = c_m + m_K g_m(κ) (the cage term of
+//! [`CageInertia`]), K22 = c_K − m_K g_K(κ) (eq. 7). With both measured
+//! signals (carriage position y_S, deflection v_1 from the gauge) passed
+//! through the same low-pass filter F (corner ω_f, against the noise) and
+//! differentiated by central differences of its output, the row becomes the
+//! scalar regression b_k + m_K φ_k = 0 with
+//!
+//! b = c_M ÿ_S^F + c_m v̈_1^F + D22 v̇_1^F + c_K v_1^F,
+//! φ = v̄₁ ÿ_S^F + g_m v̈_1^F − g_K v_1^F.
+//!
+//! The estimate is the least-squares solution with the prior m_prior (the
+//! nominal m_K, or an announced payload) weighted by `prior_weight`:
+//! m̂ = (w m_prior − Σ φ b) / (w + Σ φ²). It is *valid* only if the data
+//! excited the regression (enough carriage acceleration, a standard error
+//! below `max_rel_std_error` of the prior) and m̂ lies within the plausible range;
+//! otherwise [`CageMassEstimator::estimate`] falls back to the prior.
+//!
+//! Everything is allocated at construction; [`CageMassEstimator::update`]
+//! does a fixed number of flops and allocates nothing (a counting-allocator
+//! test proves it).
+
+use crate::error::ControlError;
+pub use crate::settings::AdaptationSettings;
+use nalgebra::{Matrix2, Vector2};
+use rf_model::coefficients::{d22, k22, m12, m22, ritz_at_cage};
+use rf_model::{CageInertia, Params};
+
+/// The estimator's present answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CageMassEstimate {
+    /// The cage mass to use \[kg\]: the estimate if valid, else the prior.
+    pub m_K: f64,
+    /// The least-squares value, valid or not \[kg\] (NaN before any data).
+    pub raw: f64,
+    /// Standard error of `raw` \[kg\] (∞ while unexcited).
+    pub std_error: f64,
+    /// Samples since the last reset.
+    pub samples: usize,
+    /// ∫ ÿ_S² dt of the filtered carriage acceleration since the last reset \[m²/s³\].
+    pub excitation: f64,
+    /// Whether `m_K` is the estimate (true) or the fallback prior (false).
+    pub valid: bool,
+}
+
+/// Critically damped second-order low-pass ω²/(s + ω)² (Tustin), followed
+/// by central differences over its last three outputs. Because the filter is
+/// linear and time-invariant, it commutes with the differences: the filtered
+/// signals satisfy the row of the model to the accuracy of the central
+/// differences, O((ω₁ t_s)²) relative (≈ 0.03 % for the lab rig's first mode).
+#[derive(Debug, Clone, Copy)]
+struct Filtered {
+    phi: Matrix2<f64>,
+    gamma: Vector2<f64>,
+    x: Vector2<f64>,
+    /// The last three low-pass outputs, newest first.
+    w: [f64; 3],
+    ts: f64,
+}
+
+impl Filtered {
+    fn new(omega: f64, ts: f64) -> Filtered {
+        let a = Matrix2::new(0.0, 1.0, -omega * omega, -2.0 * omega);
+        let b = Vector2::new(0.0, omega * omega);
+        let i = Matrix2::identity();
+        // (I − A h/2) is invertible for ω, h > 0 (its determinant is (1 + ω h/2)²).
+        let inv = (i - a * (0.5 * ts)).try_inverse().unwrap_or(i);
+        Filtered {
+            phi: inv * (i + a * (0.5 * ts)),
+            gamma: inv * b * ts,
+            x: Vector2::zeros(),
+            w: [0.0; 3],
+            ts,
+        }
+    }
+
+    /// Starts at rest at the input `u`.
+    fn reset(&mut self, u: f64) {
+        self.x = Vector2::new(u, 0.0);
+        self.w = [u; 3];
+    }
+
+    /// Advances by one sample with input `u`; returns the filtered value, its
+    /// first and its second derivative, all one sample back (centred).
+    fn step(&mut self, u: f64) -> (f64, f64, f64) {
+        self.x = self.phi * self.x + self.gamma * u;
+        self.w = [self.x[0], self.w[0], self.w[1]];
+        let h = self.ts;
+        (
+            self.w[1],
+            (self.w[0] - self.w[2]) / (2.0 * h),
+            (self.w[0] - 2.0 * self.w[1] + self.w[2]) / (h * h),
+        )
+    }
+}
+
+/// Least-squares estimator of m_K from y_S, v_1 and κ, sample by sample.
+#[derive(Debug, Clone)]
+pub struct CageMassEstimator {
+    nominal: Params,
+    cage: CageInertia,
+    ts: f64,
+    settings: AdaptationSettings,
+    f_y: Filtered,
+    f_v: Filtered,
+    /// κ one sample back (aligned with the centred differences).
+    kappa_prev: f64,
+    prior: f64,
+    weight: f64,
+    s_pp: f64,
+    s_pb: f64,
+    s_bb: f64,
+    s_aa: f64,
+    n: usize,
+    started: bool,
+}
+
+impl CageMassEstimator {
+    /// An estimator for the design parameters `nominal` (their m_K is the
+    /// first prior) and the cage term `cage`, sampled every `ts` seconds.
+    pub fn new(
+        nominal: Params,
+        cage: CageInertia,
+        ts: f64,
+        settings: AdaptationSettings,
+    ) -> Result<Self, ControlError> {
+        settings.validate()?;
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "ts",
+                value: ts,
+                rule: "finite and > 0 s",
+            });
+        }
+        let (f1, _) = rf_model::DesignModel::new(nominal, cage)
+            .first_mode(0.5)
+            .map_err(ControlError::Model)?;
+        let omega = 2.0 * std::f64::consts::PI * f1 * settings.filter_factor;
+        // The prior counts as `prior_weight` samples of the regressor of a
+        // 1 m/s² filtered carriage acceleration at κ = 0.5 (φ = v̄₁(κl) ÿ_S).
+        let scale = ritz_at_cage(0.5).powi(2);
+        let mut e = CageMassEstimator {
+            nominal,
+            cage,
+            ts,
+            settings,
+            f_y: Filtered::new(omega, ts),
+            f_v: Filtered::new(omega, ts),
+            kappa_prev: 0.0,
+            prior: nominal.m_K,
+            weight: settings.prior_weight * scale,
+            s_pp: 0.0,
+            s_pb: 0.0,
+            s_bb: 0.0,
+            s_aa: 0.0,
+            n: 0,
+            started: false,
+        };
+        e.reset(None);
+        Ok(e)
+    }
+
+    /// Forgets the data; `prior` (e.g. the payload announced with the next
+    /// move, cage included) \[kg\] replaces the nominal m_K as prior if given.
+    /// An invalid prior (not finite, outside the plausible range) is an error
+    /// and leaves the estimator unchanged.
+    pub fn reset_with_prior(&mut self, prior: f64) -> Result<(), ControlError> {
+        let (lo, hi) = self.range();
+        if !(prior.is_finite() && prior >= lo && prior <= hi) {
+            return Err(ControlError::InvalidConfig {
+                field: "adaptation.prior",
+                value: prior,
+                rule: "within the plausible range of m_K",
+            });
+        }
+        self.reset(Some(prior));
+        Ok(())
+    }
+
+    /// Forgets the data (the filters keep running: no start-up transient on
+    /// a moving signal); the prior becomes `prior` or the nominal m_K.
+    pub fn reset(&mut self, prior: Option<f64>) {
+        self.prior = prior.unwrap_or(self.nominal.m_K);
+        self.s_pp = 0.0;
+        self.s_pb = 0.0;
+        self.s_bb = 0.0;
+        self.s_aa = 0.0;
+        self.n = 0;
+    }
+
+    /// The plausible range of m_K \[kg\].
+    pub fn range(&self) -> (f64, f64) {
+        let m = self.nominal.m_K;
+        (self.settings.min_factor * m, self.settings.max_factor * m)
+    }
+
+    /// One sample: measured carriage position `y_S` \[m\], deflection `v_1`
+    /// \[m\] and cage height ratio `kappa` \[-\]. Non-finite inputs are skipped.
+    pub fn update(&mut self, y_S: f64, v_1: f64, kappa: f64) {
+        self.observe(y_S, v_1, kappa, true);
+    }
+
+    /// One sample through the filters; its data enter the estimate only if
+    /// `accumulate` (between moves the filters run on, the sums do not).
+    pub fn observe(&mut self, y_S: f64, v_1: f64, kappa: f64, accumulate: bool) {
+        if !(y_S.is_finite() && v_1.is_finite() && kappa.is_finite()) {
+            return;
+        }
+        let kappa = kappa.clamp(0.0, 1.0);
+        if !self.started {
+            self.f_y.reset(y_S);
+            self.f_v.reset(v_1);
+            self.kappa_prev = kappa;
+            self.started = true;
+        }
+        let (_, _, y_dd) = self.f_y.step(y_S);
+        let (v, v_d, v_dd) = self.f_v.step(v_1);
+        let kappa = std::mem::replace(&mut self.kappa_prev, kappa);
+        if !accumulate {
+            return;
+        }
+        let p = self.nominal.raw();
+        let without = rf_model::RawParams { m_K: 0.0, ..p };
+        let one = rf_model::RawParams { m_K: 1.0, ..p };
+        let (c_m, c_M, c_K) = (
+            m22(&without, kappa, self.cage),
+            m12(&without, kappa),
+            k22(&without, kappa),
+        );
+        let g_m = m22(&one, kappa, self.cage) - c_m;
+        let g_M = m12(&one, kappa) - c_M;
+        let g_K = c_K - k22(&one, kappa);
+        let b = c_M * y_dd + c_m * v_dd + d22(&p) * v_d + c_K * v;
+        let phi = g_M * y_dd + g_m * v_dd - g_K * v;
+        self.s_pp += phi * phi;
+        self.s_pb += phi * b;
+        self.s_bb += b * b;
+        self.s_aa += y_dd * y_dd * self.ts;
+        self.n += 1;
+    }
+
+    /// The estimate, or the prior if unexcited or implausible.
+    pub fn estimate(&self) -> CageMassEstimate {
+        let denom = self.weight + self.s_pp;
+        let raw = if denom > 0.0 {
+            (self.weight * self.prior - self.s_pb) / denom
+        } else {
+            f64::NAN
+        };
+        // Residual variance of b + m φ at the least-squares m (without prior).
+        let std_error = if self.n > 2 && self.s_pp > 0.0 {
+            let ls = -self.s_pb / self.s_pp;
+            let sse = (self.s_bb + 2.0 * ls * self.s_pb + ls * ls * self.s_pp).max(0.0);
+            (sse / (self.n - 1) as f64 / self.s_pp).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let (lo, hi) = self.range();
+        let valid = raw.is_finite()
+            && self.n >= self.settings.min_samples
+            && self.s_aa >= self.settings.min_excitation
+            && std_error <= self.settings.max_rel_std_error * self.prior
+            && raw >= lo
+            && raw <= hi;
+        CageMassEstimate {
+            m_K: if valid { raw } else { self.prior },
+            raw,
+            std_error,
+            samples: self.n,
+            excitation: self.s_aa,
+            valid,
+        }
+    }
+
+    /// The design parameters with the present estimate of m_K (the nominal
+    /// ones with the prior while the estimate is not valid).
+    pub fn params(&self) -> Params {
+        let m = self.estimate().m_K;
+        // Within the plausible range (checked in `estimate` or on the prior),
+        // so the change validates; fall back to the nominal set otherwise.
+        self.nominal.with("m_K", m).unwrap_or(self.nominal)
+    }
+}
+
+/// When the estimate is applied: the data of each move of a plan, from its
+/// start until `settle` seconds after its arrival (or the next move's start),
+/// give an estimate that updates the controller's model at the end of that
+/// window; the estimator then restarts with the applied value as its prior.
+/// Holds the plan's move times (allocated at construction).
+#[derive(Debug, Clone)]
+pub struct MoveAdapter {
+    est: CageMassEstimator,
+    /// `(t_start, t_window_end)` of each move.
+    windows: Vec<(f64, f64)>,
+    next: usize,
+    applied: f64,
+}
+
+impl MoveAdapter {
+    /// For the moves `(t_start, t_end)` of a plan (in time order) and the
+    /// estimator `est`; `settle` \[s\] (≥ 0) extends each window after arrival.
+    pub fn new(
+        est: CageMassEstimator,
+        moves: impl IntoIterator<Item = (f64, f64)>,
+        settle: f64,
+    ) -> Result<Self, ControlError> {
+        if !(settle.is_finite() && settle >= 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "adaptation.settle",
+                value: settle,
+                rule: "finite and >= 0 s",
+            });
+        }
+        let moves: Vec<(f64, f64)> = moves.into_iter().collect();
+        let mut windows = Vec::with_capacity(moves.len());
+        for (i, &(t0, t1)) in moves.iter().enumerate() {
+            let next_start = moves.get(i + 1).map_or(f64::INFINITY, |m| m.0);
+            windows.push((t0, (t1 + settle).min(next_start)));
+        }
+        let applied = est.estimate().m_K;
+        Ok(MoveAdapter {
+            est,
+            windows,
+            next: 0,
+            applied,
+        })
+    }
+
+    /// One sample at time `t` with the measured carriage position `y_S`, the
+    /// gauge deflection `v_1` and `kappa`; returns the design parameters to
+    /// hand the controller when a window closes with a valid estimate that
+    /// differs from the one applied. Allocates nothing.
+    pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<Params> {
+        let &(t0, t1) = self.windows.get(self.next)?;
+        if t < t1 {
+            self.est.observe(y_S, v_1, kappa, t >= t0);
+            return None;
+        }
+        self.next += 1;
+        let e = self.est.estimate();
+        let out = if e.valid && e.m_K != self.applied {
+            self.applied = e.m_K;
+            Some(self.est.params())
+        } else {
+            None
+        };
+        // The applied value is the prior of the next move (within range by construction).
+        let prior = self.applied;
+        self.est.reset(Some(prior));
+        out
+    }
+
+    /// The cage mass the controller's model uses now \[kg\].
+    pub fn applied_m_K(&self) -> f64 {
+        self.applied
+    }
+
+    /// The estimator (its present estimate and state).
+    pub fn estimator(&self) -> &CageMassEstimator {
+        &self.est
+    }
+}

@@ -1,0 +1,93 @@
+//! Online adaptation of the controller's model: the cage mass estimator's settings.
+
+use crate::error::ControlError;
+use serde::{Deserialize, Serialize};
+
+/// Settings of the online adaptation of the cage mass
+/// ([`CageMassEstimator`](crate::adaptation::CageMassEstimator), applied per
+/// move by [`MoveAdapter`](crate::adaptation::MoveAdapter)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptationSettings {
+    /// Adaptation on (off: the controller keeps its design parameters).
+    pub enabled: bool,
+    /// Corner frequency of the state-variable filter, as a multiple of the
+    /// nominal first-mode frequency at κ = 0.5 \[-\] (> 0).
+    pub filter_factor: f64,
+    /// Lower end of the plausible m_K, a factor of the nominal value \[-\] (in (0, 1)).
+    pub min_factor: f64,
+    /// Upper end of the plausible m_K, a factor of the nominal value \[-\] (> 1).
+    pub max_factor: f64,
+    /// Weight of the prior: it counts as `prior_weight` samples of the
+    /// regressor of a 1 m/s² carriage acceleration at κ = 0.5 \[-\] (≥ 0).
+    pub prior_weight: f64,
+    /// The estimate is valid only if its standard error is below this share
+    /// of the prior \[-\] (> 0).
+    pub max_rel_std_error: f64,
+    /// The estimate is valid only after this many samples since the last reset.
+    pub min_samples: usize,
+    /// The estimate is valid only if the filtered carriage acceleration
+    /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
+    /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
+    pub min_excitation: f64,
+}
+
+impl Default for AdaptationSettings {
+    fn default() -> Self {
+        AdaptationSettings {
+            enabled: false,
+            filter_factor: 3.0,
+            min_factor: 0.5,
+            max_factor: 3.0,
+            prior_weight: 10.0,
+            max_rel_std_error: 0.05,
+            min_samples: 100,
+            min_excitation: 0.5,
+        }
+    }
+}
+
+impl AdaptationSettings {
+    /// Checks every rule; the error names the field and the value.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |field: &'static str, value: f64, rule: &'static str| {
+            Err(ControlError::InvalidConfig { field, value, rule })
+        };
+        if !(self.filter_factor.is_finite() && self.filter_factor > 0.0) {
+            return bad(
+                "adaptation.filter_factor",
+                self.filter_factor,
+                "finite and > 0",
+            );
+        }
+        let (lo, hi) = (self.min_factor, self.max_factor);
+        if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
+            return bad("adaptation.min_factor", lo, "in (0, 1)");
+        }
+        if !(hi.is_finite() && hi > 1.0) {
+            return bad("adaptation.max_factor", hi, "finite and > 1");
+        }
+        if !(self.prior_weight.is_finite() && self.prior_weight >= 0.0) {
+            return bad(
+                "adaptation.prior_weight",
+                self.prior_weight,
+                "finite and >= 0",
+            );
+        }
+        if !(self.max_rel_std_error.is_finite() && self.max_rel_std_error > 0.0) {
+            return bad(
+                "adaptation.max_rel_std_error",
+                self.max_rel_std_error,
+                "finite and > 0",
+            );
+        }
+        if !(self.min_excitation.is_finite() && self.min_excitation >= 0.0) {
+            return bad(
+                "adaptation.min_excitation",
+                self.min_excitation,
+                "finite and >= 0",
+            );
+        }
+        Ok(())
+    }
+}
