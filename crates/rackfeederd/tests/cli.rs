@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
 const D: &str = env!("CARGO_BIN_EXE_rackfeederd");
@@ -14,18 +14,24 @@ fn write_cfg(dir: &std::path::Path, body: &str) -> std::path::PathBuf {
     p
 }
 
+/// Runs the daemon binary with `args` and `--config cfg` to its end: its
+/// output and its stderr as text.
+fn run_daemon(args: &[&str], cfg: impl AsRef<std::ffi::OsStr>) -> (Output, String) {
+    let out = Command::new(D)
+        .args(args)
+        .arg("--config")
+        .arg(cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out, err)
+}
+
 #[test]
 fn example_config_checks() {
     let ex = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/daemon.toml");
-    let out = Command::new(D)
-        .args(["--check", "--config", ex])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (out, err) = run_daemon(&["--check"], ex);
+    assert!(out.status.success(), "{err}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("config OK"));
 }
 
@@ -78,12 +84,7 @@ fn bad_configs_are_rejected_naming_key_and_value() {
     ];
     for (body, needle) in cases {
         let cfg = write_cfg(&dir, body);
-        let out = Command::new(D)
-            .args(["--check", "--config"])
-            .arg(&cfg)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
+        let (out, err) = run_daemon(&["--check"], &cfg);
         assert_eq!(out.status.code(), Some(2), "{body:?} was accepted: {err}");
         assert!(
             err.contains(needle),
@@ -97,7 +98,7 @@ fn sigint_makes_a_controlled_stop_flushes_and_exits_zero() {
     let dir = tmpdir("sigint");
     let cfg = write_cfg(
         &dir,
-        "[telemetry]\npath = \"telemetry.csv\"\n[safety]\nmax_deadline_misses = 1000\n",
+        &format!("[telemetry]\npath = \"telemetry.csv\"\n{LAX_DEADLINES}"),
     );
     let child = Command::new(D)
         .args(["--no-rt", "--config"])
@@ -147,12 +148,7 @@ fn plant_sim_binary_serves_a_short_move() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(100));
-    let out = Command::new(D)
-        .args(["--no-rt", "--config"])
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err) = run_daemon(&["--no-rt"], &cfg);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("final state done"), "{err}");
     let p = peer.wait_with_output().unwrap();

@@ -11,7 +11,7 @@ use rand_distr::{Distribution, Uniform};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const TS: f64 = 0.003;
@@ -37,6 +37,12 @@ impl Conn {
             std::thread::sleep(Duration::from_millis(10));
         }
     }
+    /// A connection subscribed to the order events.
+    fn subscribed(path: &Path) -> Conn {
+        let mut sub = Conn::open(path);
+        assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+        sub
+    }
     fn line(&mut self) -> Value {
         let mut l = String::new();
         self.r.read_line(&mut l).unwrap();
@@ -51,14 +57,20 @@ impl Conn {
     }
 }
 
-fn orders_toml(socket: &Path, extra: &str) -> String {
-    format!(
-        "[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.5, 0.6]]\ndwell = 0.1\n\n\
+/// A fresh directory `name`, its control socket and the config taking
+/// orders there: the sections `before` in front, the further `[orders]`
+/// keys `extra`.
+fn orders_config(name: &str, before: &str, extra: &str) -> (PathBuf, PathBuf, DaemonConfig) {
+    let dir = tmpdir(name);
+    let socket = dir.join("rf.sock");
+    let toml = format!(
+        "{before}\n[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.5, 0.6]]\ndwell = 0.1\n\n\
          [control]\nsocket = \"{}\"\n\n[telemetry]\npath = \"telemetry.csv\"\n\
-         ring_capacity = 200000\n\n[safety]\nmax_deadline_misses = 1000\n\n\
-         [orders]\nenabled = true\n\n{extra}\n",
+         ring_capacity = 200000\n\n{LAX_DEADLINES}\n[orders]\nenabled = true\n\n{extra}\n",
         socket.display()
-    )
+    );
+    let cfg = config(&toml, &dir);
+    (dir, socket, cfg)
 }
 
 /// A random valid order near the previous target (short moves keep the
@@ -85,8 +97,7 @@ fn drive(
     seed: u64,
 ) -> (Vec<Value>, Vec<Value>) {
     let mut c = Conn::open(socket);
-    let mut sub = Conn::open(socket);
-    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+    let mut sub = Conn::subscribed(socket);
     let events = std::thread::spawn(move || {
         let mut ev = Vec::new();
         let mut done = 0;
@@ -141,6 +152,11 @@ fn drive(
     }
     let ev = events.join().unwrap();
     (accepted, ev)
+}
+
+/// The request to move to (y, x) as order `id`.
+fn mv(id: &str, y: f64, x: f64) -> Value {
+    json!({"cmd": "move", "id": id, "to": [y, x]})
 }
 
 fn run_daemon(cfg: DaemonConfig) -> std::thread::JoinHandle<Summary> {
@@ -305,9 +321,7 @@ fn sim_orders(
     seed: u64,
     bounds: impl Fn(&rackfeederd::config::Prepared, &Value) -> (f64, f64),
 ) {
-    let dir = tmpdir(name);
-    let socket = dir.join("rf.sock");
-    let cfg = config(&format!("{sections}\n{}", orders_toml(&socket, "")), &dir);
+    let (dir, socket, cfg) = orders_config(name, sections, "");
     let p = cfg.prepare().unwrap();
     let daemon = run_daemon(cfg);
     let (accepted, events) = drive(&socket, n, 10.min(n / 2), p.params.m_K, true, seed);
@@ -386,16 +400,12 @@ fn listing(c: &mut Conn) -> Vec<Value> {
 
 #[test]
 fn invalid_orders_are_rejected_by_field_and_change_nothing() {
-    let dir = tmpdir("orders-invalid");
-    let socket = dir.join("rf.sock");
-    let cfg = config(&orders_toml(&socket, "capacity = 3\n"), &dir);
+    let (dir, socket, cfg) = orders_config("orders-invalid", "", "capacity = 3\n");
     let p = cfg.prepare().unwrap();
     let daemon = run_daemon(cfg);
     let mut c = Conn::open(&socket);
-    let mut sub = Conn::open(&socket);
-    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
+    let mut sub = Conn::subscribed(&socket);
     // A long move running, three queued (the capacity).
-    let mv = |id: &str, y: f64, x: f64| json!({"cmd": "move", "id": id, "to": [y, x]});
     assert_eq!(c.ask(mv("A", 2.0, 1.2))["ok"], true);
     let t0 = Instant::now();
     while c.ask(json!({"cmd": "status"}))["orders"]["current"] != "A" {
@@ -486,16 +496,12 @@ fn invalid_orders_are_rejected_by_field_and_change_nothing() {
 
 #[test]
 fn udp_backend_with_the_plant_simulator_peer_drives_10_orders() {
-    let dir = tmpdir("orders-udp");
-    let socket = dir.join("rf.sock");
     let port = 47520;
-    let extra = format!(
+    let udp = format!(
         "[io]\nbackend = \"udp\"\n\n[udp]\nbind = \"127.0.0.1:{port}\"\npeer = \"127.0.0.1:{}\"\n",
         port + 1
     );
-    // The sections before [orders] go in front of it.
-    let toml = format!("{extra}\n{}", orders_toml(&socket, ""));
-    let cfg = config(&toml, &dir);
+    let (dir, socket, cfg) = orders_config("orders-udp", &udp, "");
     let p = cfg.prepare().unwrap();
     let plant = rackfeederd::sim::SimPlant::new(
         p.params,
@@ -565,18 +571,15 @@ fn udp_backend_with_the_plant_simulator_peer_drives_10_orders() {
 
 #[test]
 fn a_stop_aborts_the_running_and_queued_orders_and_the_next_starts_where_it_stopped() {
-    let dir = tmpdir("orders-stop");
-    let socket = dir.join("rf.sock");
     // Stay after the stop; exit once the order after it is done.
-    let toml = format!(
-        "[run]\nexit_when_done = false\n\n{}",
-        orders_toml(&socket, "exit_when_empty = true\n")
+    let (dir, socket, cfg) = orders_config(
+        "orders-stop",
+        "[run]\nexit_when_done = false\n",
+        "exit_when_empty = true\n",
     );
-    let daemon = run_daemon(config(&toml, &dir));
+    let daemon = run_daemon(cfg);
     let mut c = Conn::open(&socket);
-    let mut sub = Conn::open(&socket);
-    assert_eq!(sub.ask(json!({"cmd": "subscribe"}))["subscribed"], true);
-    let mv = |id: &str, y: f64, x: f64| json!({"cmd": "move", "id": id, "to": [y, x]});
+    let mut sub = Conn::subscribed(&socket);
     assert_eq!(c.ask(mv("A", 2.0, 1.2))["ok"], true);
     assert_eq!(c.ask(mv("B", 1.0, 1.0))["ok"], true);
     let t0 = Instant::now();

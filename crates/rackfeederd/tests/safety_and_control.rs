@@ -17,11 +17,8 @@ use std::time::Duration;
 
 #[test]
 fn commands_stay_finite_and_limited_for_garbage_input() {
-    let dir = tmpdir("garbage");
-    let cfg = config(
-        &first_move_toml("[controller]\nv_S_max = 0.5\nv_K_max = 0.4\n"),
-        &dir,
-    );
+    let limits = "[controller]\nv_S_max = 0.5\nv_K_max = 0.4\n";
+    let (_dir, cfg) = first_move("garbage", limits);
     let p = cfg.prepare().unwrap();
     let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
     let mut e = Engine::new(ctrl, cfg.safety);
@@ -92,7 +89,7 @@ fn control_socket_status_start_params_stop() {
     let dir = tmpdir("socket");
     let sock = dir.join("ctl.sock");
     let extra = format!(
-        "[control]\nsocket = \"{}\"\n[run]\nautostart = false\n[safety]\nmax_deadline_misses = 1000\n",
+        "[control]\nsocket = \"{}\"\n[run]\nautostart = false\n{LAX_DEADLINES}",
         sock.display()
     );
     let cfg = config(&first_move_toml(&extra), &dir);
@@ -214,14 +211,9 @@ fn deadline_misses_count_over_a_sliding_window() {
 #[test]
 fn the_estimator_follows_the_machine_between_runs() {
     use rf_model::truth::{DeflectionShape, TruthConfig};
-    let dir = tmpdir("tracking");
-    let cfg = config(
-        &first_move_toml(
-            "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
-             [run]\nautostart = false\n",
-        ),
-        &dir,
-    );
+    let extra = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
+                 [run]\nautostart = false\n";
+    let (dir, cfg) = first_move("tracking", extra);
     let p = cfg.prepare().unwrap();
     let engine = |_: ()| {
         let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
@@ -275,14 +267,11 @@ fn the_estimator_coasts_through_dropped_frames() {
 
 fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
     use rf_model::truth::TruthConfig;
-    let dir = tmpdir(&format!("coast-{observer}"));
-    let cfg = config(
-        &first_move_toml(&format!(
-            "[controller]\nobserver = \"{observer}\"\ncage_inertia = \"energy\"\n\
-             horizon = 50\neta = 0.5\n[safety]\nmax_bad_cycles = 3\n"
-        )),
-        &dir,
+    let extra = format!(
+        "[controller]\nobserver = \"{observer}\"\ncage_inertia = \"energy\"\n\
+         horizon = 50\neta = 0.5\n[safety]\nmax_bad_cycles = 3\n"
     );
+    let (dir, cfg) = first_move(&format!("coast-{observer}"), &extra);
     let p = cfg.prepare().unwrap();
     let run_with = |drop_every: usize| {
         let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();

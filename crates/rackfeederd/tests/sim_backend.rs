@@ -44,11 +44,9 @@ fn compare_with_simulate(dir: &std::path::Path, cfg: &rackfeederd::DaemonConfig)
 
 #[test]
 fn fast_first_move_matches_simulate_bit_identically() {
-    let dir = tmpdir("fast");
-    let cfg = config(&first_move_toml(""), &dir);
+    let (dir, cfg) = first_move("fast", "");
     let s = run(&cfg, &fast()).unwrap();
-    assert_eq!(s.final_state, RunState::Done);
-    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
     let n = compare_with_simulate(&dir, &cfg);
     assert!(n > 900, "the first move has {n} samples");
     assert_eq!(s.telemetry_dropped, 0);
@@ -65,8 +63,7 @@ delay_steps = 1\nseed = 7\n";
 
 #[test]
 fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
-    let dir = tmpdir("fast-truth-modal");
-    let cfg = config(&first_move_toml(REALISTIC), &dir);
+    let (dir, cfg) = first_move("fast-truth-modal", REALISTIC);
     let p = cfg.prepare().unwrap();
     assert!(matches!(
         p.sim.plant,
@@ -103,8 +100,7 @@ fn fast_truth_plant_modal_kalman_matches_simulate_bit_identically() {
 
 #[test]
 fn estimate_columns_with_the_state_observer_are_the_measured_state() {
-    let dir = tmpdir("est-state");
-    let cfg = config(&first_move_toml(""), &dir);
+    let (dir, cfg) = first_move("est-state", "");
     run(&cfg, &fast()).unwrap();
     // Ideal sensors, no delay: the controller sees the plant's true state.
     for r in read_telemetry(&dir).iter().filter(|r| r.k >= 0) {
@@ -115,9 +111,8 @@ fn estimate_columns_with_the_state_observer_are_the_measured_state() {
 
 #[test]
 fn fast_with_noisy_delayed_sensors_matches_simulate() {
-    let dir = tmpdir("noisy");
     let extra = "[plant]\nnoise = true\ndelay_steps = 2\nseed = 42\n\n[controller]\nscheduling = \"planned\"\n";
-    let cfg = config(&first_move_toml(extra), &dir);
+    let (dir, cfg) = first_move("noisy", extra);
     let s = run(&cfg, &fast()).unwrap();
     assert_eq!(s.final_state, RunState::Done);
     compare_with_simulate(&dir, &cfg);
@@ -125,12 +120,7 @@ fn fast_with_noisy_delayed_sensors_matches_simulate() {
 
 #[test]
 fn real_time_first_move_matches_simulate() {
-    let dir = tmpdir("realtime");
-    // Generous deadline budget: the test machine is shared and not real-time.
-    let cfg = config(
-        &first_move_toml("[safety]\nmax_deadline_misses = 1000\n"),
-        &dir,
-    );
+    let (dir, cfg) = first_move("realtime", LAX_DEADLINES);
     let t0 = std::time::Instant::now();
     let s = run(&cfg, &no_rt()).unwrap();
     let wall = t0.elapsed().as_secs_f64();
@@ -163,8 +153,7 @@ fn real_time_first_move_matches_simulate() {
 
 #[test]
 fn cycle_limit_makes_a_controlled_stop() {
-    let dir = tmpdir("limit");
-    let cfg = config(&first_move_toml(""), &dir);
+    let (dir, cfg) = first_move("limit", "");
     // Stop in the middle of the move.
     let p = cfg.prepare().unwrap();
     let mid = (p.traj.moves()[0].t_start / 0.003) as u64 + 150;
@@ -200,10 +189,9 @@ fn cycle_limit_makes_a_controlled_stop() {
 fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     // The rig's sensors on the design plant (its gauge reads v_1) with
     // noise and a delay of two samples, the one-mode Kalman observer.
-    let dir = tmpdir("fast-design-kalman");
     let extra =
         "[controller]\nobserver = \"kalman\"\n\n[plant]\nnoise = true\ndelay_steps = 2\nseed = 5\n";
-    let cfg = config(&first_move_toml(extra), &dir);
+    let (dir, cfg) = first_move("fast-design-kalman", extra);
     let p = cfg.prepare().unwrap();
     assert_eq!(p.ctrl.observer, rf_control::ObserverKind::Kalman);
     assert!(p.sim.rig_noise && p.sim.delay_steps == 2);

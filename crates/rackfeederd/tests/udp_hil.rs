@@ -45,10 +45,12 @@ fn with_peer(
     (s, peer.join().unwrap())
 }
 
+/// The short move over UDP against the peer with `faults` injected, the
+/// lax deadline budget and the further `[safety]` keys `safety`.
 fn hil(
     name: &str,
     port: u16,
-    extra: &str,
+    safety: &str,
     faults: Vec<Fault>,
 ) -> (
     Summary,
@@ -57,7 +59,10 @@ fn hil(
     rackfeederd::DaemonConfig,
 ) {
     let dir = tmpdir(name);
-    let cfg = config(&short_move_toml(port, extra), &dir);
+    let cfg = config(
+        &short_move_toml(port, &format!("{LAX_DEADLINES}{safety}")),
+        &dir,
+    );
     let p = cfg.prepare().unwrap();
     let plant = SimPlant::new(
         p.params,
@@ -81,14 +86,8 @@ fn hil(
 
 #[test]
 fn short_move_end_to_end_tracks_like_the_simulation() {
-    let (s, rep, dir, cfg) = hil(
-        "udp-e2e",
-        47400,
-        "[safety]\nmax_deadline_misses = 1000\n",
-        vec![],
-    );
-    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    let (s, rep, dir, cfg) = hil("udp-e2e", 47400, "", vec![]);
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
     assert!(rep.commands as f64 >= s.cycles as f64 * 0.95, "{rep:?}");
     let recs = read_telemetry(&dir);
     let p = cfg.prepare().unwrap();
@@ -144,8 +143,7 @@ fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
     .unwrap();
     assert!(!plant.full_state());
     let (s, rep) = with_peer(&cfg, &p, plant, vec![]);
-    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
     assert_eq!(
         s.counters.non_finite + s.counters.implausible,
         0,
@@ -216,12 +214,7 @@ fn injected_faults_within_budget_are_detected_and_ridden_through() {
             count: 1,
         },
     ];
-    let (s, rep, dir, _) = hil(
-        "udp-faults",
-        47410,
-        "[safety]\nmax_deadline_misses = 1000\n",
-        faults,
-    );
+    let (s, rep, dir, _) = hil("udp-faults", 47410, "", faults);
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
     assert_eq!(rep.faults_injected, 9);
     let u = s.udp;
@@ -255,14 +248,9 @@ fn a_long_dropout_makes_a_controlled_stop_into_faulted() {
         at: 150,
         count: 30,
     }];
-    let (s, _rep, dir, _) = hil(
-        "udp-dropout",
-        47420,
-        "[safety]\nmax_deadline_misses = 1000\ndecel_y = 4.0\ndecel_x = 4.0\n",
-        faults,
-    );
-    assert_eq!(s.final_state, RunState::Faulted, "{}", s.text());
-    assert_eq!(s.stop_reason, StopReason::BadCycles);
+    let safety = "decel_y = 4.0\ndecel_x = 4.0\n";
+    let (s, _rep, dir, _) = hil("udp-dropout", 47420, safety, faults);
+    assert_ends(&s, RunState::Faulted, StopReason::BadCycles);
     let recs = read_telemetry(&dir);
     let first_stop = recs
         .iter()
@@ -294,14 +282,8 @@ fn a_bogus_maximal_sequence_and_peer_restarts_do_not_lock_the_peer_out() {
     let faults = ["maxseq@100", "restart@200", "silent-restart@300"]
         .map(|f| Fault::parse(f).unwrap())
         .to_vec();
-    let (s, rep, dir, _) = hil(
-        "udp-seq-reset",
-        47440,
-        "[safety]\nmax_deadline_misses = 1000\n",
-        faults,
-    );
-    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
+    let (s, rep, dir, _) = hil("udp-seq-reset", 47440, "", faults);
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
     assert_eq!(rep.faults_injected, 3);
     let u = s.udp;
     assert_eq!(u.restarts, 1, "{u:?}");

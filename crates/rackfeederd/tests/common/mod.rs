@@ -1,5 +1,5 @@
 #![allow(dead_code)]
-use rackfeederd::{DaemonConfig, RunOptions};
+use rackfeederd::{DaemonConfig, RunOptions, RunState, StopReason, Summary};
 use std::path::{Path, PathBuf};
 
 /// A fresh temporary directory for one test.
@@ -20,6 +20,24 @@ pub fn first_move_toml(extra: &str) -> String {
     format!(
         "[trajectory]\nsource = \"paper\"\nmoves = 1\n\n[telemetry]\npath = \"telemetry.csv\"\n\n{extra}\n"
     )
+}
+
+/// A fresh directory `name` and the config of the first paper move with
+/// the sections `extra`.
+pub fn first_move(name: &str, extra: &str) -> (PathBuf, DaemonConfig) {
+    let dir = tmpdir(name);
+    let cfg = config(&first_move_toml(extra), &dir);
+    (dir, cfg)
+}
+
+/// A generous deadline budget for real-time runs: the test machine is
+/// shared and not real-time.
+pub const LAX_DEADLINES: &str = "[safety]\nmax_deadline_misses = 1000\n";
+
+/// The run ended in `state` for `reason` (the summary printed otherwise).
+pub fn assert_ends(s: &Summary, state: RunState, reason: StopReason) {
+    assert_eq!(s.final_state, state, "{}", s.text());
+    assert_eq!(s.stop_reason, reason, "{}", s.text());
 }
 
 pub fn read_telemetry(dir: &Path) -> Vec<rackfeederd::telemetry::Record> {
