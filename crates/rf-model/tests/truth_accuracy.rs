@@ -7,6 +7,7 @@
 //! repeatability.
 #![allow(non_snake_case)]
 
+mod common;
 use rf_model::plant::Plant;
 use rf_model::truth::Integrator;
 use rf_model::*;
@@ -325,14 +326,7 @@ fn second_order_drive_on_the_stiff_beam_matches_the_original_integrator() {
     // The drive's states are outside the W-method's Jacobian: its rate
     // enters the sub-step rule instead.
     let p = Params::lab_rig();
-    let cfg = TruthConfig {
-        modes: 6,
-        drive: Drive::SecondOrder {
-            omega: 2.0 * std::f64::consts::PI * 15.0,
-            zeta: 0.4,
-        },
-        ..TruthConfig::default()
-    };
+    let cfg = common::with_drive_15_hz(6);
     let mut fast = TruthPlant::new(p, cfg, 0.0, 0.1 * p.l).unwrap();
     let mut quad = TruthPlant::new(
         p,

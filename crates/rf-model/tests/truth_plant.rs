@@ -4,6 +4,7 @@
 //! state setting, errors, and allocation-free stepping.
 #![allow(non_snake_case)]
 
+mod common;
 use alloc_counter::{count_allocations, CountingAlloc};
 use rf_model::plant::{DesignPlant, Plant};
 use rf_model::*;
@@ -559,12 +560,8 @@ fn undamped_free_decay_has_the_clamped_frequency() {
 fn second_order_drive_tracks_velocity_with_overshoot() {
     let p = Params::lab_rig();
     let cfg = TruthConfig {
-        modes: 2,
-        drive: Drive::SecondOrder {
-            omega: 2.0 * std::f64::consts::PI * 15.0,
-            zeta: 0.4,
-        },
         substeps: 10,
+        ..common::with_drive_15_hz(2)
     };
     let mut tp = TruthPlant::new(p, cfg, 0.0, 0.9).unwrap();
     let mut peak: f64 = 0.0;

@@ -63,6 +63,12 @@ def discrete_model(
     return model.discretize(ss.A, ss.B[:, 0], ts, method=method)
 
 
+def check_method(method: str) -> None:
+    """ValueError unless ``method`` names a discretisation: "euler" (42) or "zoh"."""
+    if method not in ("euler", "zoh"):
+        raise ValueError(f'method must be "euler" or "zoh", got {method!r}')
+
+
 def lqr_gain(
     a: FloatArray, b: FloatArray, q: FloatArray, r: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -217,3 +223,34 @@ class KalmanFilter:
     def applied(self, u: float) -> None:
         """Records the carriage command applied after the last :meth:`update`."""
         self.inputs.append(u)
+
+
+class EstimateFeedback:
+    """A baseline commanding v_S from the delay-compensated estimate x_hat of a
+    :class:`KalmanFilter` (``observer``, default one started at rest at
+    ``y_S0``) and v_K by the feedforward of eq. (16); a subclass gives
+    :meth:`carriage`, the v_S of one sample."""
+
+    def __init__(
+        self, p: Params, ref: Reference, observer: KalmanFilter | None, y_S0: float
+    ) -> None:
+        self.p = p
+        self.ref = ref
+        self.kf = (
+            observer
+            if observer is not None
+            else KalmanFilter(p, ref.ts, x0=np.array([y_S0, 0.0, 0.0, 0.0]))
+        )
+
+    def carriage(self, kk: int, kappa: float, x_hat: FloatArray) -> float:
+        """v_S [m/s] within |v_S| <= V_MAX[0] at sample ``kk`` of the reference."""
+        raise NotImplementedError
+
+    def command(self, k: int, meas: Measurement) -> tuple[float, float]:
+        kk = min(k, self.ref.samples - 1)
+        kappa = min(max(meas.x_K / self.p.l, 0.0), 1.0)
+        x_hat = self.kf.update(k, meas, kappa)
+        v_S = self.carriage(kk, kappa, x_hat)
+        self.kf.applied(v_S)
+        v_K = vertical_command(self.ref, kk, meas.x_K, self.p.T_1x)
+        return v_S, clamp(v_K, V_MAX[1])

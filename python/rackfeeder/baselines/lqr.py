@@ -25,18 +25,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from rackfeeder import model
-from rackfeeder._rackfeeder import Measurement, Params
+from rackfeeder._rackfeeder import Params
 from rackfeeder.baselines.common import (
     V_MAX,
+    EstimateFeedback,
     FloatArray,
     KalmanFilter,
     Reference,
+    check_method,
     clamp,
     discrete_model,
     interp_grid,
     kappa_grid,
     lqr_gain,
-    vertical_command,
 )
 
 
@@ -90,8 +91,7 @@ def design_lqr(
     grid: FloatArray | None = None,
 ) -> LqrDesign:
     """Solves the discrete LQR at every kappa of ``grid`` (default 21 points)."""
-    if method not in ("euler", "zoh"):
-        raise ValueError(f'method must be "euler" or "zoh", got {method!r}')
+    check_method(method)
     weights = weights if weights is not None else LqrWeights()
     grid = kappa_grid() if grid is None else np.asarray(grid, dtype=float)
     gains, ps, al, bl = [], [], [], []
@@ -105,7 +105,7 @@ def design_lqr(
     return LqrDesign(grid, np.array(gains), np.array(ps), np.array(al), np.array(bl), method, ts)
 
 
-class GainScheduledLqr:
+class GainScheduledLqr(EstimateFeedback):
     """u = u_d - K(kappa)(x_hat - x_d) with a delay-compensated Kalman estimate."""
 
     name = "gain-scheduled LQR + KF"
@@ -119,21 +119,9 @@ class GainScheduledLqr:
         observer: KalmanFilter | None = None,
         y_S0: float = 0.0,
     ) -> None:
-        self.p = p
-        self.ref = ref
+        super().__init__(p, ref, observer, y_S0)
         self.design = design if design is not None else design_lqr(p, ref.ts)
-        self.kf = (
-            observer
-            if observer is not None
-            else KalmanFilter(p, ref.ts, x0=np.array([y_S0, 0.0, 0.0, 0.0]))
-        )
 
-    def command(self, k: int, meas: Measurement) -> tuple[float, float]:
-        kk = min(k, self.ref.samples - 1)
-        kappa = min(max(meas.x_K / self.p.l, 0.0), 1.0)
-        x_hat = self.kf.update(k, meas, kappa)
+    def carriage(self, kk: int, kappa: float, x_hat: FloatArray) -> float:
         v_S = self.ref.u_d[kk] - float(self.design.gain(kappa) @ (x_hat - self.ref.x_d[kk]))
-        v_S = clamp(v_S, V_MAX[0])
-        self.kf.applied(v_S)
-        v_K = vertical_command(self.ref, kk, meas.x_K, self.p.T_1x)
-        return v_S, clamp(v_K, V_MAX[1])
+        return clamp(v_S, V_MAX[0])

@@ -28,19 +28,17 @@ import time
 
 import numpy as np
 
-from rackfeeder._rackfeeder import Measurement, Params
+from rackfeeder._rackfeeder import Params
 from rackfeeder.baselines.common import (
     V_MAX,
+    EstimateFeedback,
     FloatArray,
     KalmanFilter,
     Reference,
-    clamp,
-    discrete_model,
+    check_method,
     kappa_grid,
-    lqr_gain,
-    vertical_command,
 )
-from rackfeeder.baselines.lqr import LqrWeights
+from rackfeeder.baselines.lqr import LqrWeights, design_lqr
 
 
 def _import_osqp():  # type: ignore[no-untyped-def]
@@ -72,7 +70,7 @@ def condensed(a: FloatArray, b: FloatArray, m: int) -> tuple[FloatArray, FloatAr
     return phi, gamma
 
 
-class OsqpMpc:
+class OsqpMpc(EstimateFeedback):
     """Condensed QP-MPC with hard bounds |v_S| <= ``u_max`` (OSQP, warm-started)."""
 
     name = "QP-MPC (OSQP)"
@@ -95,36 +93,30 @@ class OsqpMpc:
         osqp = _import_osqp()
         from scipy import sparse  # type: ignore[import-untyped]
 
-        if method not in ("euler", "zoh"):
-            raise ValueError(f'method must be "euler" or "zoh", got {method!r}')
+        check_method(method)
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
         if not 0.0 < u_max <= V_MAX[0]:
             raise ValueError(f"u_max must be in (0, {V_MAX[0]}] m/s, got {u_max}")
         if len(ref.t) < ref.samples + horizon:
             raise ValueError("the reference is shorter than the trajectory plus one horizon")
-        self.p, self.ref, self.m, self.u_max = p, ref, horizon, u_max
+        super().__init__(p, ref, observer, y_S0)
+        self.m, self.u_max = horizon, u_max
         w = weights if weights is not None else LqrWeights()
         self.r = w.r
-        self.grid = kappa_grid(grid_points)
+        # The models and terminal weights P: the LQR design on the QP's grid.
+        design = design_lqr(p, ref.ts, weights=w, method=method, grid=kappa_grid(grid_points))
+        self.grid = design.grid
         m, n = horizon, 4
         self.h_grid, self.f_x0, self.f_xd = [], [], []
-        for kappa in self.grid:
-            a, b = discrete_model(p, float(kappa), ref.ts, method)
-            q = w.q(p, float(kappa))
-            _, p_term = lqr_gain(a, b, q, w.r)
-            qbar = np.kron(np.eye(m), q)
+        for kappa, a, b, p_term in zip(self.grid, design.a, design.b, design.riccati, strict=True):
+            qbar = np.kron(np.eye(m), w.q(p, float(kappa)))
             qbar[-n:, -n:] = p_term
             phi, gamma = condensed(a, b, m)
             gq = gamma.T @ qbar / w.r
             self.h_grid.append(gq @ gamma + np.eye(m))
             self.f_x0.append(gq @ phi)
             self.f_xd.append(gq)
-        self.kf = (
-            observer
-            if observer is not None
-            else KalmanFilter(p, ref.ts, x0=np.array([y_S0, 0.0, 0.0, 0.0]))
-        )
         # CSC upper triangle of a dense matrix: column-major order of (row <= col).
         cols = [(i, j) for j in range(m) for i in range(j + 1)]
         self._csc_rows = np.array([c[0] for c in cols])
@@ -158,10 +150,7 @@ class OsqpMpc:
     def _hessian_csc_data(self, h: FloatArray) -> FloatArray:
         return h[self._csc_rows, self._csc_cols]
 
-    def command(self, k: int, meas: Measurement) -> tuple[float, float]:
-        kk = min(k, self.ref.samples - 1)
-        kappa = min(max(meas.x_K / self.p.l, 0.0), 1.0)
-        x_hat = self.kf.update(k, meas, kappa)
+    def carriage(self, kk: int, kappa: float, x_hat: FloatArray) -> float:
         i = int(round(kappa * (len(self.grid) - 1)))
         if i != self.i_grid:
             self.solver.update(Px=self._hessian_csc_data(self.h_grid[i]))
@@ -185,7 +174,4 @@ class OsqpMpc:
             u = np.asarray(res.x, dtype=float)
         u = np.clip(u, -self.u_max, self.u_max)
         self.u_prev = np.concatenate([u[1:], u[-1:]])
-        v_S = float(u[0])
-        self.kf.applied(v_S)
-        v_K = vertical_command(self.ref, kk, meas.x_K, self.p.T_1x)
-        return v_S, clamp(v_K, V_MAX[1])
+        return float(u[0])
