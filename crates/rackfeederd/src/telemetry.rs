@@ -8,97 +8,75 @@ use std::path::PathBuf;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-/// The CSV columns, in order (docs/daemon.md).
-pub const COLUMNS: [&str; 23] = [
-    "cycle",
-    "t",
-    "k",
-    "state",
-    "y_Kd",
-    "x_Kd",
-    "y_K",
-    "x_K",
-    "y_S",
-    "v_1",
-    "v_S",
-    "v_K",
-    "u_d",
-    "lateness_ns",
-    "compute_ns",
-    "missed",
-    "flags",
-    "bad_run",
-    "mono_ns",
-    "y_S_hat",
-    "v_1_hat",
-    "y_S_dot_hat",
-    "v_1_dot_hat",
-];
+/// Defines [`Record`] from one list of its fields: the struct, [`COLUMNS`]
+/// (the field names in order), the CSV line and the parsing of one row.
+macro_rules! record {
+    ($(#[$m:meta])* pub struct Record { $($(#[$fm:meta])* pub $f:ident: $T:ty,)+ }) => {
+        $(#[$m])*
+        pub struct Record {
+            $($(#[$fm])* pub $f: $T,)+
+        }
 
-/// One cycle's telemetry.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Record {
-    pub cycle: u64,
-    /// Time since the loop started, cycle · t_s \[s\].
-    pub t: f64,
-    /// Trajectory sample (-1 = not tracking).
-    pub k: i64,
-    pub state: u8,
-    pub y_Kd: f64,
-    pub x_Kd: f64,
-    pub y_K: f64,
-    pub x_K: f64,
-    pub y_S: f64,
-    pub v_1: f64,
-    pub v_S: f64,
-    pub v_K: f64,
-    pub u_d: f64,
-    pub lateness_ns: i64,
-    pub compute_ns: u64,
-    pub missed: u32,
-    pub flags: u32,
-    pub bad_run: u32,
-    pub mono_ns: u64,
-    /// The state the controller used (`ControlLoop::last_estimate`); NaN
-    /// when the controller did not run this cycle.
-    pub y_S_hat: f64,
-    pub v_1_hat: f64,
-    pub y_S_dot_hat: f64,
-    pub v_1_dot_hat: f64,
+        /// The CSV columns, in order (docs/daemon.md).
+        pub const COLUMNS: [&str; [$(stringify!($f)),+].len()] = [$(stringify!($f)),+];
+
+        impl Record {
+            /// The CSV line: each field's `Debug` form (for floats the
+            /// shortest round-trip formatting: bit-exact), comma-separated.
+            pub fn csv_line(&self, out: &mut String) {
+                use std::fmt::Write as _;
+                $(let _ = write!(out, "{:?},", self.$f);)+
+                out.pop();
+                out.push('\n');
+            }
+
+            /// The record of one row's fields (`fields.len() == COLUMNS.len()`);
+            /// `line` numbers the row in the error message.
+            fn from_fields(fields: &[&str], line: usize) -> Result<Record, String> {
+                let mut cols = COLUMNS.iter().zip(fields);
+                Ok(Record {
+                    $($f: {
+                        let (c, v) = cols.next().ok_or_else(|| format!("line {line}: too few fields"))?;
+                        v.parse().map_err(|_| format!("line {line}: bad {c}: {v:?}"))?
+                    },)+
+                })
+            }
+        }
+    };
 }
 
-impl Record {
-    /// The CSV line (shortest round-trip float formatting: bit-exact).
-    pub fn csv_line(&self, out: &mut String) {
-        use std::fmt::Write as _;
-        let _ = writeln!(
-            out,
-            "{},{:?},{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{},{},{},{},{:?},{:?},{:?},{:?}",
-            self.cycle,
-            self.t,
-            self.k,
-            self.state,
-            self.y_Kd,
-            self.x_Kd,
-            self.y_K,
-            self.x_K,
-            self.y_S,
-            self.v_1,
-            self.v_S,
-            self.v_K,
-            self.u_d,
-            self.lateness_ns,
-            self.compute_ns,
-            self.missed,
-            self.flags,
-            self.bad_run,
-            self.mono_ns,
-            self.y_S_hat,
-            self.v_1_hat,
-            self.y_S_dot_hat,
-            self.v_1_dot_hat,
-        );
+record! {
+    /// One cycle's telemetry.
+    #[allow(non_snake_case)]
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub struct Record {
+        pub cycle: u64,
+        /// Time since the loop started, cycle · t_s \[s\].
+        pub t: f64,
+        /// Trajectory sample (-1 = not tracking).
+        pub k: i64,
+        pub state: u8,
+        pub y_Kd: f64,
+        pub x_Kd: f64,
+        pub y_K: f64,
+        pub x_K: f64,
+        pub y_S: f64,
+        pub v_1: f64,
+        pub v_S: f64,
+        pub v_K: f64,
+        pub u_d: f64,
+        pub lateness_ns: i64,
+        pub compute_ns: u64,
+        pub missed: u32,
+        pub flags: u32,
+        pub bad_run: u32,
+        pub mono_ns: u64,
+        /// The state the controller used (`ControlLoop::last_estimate`); NaN
+        /// when the controller did not run this cycle.
+        pub y_S_hat: f64,
+        pub v_1_hat: f64,
+        pub y_S_dot_hat: f64,
+        pub v_1_dot_hat: f64,
     }
 }
 
@@ -115,33 +93,7 @@ pub fn read_csv(text: &str) -> Result<Vec<Record>, String> {
         if f.len() != COLUMNS.len() {
             return Err(format!("line {}: {} fields", i + 2, f.len()));
         }
-        let e = |c: usize| format!("line {}: bad {}: {:?}", i + 2, COLUMNS[c], f[c]);
-        let fl = |c: usize| f[c].parse::<f64>().map_err(|_| e(c));
-        out.push(Record {
-            cycle: f[0].parse().map_err(|_| e(0))?,
-            t: fl(1)?,
-            k: f[2].parse().map_err(|_| e(2))?,
-            state: f[3].parse().map_err(|_| e(3))?,
-            y_Kd: fl(4)?,
-            x_Kd: fl(5)?,
-            y_K: fl(6)?,
-            x_K: fl(7)?,
-            y_S: fl(8)?,
-            v_1: fl(9)?,
-            v_S: fl(10)?,
-            v_K: fl(11)?,
-            u_d: fl(12)?,
-            lateness_ns: f[13].parse().map_err(|_| e(13))?,
-            compute_ns: f[14].parse().map_err(|_| e(14))?,
-            missed: f[15].parse().map_err(|_| e(15))?,
-            flags: f[16].parse().map_err(|_| e(16))?,
-            bad_run: f[17].parse().map_err(|_| e(17))?,
-            mono_ns: f[18].parse().map_err(|_| e(18))?,
-            y_S_hat: fl(19)?,
-            v_1_hat: fl(20)?,
-            y_S_dot_hat: fl(21)?,
-            v_1_dot_hat: fl(22)?,
-        });
+        out.push(Record::from_fields(&f, i + 2)?);
     }
     Ok(out)
 }
@@ -195,4 +147,67 @@ pub fn spawn_drain(
             }
             rep
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_csv_line_has_the_columns_in_order_and_reads_back_bit_exactly() {
+        let r = Record {
+            cycle: 7,
+            t: 0.021,
+            k: -1,
+            state: 3,
+            y_Kd: 0.1 + 0.2,
+            x_Kd: -1e-300,
+            y_K: 5e-324,
+            x_K: 1.0,
+            y_S: -0.0,
+            v_1: f64::MAX,
+            v_S: 2.5,
+            v_K: -2.5,
+            u_d: 1.0 / 3.0,
+            lateness_ns: -12,
+            compute_ns: 34,
+            missed: 5,
+            flags: 6,
+            bad_run: 8,
+            mono_ns: u64::MAX,
+            y_S_hat: f64::NAN,
+            v_1_hat: f64::INFINITY,
+            y_S_dot_hat: f64::NEG_INFINITY,
+            v_1_dot_hat: 1e21,
+        };
+        let mut line = String::new();
+        r.csv_line(&mut line);
+        assert_eq!(
+            line,
+            "7,0.021,-1,3,0.30000000000000004,-1e-300,5e-324,1.0,-0.0,\
+             1.7976931348623157e308,2.5,-2.5,0.3333333333333333,-12,34,5,6,8,\
+             18446744073709551615,NaN,inf,-inf,1e21\n"
+        );
+        let back = read_csv(&format!("{}\n{line}", COLUMNS.join(","))).unwrap();
+        let bits = |r: &Record| {
+            [
+                r.t, r.y_Kd, r.x_Kd, r.y_K, r.x_K, r.y_S, r.v_1, r.y_S_hat, r.v_1_hat,
+            ]
+            .map(f64::to_bits)
+        };
+        assert_eq!(back.len(), 1);
+        assert_eq!(bits(&back[0]), bits(&r));
+        assert_eq!(
+            Record {
+                y_S_hat: 0.0,
+                ..back[0]
+            },
+            Record { y_S_hat: 0.0, ..r }
+        );
+        let bad = format!("{}\n{}", COLUMNS.join(","), line.replace("-12", "x"));
+        assert_eq!(
+            read_csv(&bad).unwrap_err(),
+            "line 2: bad lateness_ns: \"x\""
+        );
+    }
 }

@@ -19,7 +19,7 @@ static ALLOC: CountingAlloc = CountingAlloc;
 /// counting allocator, with a parameter swap (a control loop with cage mass
 /// `m_K` prepared off the cycle) and a stop request in the middle.
 fn sim_cycles_allocate_nothing_with(name: &str, extra: &str, m_k: f64) {
-    let (dir, cfg) = first_move(name, extra);
+    let (_dir, cfg) = first_move(name, extra);
     let p = cfg.prepare().unwrap();
     let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
     let (mut req_p, req_c) = rtrb::RingBuffer::new(4);
@@ -81,7 +81,7 @@ fn sim_cycles_with_the_modal_kalman_observer_and_truth_plant_allocate_nothing() 
 #[test]
 fn udp_cycles_allocate_nothing_even_with_faults() {
     let extra = "[io]\nbackend = \"udp\"\n[udp]\nbind = \"127.0.0.1:47310\"\npeer = \"127.0.0.1:47311\"\n[safety]\nmax_bad_cycles = 50\n";
-    let (dir, cfg) = first_move("noalloc-udp", extra);
+    let (_dir, cfg) = first_move("noalloc-udp", extra);
     let p = cfg.prepare().unwrap();
     let plant = SimPlant::new(
         p.params,

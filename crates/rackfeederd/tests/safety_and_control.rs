@@ -213,7 +213,7 @@ fn the_estimator_follows_the_machine_between_runs() {
     use rf_model::truth::{DeflectionShape, TruthConfig};
     let extra = "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\n\
                  [run]\nautostart = false\n";
-    let (dir, cfg) = first_move("tracking", extra);
+    let (_dir, cfg) = first_move("tracking", extra);
     let p = cfg.prepare().unwrap();
     let engine = |_: ()| {
         let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
@@ -271,7 +271,7 @@ fn coast_through_dropped_frames(observer: &str, n_modes: usize) {
         "[controller]\nobserver = \"{observer}\"\ncage_inertia = \"energy\"\n\
          horizon = 50\neta = 0.5\n[safety]\nmax_bad_cycles = 3\n"
     );
-    let (dir, cfg) = first_move(&format!("coast-{observer}"), &extra);
+    let (_dir, cfg) = first_move(&format!("coast-{observer}"), &extra);
     let p = cfg.prepare().unwrap();
     let run_with = |drop_every: usize| {
         let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, 0).unwrap();
