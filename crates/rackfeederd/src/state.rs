@@ -1,94 +1,101 @@
 //! The daemon's run states and stop reasons (shared by the engine, the
 //! loop, the control socket and the telemetry).
 
-/// The daemon's states.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum RunState {
-    /// Holding, zero velocity.
-    Idle = 0,
-    /// Tracking the trajectory.
-    Running = 1,
-    /// Ramping the commands down.
-    Stopping = 2,
-    /// Stopped after a fault; needs a reset.
-    Faulted = 3,
-    /// Trajectory finished (or stopped on request); zero velocity.
-    Done = 4,
+/// A `#[repr(u8)]` enum whose variants each carry their code and name once;
+/// `name()` and `from_u8()` (an unknown code is the first variant) follow.
+macro_rules! coded_enum {
+    ($(#[$m:meta])* pub enum $E:ident {
+        $($(#[$vm:meta])* $V:ident = $code:literal => $name:literal,)+
+    }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(u8)]
+        pub enum $E {
+            $($(#[$vm])* $V = $code,)+
+        }
+
+        impl $E {
+            /// The name in the summary, the status and the events.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($E::$V => $name,)+
+                }
+            }
+            /// The variant of code `v`; an unknown code is the first variant.
+            pub fn from_u8(v: u8) -> $E {
+                const ALL: &[$E] = &[$($E::$V),+];
+                match v {
+                    $($code => $E::$V,)+
+                    _ => ALL[0],
+                }
+            }
+        }
+    };
 }
 
-impl RunState {
-    pub fn name(self) -> &'static str {
-        match self {
-            RunState::Idle => "idle",
-            RunState::Running => "running",
-            RunState::Stopping => "stopping",
-            RunState::Faulted => "faulted",
-            RunState::Done => "done",
-        }
-    }
-    pub fn from_u8(v: u8) -> RunState {
-        match v {
-            1 => RunState::Running,
-            2 => RunState::Stopping,
-            3 => RunState::Faulted,
-            4 => RunState::Done,
-            _ => RunState::Idle,
-        }
+coded_enum! {
+    /// The daemon's states.
+    pub enum RunState {
+        /// Holding, zero velocity.
+        Idle = 0 => "idle",
+        /// Tracking the trajectory.
+        Running = 1 => "running",
+        /// Ramping the commands down.
+        Stopping = 2 => "stopping",
+        /// Stopped after a fault; needs a reset.
+        Faulted = 3 => "faulted",
+        /// Trajectory finished (or stopped on request); zero velocity.
+        Done = 4 => "done",
     }
 }
 
-/// Why the daemon stopped (or is stopping).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum StopReason {
-    None = 0,
-    /// SIGINT / SIGTERM.
-    Signal = 1,
-    /// `stop` on the control socket.
-    Command = 2,
-    /// More consecutive bad cycles than `safety.max_bad_cycles`.
-    BadCycles = 3,
-    /// More deadline misses than `safety.max_deadline_misses`.
-    DeadlineMisses = 4,
-    /// `--cycles` / `--duration` reached.
-    Limit = 5,
-    /// The plant/backend failed.
-    Backend = 6,
-    /// The trajectory ended.
-    TrajectoryEnd = 7,
+coded_enum! {
+    /// Why the daemon stopped (or is stopping).
+    pub enum StopReason {
+        None = 0 => "none",
+        /// SIGINT / SIGTERM.
+        Signal = 1 => "signal",
+        /// `stop` on the control socket.
+        Command = 2 => "stop command",
+        /// More consecutive bad cycles than `safety.max_bad_cycles`.
+        BadCycles = 3 => "consecutive bad cycles over budget",
+        /// More deadline misses than `safety.max_deadline_misses`.
+        DeadlineMisses = 4 => "deadline misses over budget",
+        /// `--cycles` / `--duration` reached.
+        Limit = 5 => "cycle/duration limit",
+        /// The plant/backend failed.
+        Backend = 6 => "backend/plant error",
+        /// The trajectory ended.
+        TrajectoryEnd = 7 => "trajectory end",
+    }
 }
 
 impl StopReason {
-    pub fn name(self) -> &'static str {
-        match self {
-            StopReason::None => "none",
-            StopReason::Signal => "signal",
-            StopReason::Command => "stop command",
-            StopReason::BadCycles => "consecutive bad cycles over budget",
-            StopReason::DeadlineMisses => "deadline misses over budget",
-            StopReason::Limit => "cycle/duration limit",
-            StopReason::Backend => "backend/plant error",
-            StopReason::TrajectoryEnd => "trajectory end",
-        }
-    }
-    pub fn from_u8(v: u8) -> StopReason {
-        match v {
-            1 => StopReason::Signal,
-            2 => StopReason::Command,
-            3 => StopReason::BadCycles,
-            4 => StopReason::DeadlineMisses,
-            5 => StopReason::Limit,
-            6 => StopReason::Backend,
-            7 => StopReason::TrajectoryEnd,
-            _ => StopReason::None,
-        }
-    }
     /// Whether this stop ends in `Faulted` (else `Done`/`Idle`).
     pub fn is_fault(self) -> bool {
         matches!(
             self,
             StopReason::BadCycles | StopReason::DeadlineMisses | StopReason::Backend
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_read_back_and_an_unknown_code_is_the_first_variant() {
+        for v in 0..=4u8 {
+            assert_eq!(RunState::from_u8(v) as u8, v);
+        }
+        for v in 0..=7u8 {
+            assert_eq!(StopReason::from_u8(v) as u8, v);
+        }
+        assert_eq!(RunState::from_u8(5), RunState::Idle);
+        assert_eq!(StopReason::from_u8(200), StopReason::None);
+        assert_eq!(RunState::Faulted.name(), "faulted");
+        assert_eq!(StopReason::Command.name(), "stop command");
+        assert!(StopReason::Backend.is_fault() && !StopReason::Limit.is_fault());
     }
 }
