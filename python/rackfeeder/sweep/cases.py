@@ -99,7 +99,7 @@ def _check_param_name(what: str, name: str) -> None:
         )
 
 
-def _scaled(nominal: Params, what: str, factors: Mapping[str, float]) -> Params:
+def scaled_params(nominal: Params, what: str, factors: Mapping[str, float]) -> Params:
     """``nominal`` with each named parameter multiplied by its factor."""
     values = nominal.to_dict()
     try:
@@ -128,7 +128,7 @@ class _Common:
         for factors, settings in points:
             ctrl = dataclasses.replace(controller, **settings.get("controller", {}))
             pl = dataclasses.replace(plant, **settings.get("plant", {}))
-            plant_params = _scaled(self.nominal, "point", factors)
+            plant_params = scaled_params(self.nominal, "point", factors)
             for seed in self.seeds:
                 out.append(
                     Case(
@@ -184,7 +184,7 @@ def box(
                 f"ranges[{name!r}] = {r!r}: expected finite factors with 0 < low <= high"
             )
         for f in (lo, hi):
-            _scaled(nominal, f"ranges[{name!r}]", {name: f})
+            scaled_params(nominal, f"ranges[{name!r}]", {name: f})
         bounds[name] = (lo, hi)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
         raise ValueError(f"samples = {samples!r}: expected a non-negative int")
@@ -248,7 +248,7 @@ def grid(
             for f in vs:
                 if isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 0:
                     raise ValueError(f"values[{key!r}]: factor {f!r} is not a positive number")
-                _scaled(nominal, f"values[{key!r}]", {key: float(f)})
+                scaled_params(nominal, f"values[{key!r}]", {key: float(f)})
         axes.append((key, target, vs))
     points = []
     for combo in itertools.product(*(a[2] for a in axes)):

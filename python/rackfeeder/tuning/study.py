@@ -21,7 +21,7 @@ import numpy as np
 from rackfeeder import scenarios, sweep
 from rackfeeder._rackfeeder import Limits, Params, Trajectory
 from rackfeeder.simulation import ControllerConfig, PlantConfig
-from rackfeeder.sweep.cases import Case
+from rackfeeder.sweep.cases import Case, scaled_params
 from rackfeeder.tuning.criteria import Bounds, Verdict, verdict
 
 __all__ = [
@@ -161,9 +161,8 @@ def evaluate(
     """
     cases: list[Case] = []
     meta: list[tuple[dict[str, float], str, int]] = []
-    values = nominal.to_dict()
     for pt in pts:
-        pp = nominal.replace(**{k: f * values[k] for k, f in pt.items()})
+        pp = scaled_params(nominal, "point", pt)
         dp = design(pp) if design is not None else nominal
         for name, traj in trajectories.items():
             for s in seeds:
