@@ -180,6 +180,7 @@ impl PyMove {
             from: [y0, x0],
             to: [y1, x1],
             binding,
+            ..
         } = self.inner;
         let binding = binding.map_or("None".to_owned(), |b| format!("'{}'", b.field()));
         format!(

@@ -8,6 +8,7 @@
 //! # limits v_y=2.0 a_y=6.0 j_y=60.0 v_x=1.5 a_x=6.0 j_x=60.0
 //! # start y=0.0 x=0.45
 //! # move t_start=1.0 t_end=2.845... y_from=0.0 x_from=0.45 y_to=1.5 x_to=1.53 binding=v_y
+//! #   shaper 0.27@0.0 0.5@0.17 0.23@0.34      (a shaped move only: amplitude@delay [s])
 //! t,y,y1,y2,y3,y4,y5,x,x1,x2
 //! 0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.45,0.0,0.0
 //! ...
@@ -25,7 +26,7 @@ use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use crate::limits::{Binding, Limits, LIMIT_FIELDS};
 use crate::plan::{min_move_time, Move, Plan};
 use crate::trajectory::GRID_TOLERANCE;
-use crate::{TrajError, Trajectory};
+use crate::{Shaper, TrajError, Trajectory};
 
 /// The header line's column names, in order.
 pub const CSV_COLUMNS: [&str; 10] = ["t", "y", "y1", "y2", "y3", "y4", "y5", "x", "x1", "x2"];
@@ -77,6 +78,13 @@ pub fn write_csv<W: Write>(traj: &Trajectory, w: W) -> Result<(), TrajError> {
                 m.to[1],
                 m.binding.map_or("none", |b| b.field())
             )?;
+            if let Some(sh) = &m.shaper {
+                let mut line = String::from("#   shaper");
+                for (a, d) in sh.impulses() {
+                    let _ = write!(line, " {a:?}@{d:?}");
+                }
+                writeln!(w, "{line}")?;
+            }
         }
     }
     writeln!(w, "{}", CSV_COLUMNS.join(","))?;
@@ -257,8 +265,37 @@ fn parse_meta(line: usize, text: &str, meta: &mut Meta) -> Result<(), TrajError>
                 from: [v[2], v[3]],
                 to: [v[4], v[5]],
                 binding,
+                shaper: None,
             };
             meta.moves.push((line, m, known));
+        }
+        "shaper" => {
+            let Some((_, m, _)) = meta.moves.last_mut() else {
+                return Err(TrajError::csv(
+                    line,
+                    None,
+                    "'# shaper' before any '# move' line",
+                ));
+            };
+            if m.shaper.is_some() {
+                return dup("shaper");
+            }
+            let mut impulses = Vec::with_capacity(rest.len());
+            for tok in rest {
+                let pair = tok
+                    .split_once('@')
+                    .and_then(|(a, d)| Some((a.parse::<f64>().ok()?, d.parse::<f64>().ok()?)));
+                impulses.push(pair.ok_or_else(|| {
+                    TrajError::csv(
+                        line,
+                        Some("shaper"),
+                        format!("expected amplitude@delay, found {tok:?}"),
+                    )
+                })?);
+            }
+            let sh = Shaper::new(&impulses)
+                .map_err(|e| TrajError::csv(line, Some("shaper"), e.to_string()))?;
+            m.shaper = Some(sh);
         }
         _ => {} // a free comment
     }
@@ -409,7 +446,7 @@ pub fn read_csv<R: Read>(r: R) -> Result<Trajectory, TrajError> {
                 if !known {
                     if let Some(l) = &limits {
                         let (dur, b) = min_move_time(m.from, m.to, l);
-                        if (dur - m.duration()).abs() <= 1e-9 * dur.max(1e-300) {
+                        if (dur - m.base_duration()).abs() <= 1e-9 * dur.max(1e-300) {
                             m.binding = b;
                         }
                     }

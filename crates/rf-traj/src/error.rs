@@ -49,6 +49,9 @@ pub enum TrajError {
         column: Option<String>,
         message: String,
     },
+    /// An input shaper or a shaping request breaks a rule (named in the message).
+    #[error("invalid input shaper: {0}")]
+    InvalidShaper(String),
     /// Reading or writing failed.
     #[error("I/O error: {0}")]
     Io(#[from] std::io::Error),

@@ -5,7 +5,8 @@
 //!
 //! * [`shape`]: the degree-9 rest-to-rest polynomial and its peak constants.
 //! * [`Limits`], [`axis_min_time`], [`min_move_time`]: time scaling.
-//! * [`Plan`]: waypoints + dwells → analytic moves, evaluable at any `t`.
+//! * [`Plan`]: waypoints + dwells → analytic moves, evaluable at any `t`;
+//!   [`Plan::shaped`] convolves each move's `y` with an input [`Shaper`].
 //! * [`Trajectory`]: the plan sampled at `ts` (`y` with derivatives 1..=5,
 //!   `x` with 1..=2), plus the plan itself.
 //! * [`csv`]: a documented CSV format (bit-exact round trip).
@@ -20,6 +21,7 @@ mod limits;
 mod plan;
 mod scenario;
 pub mod shape;
+pub mod shaper;
 mod trajectory;
 
 pub use crate::csv::{from_csv_str, read_csv, to_csv_string, write_csv, CSV_COLUMNS};
@@ -30,6 +32,7 @@ pub use scenario::{
     industrial_plan, industrial_scenario, industrial_waypoints, paper_plan, paper_scenario,
     paper_waypoints, INDUSTRIAL_DWELL, LAB_BEAM_LENGTH, PAPER_DWELL,
 };
+pub use shaper::Shaper;
 pub use trajectory::{Trajectory, GRID_TOLERANCE};
 
 /// The default sampling time of the controller, s (3 ms).

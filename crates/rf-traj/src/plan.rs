@@ -3,7 +3,7 @@
 
 use crate::limits::{axis_min_time, Axis, Binding, Limits};
 use crate::shape;
-use crate::{TrajError, Trajectory, MAX_SAMPLES};
+use crate::{Shaper, TrajError, Trajectory, MAX_SAMPLES};
 
 /// Dwell times of a waypoint sequence, seconds.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,7 +37,8 @@ impl From<&[f64]> for Dwell {
 /// One synchronous rest-to-rest move of both axes.
 ///
 /// Over `[t_start, t_end)` each axis follows
-/// `p(t) = from + (to − from)·s((t − t_start)/T)`, `T = t_end − t_start`;
+/// `p(t) = from + (to − from)·s((t − t_start)/T)`, `T = t_end − t_start`
+/// (for a shaped move `y` is the shaped sum, see [`Move::shaper`]);
 /// outside it the axes rest. A move between equal waypoints has `T = 0` and
 /// `binding = None` (a pure dwell; it is kept so that `moves[i]` always joins
 /// `waypoints[i]` to `waypoints[i + 1]`).
@@ -54,12 +55,33 @@ pub struct Move {
     /// The limit that determined the duration (`None` for a zero move or
     /// when unknown, e.g. read from a CSV file without limits).
     pub binding: Option<Binding>,
+    /// The input shaper `y` is convolved with, `None` if unshaped. A shaped
+    /// move's `y_K(t) = Σ_i A_i p(t − τ_i)` with `p` the unshaped polynomial
+    /// of duration [`Move::base_duration`] from `t_start`; `x_K` follows the
+    /// unshaped polynomial; the move arrives at `t_end`, the shaper's
+    /// duration after the unshaped polynomial would (see [`Plan::shaped`]).
+    pub shaper: Option<Shaper>,
 }
 
 impl Move {
-    /// `T = t_end − t_start`, s.
+    /// `T = t_end − t_start`, s: the move time from start to arrival,
+    /// including a shaper's added time.
     pub fn duration(&self) -> f64 {
         self.t_end - self.t_start
+    }
+
+    /// The duration of the unshaped polynomial, s: [`Move::duration`] less
+    /// the shaper's [`Shaper::duration`] (equal to it if unshaped).
+    pub fn base_duration(&self) -> f64 {
+        match &self.shaper {
+            None => self.duration(),
+            Some(s) => self.duration() - s.duration(),
+        }
+    }
+
+    /// The time the shaper adds to the move, s (0 if unshaped).
+    pub fn added_time(&self) -> f64 {
+        self.shaper.map_or(0.0, |s| s.duration())
     }
 
     /// Whether the move is active at `t`, i.e. `t_start ≤ t < t_end`.
@@ -67,9 +89,10 @@ impl Move {
         self.t_start <= t && t < self.t_end
     }
 
-    /// The normalised shape and `1/T` at `t`, clamped to the move.
+    /// The normalised shape and `1/T` at `t` of the unshaped polynomial,
+    /// clamped to it.
     fn shape_at(&self, t: f64) -> ([f64; 6], f64) {
-        let dur = self.duration();
+        let dur = self.base_duration();
         if dur <= 0.0 {
             return ([1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.0);
         }
@@ -77,8 +100,38 @@ impl Move {
     }
 
     /// `y_K` and its derivatives 1..=5 at `t` according to this move's
-    /// polynomial (`t` is clamped to `[t_start, t_end]`).
+    /// polynomial (`t` is clamped to `[t_start, t_end]`), shaped if the
+    /// move has a shaper.
     pub fn eval_y(&self, t: f64) -> [f64; 6] {
+        match &self.shaper {
+            None => self.eval_y_unshaped(t),
+            Some(sh) => {
+                if t >= self.t_end {
+                    return [self.to[0], 0.0, 0.0, 0.0, 0.0, 0.0];
+                }
+                let t = t.max(self.t_start);
+                let end = self.t_start + self.base_duration();
+                let mut out = [0.0; 6];
+                for (a, tau) in sh.impulses() {
+                    let ti = t - tau;
+                    // Each delayed copy rests outside [t_start, end).
+                    let v = if ti < self.t_start {
+                        [self.from[0], 0.0, 0.0, 0.0, 0.0, 0.0]
+                    } else if ti >= end {
+                        [self.to[0], 0.0, 0.0, 0.0, 0.0, 0.0]
+                    } else {
+                        self.eval_y_unshaped(ti)
+                    };
+                    for (o, vi) in out.iter_mut().zip(v) {
+                        *o += a * vi;
+                    }
+                }
+                out
+            }
+        }
+    }
+
+    fn eval_y_unshaped(&self, t: f64) -> [f64; 6] {
         let (s, r) = self.shape_at(t);
         let d = self.to[0] - self.from[0];
         let mut out = [0.0; 6];
@@ -112,9 +165,11 @@ impl Move {
     }
 
     /// The analytic peak magnitudes of `[y1, y2, y3, x1, x2, x3]` over the move
-    /// (`c_k·|Δ|/T^k`); zero for a zero move.
+    /// (`c_k·|Δ|/T^k` with `T` the [`Move::base_duration`]; for a shaped
+    /// move an upper bound of `y`'s, which are convex combinations); zero
+    /// for a zero move.
     pub fn peaks(&self) -> [f64; 6] {
-        let dur = self.duration();
+        let dur = self.base_duration();
         if dur <= 0.0 {
             return [0.0; 6];
         }
@@ -132,9 +187,10 @@ impl Move {
     }
 
     /// The analytic peak TCP speed `c1·√(Δy² + Δx²)/T` (both axes share the
-    /// time scaling, so their velocities peak together at `τ = 1/2`).
+    /// time scaling, so their velocities peak together at `τ = 1/2`; for a
+    /// shaped move an upper bound).
     pub fn peak_speed(&self) -> f64 {
-        let dur = self.duration();
+        let dur = self.base_duration();
         if dur <= 0.0 {
             return 0.0;
         }
@@ -188,6 +244,16 @@ fn next_up(v: f64) -> f64 {
     f64::from_bits(v.to_bits() + 1)
 }
 
+/// `t + dur` rounded up so that the stored duration `t_end − t` is never
+/// below `dur` (which would overshoot the binding limit by an ulp).
+fn end_after(t: f64, dur: f64) -> f64 {
+    let mut t_end = t + dur;
+    while t_end - t < dur {
+        t_end = next_up(t_end);
+    }
+    t_end
+}
+
 fn check_waypoints(waypoints: &[[f64; 2]]) -> Result<(), TrajError> {
     if waypoints.is_empty() {
         return Err(TrajError::NoWaypoints);
@@ -237,19 +303,14 @@ impl Plan {
         for (i, pair) in waypoints.windows(2).enumerate() {
             let (from, to) = (pair[0], pair[1]);
             let (dur, binding) = min_move_time(from, to, limits);
-            // Round the end time up so that the stored duration
-            // `t_end − t_start` is never below the minimum (which would
-            // overshoot the binding limit by an ulp).
-            let mut t_end = t + dur;
-            while t_end - t < dur {
-                t_end = next_up(t_end);
-            }
+            let t_end = end_after(t, dur);
             moves.push(Move {
                 t_start: t,
                 t_end,
                 from,
                 to,
                 binding,
+                shaper: None,
             });
             t = t_end + dwells[i + 1];
         }
@@ -258,6 +319,59 @@ impl Plan {
             moves,
             duration: t,
             limits: Some(*limits),
+        })
+    }
+
+    /// This plan with move `i`'s `y` convolved with `shapers[i]` (one entry
+    /// per move; `None` and zero moves stay unshaped). A shaped move keeps
+    /// its start and its unshaped polynomial and arrives the shaper's
+    /// duration later; every later move and the end of the plan are
+    /// delayed by the time added so far, so each dwell keeps its length
+    /// (the shaper's cost is move time). Errors if a move is already shaped
+    /// or the count differs.
+    pub fn shaped(&self, shapers: &[Option<Shaper>]) -> Result<Plan, TrajError> {
+        if shapers.len() != self.moves.len() {
+            return Err(TrajError::InvalidShaper(format!(
+                "{} shapers given for {} moves",
+                shapers.len(),
+                self.moves.len()
+            )));
+        }
+        let mut shift = 0.0;
+        let mut moves = Vec::with_capacity(self.moves.len());
+        for (i, (m, sh)) in self.moves.iter().zip(shapers).enumerate() {
+            if m.shaper.is_some() {
+                return Err(TrajError::InvalidShaper(format!(
+                    "move {i} is already shaped"
+                )));
+            }
+            let base = m.duration();
+            let shaper = sh.filter(|_| base > 0.0);
+            let t_start = m.t_start + shift;
+            let t_end = match &shaper {
+                None => end_after(t_start, base),
+                Some(s) => {
+                    let mut t_end = end_after(t_start, base + s.duration());
+                    while (t_end - t_start) - s.duration() < base {
+                        t_end = next_up(t_end);
+                    }
+                    t_end
+                }
+            };
+            shift = t_end - m.t_end;
+            moves.push(Move {
+                t_start,
+                t_end,
+                shaper,
+                ..*m
+            });
+        }
+        let last_end = moves.last().map_or(0.0, |m: &Move| m.t_end);
+        Ok(Plan {
+            start: self.start,
+            moves,
+            duration: (self.duration + shift).max(last_end),
+            limits: self.limits,
         })
     }
 
@@ -297,6 +411,13 @@ impl Plan {
                 return bad(format!(
                     "move {i} starts at {:?} but the previous position is {:?}",
                     m.from, pos
+                ));
+            }
+            if m.base_duration() < 0.0 {
+                return bad(format!(
+                    "move {i} lasts {} s, less than its shaper's {} s",
+                    m.duration(),
+                    m.added_time()
                 ));
             }
             if m.t_end == m.t_start && !(close(m.from[0], m.to[0]) && close(m.from[1], m.to[1])) {
