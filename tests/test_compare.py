@@ -43,7 +43,7 @@ def short(p: rf.Params) -> rf.Trajectory:
 def short_runs(p: rf.Params, short: rf.Trajectory) -> dict[str, compare.Row]:
     pytest.importorskip("scipy")
     pytest.importorskip("osqp")
-    rows = compare.run_comparison(short, p, only=[1, 7, 8, 9])  # the Python baselines
+    rows = compare.run_comparison(short, p, only=[1, 7, 9])  # the Python baselines
     return {r.name: r for r in rows}
 
 
@@ -186,7 +186,7 @@ def test_osqp_mpc_rejects_a_bound_above_the_drive_limit(p: rf.Params, short: rf.
 def test_each_python_baseline_runs_within_the_velocity_limits(
     short_runs: dict[str, compare.Row], short: rf.Trajectory
 ) -> None:
-    assert len(short_runs) == 4
+    assert len(short_runs) == 3
     for name, row in short_runs.items():
         assert row.run is not None and row.metrics is not None, (name, row.note)
         run = row.run
@@ -204,6 +204,25 @@ def test_each_python_baseline_runs_within_the_velocity_limits(
 def test_feedback_beats_feedforward_at_rest(short_runs: dict[str, compare.Row]) -> None:
     rest = {n[0]: r.metrics["max_abs_e_y_rest"] for n, r in short_runs.items() if r.metrics}
     assert rest["4"] < rest["1"] and rest["6"] < rest["1"]
+
+
+def test_the_shaping_row_is_scored_against_its_own_shaped_plan(
+    p: rf.Params, short: rf.Trajectory
+) -> None:
+    (row,) = compare.run_comparison(short, p, only=[8])
+    assert row.name.startswith("5 ZVD") and row.run is not None and row.metrics is not None
+    name, how = compare.CONTROLLERS[7]
+    assert isinstance(how, compare.RustRun) and how.controller.shaper == "zvd"
+    plan = rf.shaped_plan(short, p, how.controller)
+    # The run follows the shaped plan, which arrives one damped period later.
+    (m0,), (m1,) = short.moves, plan.moves
+    assert m1.added_time > 0.2 and m1.duration == pytest.approx(m0.duration + m1.added_time)
+    assert len(row.run.t) == len(plan)
+    np.testing.assert_array_equal(row.run.y_Kd, plan.y[:, 0])
+    assert "shaped plan" in row.note and f"{m1.added_time:.3f}" in row.note
+    # Against its own plan the cage arrives within a millimetre, at rest.
+    assert row.metrics["max_abs_e_y_rest"] < 1e-3
+    assert row.metrics["residual_v_1"] < 1e-3
 
 
 def _busy(traj: rf.Trajectory, t: np.ndarray, after: float) -> np.ndarray:

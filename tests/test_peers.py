@@ -133,3 +133,50 @@ def test_the_hard_bounded_mpc_row_keeps_its_bounds_at_the_limit() -> None:
         assert (c.u_min, c.u_max, c.v_S_max) == (-1.8, 1.8, 1.8)
     c = peers.base_config("mpc_active_set")
     assert (c.u_min, c.u_max) == (-c.v_S_max, c.v_S_max)
+
+
+def test_the_zvd_row_is_a_pi_on_the_zvd_shaped_plan() -> None:
+    robust = rf.ControllerConfig.robust()
+    cands = peers.candidates("zvd", 4)
+    assert cands[0] == dataclasses.replace(robust, law="flatness", shaper="zvd")
+    for c in cands:
+        assert (c.law, c.shaper, c.shaper_kappa, c.flatness.k_v1) == ("flatness", "zvd", "end", 0)
+        for f in ("observer", "kalman", "cage_inertia", "reference", "K_R", "v_S_max"):
+            assert getattr(c, f) == getattr(robust, f), f
+    assert len({(c.flatness.k_p, c.flatness.k_i) for c in cands}) == 4
+
+
+def test_shaping_move_time_compute_and_throughput(short: rf.Trajectory, tmp_path: Path) -> None:
+    tuned, rows = peers.run_peers(
+        budget=1, n_train=1, n_test=0, scenario=short, laws=("mpc", "zvd")
+    )
+    base = short.moves[0].duration
+    for r in rows:
+        assert r["time_to_settled"] == r["duration"] + r["settling_time"]
+        if r["controller"] == "mpc":
+            assert (r["duration"], r["added_time"]) == (base, 0.0)
+        else:
+            # Scored against its own shaped plan: longer by the shaper, at rest after it.
+            assert r["added_time"] > 0.2
+            assert r["duration"] == pytest.approx(base + r["added_time"])
+            assert r["max_abs_e_y_rest"] < 1e-3
+    test = peers.samples(rf.Params.lab_rig(), 1, 0, short)[1]
+    times = peers.timings(tuned, test[0])
+    for law in ("mpc", "zvd"):
+        for part, _ in peers.TIMED:
+            q = times[law][part]
+            assert 0 < q["p50"] <= q["p99"] <= q["max"], (law, part)
+    table = peers.summary_table(tuned, rows, times)
+    assert "estimator [us] p50 / p99 / worst" in table and "move time [s]" in table
+    # Throughput: a loose threshold admits every speed tried, a tight one none.
+    loose = peers.throughput(tuned, test[:2], 1.0, speeds=(1.0, 1.5))
+    assert [(t.law, t.speed) for t in loose] == [("mpc", 1.5), ("zvd", 1.5)]
+    fast = peers.replanned(short, 1.5)
+    assert fast.moves[0].duration == pytest.approx(base / 1.5)
+    assert loose[0].move_time == pytest.approx(base / 1.5)
+    tight = peers.throughput(tuned, test[:2], 1e-6, speeds=(1.0, 1.5))
+    assert all(t.speed is None and t.move_time is None for t in tight)
+    report = peers.write_report(
+        tmp_path, tuned, rows, "test", times=times, speed=(loose, base)
+    ).read_text()
+    assert "| zvd | 1.50 |" in report

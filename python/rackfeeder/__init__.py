@@ -60,6 +60,7 @@ from rackfeeder.simulation import (  # noqa: E402
     LqrTuning,
     PlantConfig,
     SimResult,
+    shaped_plan,
     simulate,
 )
 
@@ -71,6 +72,7 @@ __all__ += [
     "LqrTuning",
     "PlantConfig",
     "SimResult",
+    "shaped_plan",
     "simulate",
 ]
 

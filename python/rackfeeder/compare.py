@@ -12,12 +12,15 @@ scenario (``--quick``: its first move only). Side by side:
    ``observer="kalman"``);
 4. a gain-scheduled discrete LQR with the same feedforward and desired states
    and a numpy Kalman filter (:class:`~rackfeeder.baselines.GainScheduledLqr`);
-5. a ZVD input shaper on the first mode with P position control and velocity
-   feedforward (:class:`~rackfeeder.baselines.ZvdShaperP`);
+5. ZVD input shaping in the planner (``controller.shaper = "zvd"``: the plan
+   shaped on the design model's first mode at each move's end height, taken as
+   the carriage's reference with the drive-lag feedforward) with the flatness
+   law's PI on the carriage, on controller 3d's estimator (``rf.simulate``),
+   scored against its own shaped plan;
 6. a condensed QP-MPC with hard bounds |v_S| <= 2.5 m/s solved by OSQP
    (:class:`~rackfeeder.baselines.OsqpMpc`).
 
-1, 4, 5, 6 step :class:`rackfeeder.Plant` from Python; 2 and 3 are one Rust
+1, 4, 6 step :class:`rackfeeder.Plant` from Python; 2, 3 and 5 are one Rust
 call each. The metrics of every row are rf-control's (those of
 :class:`rackfeeder.Metrics`; rest = from 0.5 s after a move ends until the next
 starts, and before the first), evaluated on the recorded signals. The compute time per cycle
@@ -266,12 +269,6 @@ def _lqr(p: rf.Params, ref: Reference, y0: float) -> Controller:
     return GainScheduledLqr(p, ref, y_S0=y0)
 
 
-def _zvd(p: rf.Params, ref: Reference, y0: float) -> Controller:
-    from rackfeeder.baselines import ZvdShaperP
-
-    return ZvdShaperP(p, ref)
-
-
 def _qp(p: rf.Params, ref: Reference, y0: float) -> Controller:
     from rackfeeder.baselines import OsqpMpc
 
@@ -303,7 +300,10 @@ CONTROLLERS: list[tuple[str, Callable[..., Controller] | RustRun]] = [
     ),
     ("3d robust tuning (bounded over the mismatch box), M=50, eta=0.5 (Rust)", RustRun(_ROBUST)),
     ("4 gain-sched. LQR + KF", _lqr),
-    ("5 ZVD shaper + P", _zvd),
+    (
+        "5 ZVD-shaped plan + drive-lag feedforward + PI, estimator of 3d (Rust)",
+        RustRun(replace(_ROBUST, law="flatness", shaper="zvd")),
+    ),
     ("6 QP-MPC (OSQP, hard bound 2.5 m/s)", _qp),
 ]
 
@@ -327,23 +327,27 @@ def run_comparison(
             continue
         if progress:
             progress(f"[{i}/{len(CONTROLLERS)}] {name}")
+        row_traj = traj
         if isinstance(how, RustRun):
             run, note = run_rust(name, how, traj, p, case)
+            # A shaped row follows, and is scored against, its own shaped plan.
+            design = case.plant_params(p) if how.design_on_plant else p
+            row_traj = rf.shaped_plan(traj, design, how.controller)
+            added = [m.added_time for m in row_traj.moves if m.added_time > 0.0]
+            if added:
+                note = (
+                    f"scored against its own shaped plan; the shaper adds "
+                    f"{min(added):.3f}-{max(added):.3f} s to each move "
+                    f"(plan {row_traj.duration:.2f} s instead of {traj.duration:.2f} s)"
+                )
         else:
             try:
                 run, note = run_python(name, how, traj, p, case, ref), ""
             except ImportError as e:
                 run, note = None, f"skipped: {e}"
-        metrics = compute_metrics(traj, run, lookahead) if run is not None else None
+        metrics = compute_metrics(row_traj, run, lookahead) if run is not None else None
         if run is not None and run.extra.get("failures"):
             note = f"{run.extra['failures']} QP solves not converged (used the shifted plan)"
-        if run is not None and metrics is not None and "y_ref" in run.extra:
-            moving = ~np.asarray(traj.rest_mask(SETTLE), dtype=bool)
-            e_s = np.abs(np.asarray(run.extra["y_ref"]) - run.y_K)[moving]
-            note = (
-                "e_y is dominated by the shaper's delay; against its own shaped reference "
-                f"max |y_ref - y_K| in motion = {1e3 * e_s.max():.3f} mm"
-            )
         if run is not None and metrics is not None and "solve_ns" in run.extra:
             sn = np.asarray(run.extra["solve_ns"], dtype=float)
             it = np.asarray(run.extra["iterations"])
@@ -498,6 +502,14 @@ def add_parser(sub: Any) -> None:
         type=float,
         default=None,
         help="--peers: lower the carriage limit [m/s] for every row (and the MPC's penalty bound)",
+    )
+    c.add_argument(
+        "--throughput",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="--peers: also the fastest replanned scenario each row tracks within MM mm "
+        "of max |e_y| per move on every held-out point",
     )
     c.add_argument(
         "--weak-observer",

@@ -9,13 +9,18 @@ law's own knobs differ (:data:`SPACES`).
 Tuning is the same for every law: random search with the same number of
 candidates (``budget``; the law's defaults are candidate 0) on a training
 sample of the mismatch box (:data:`BOX`, noise seed 0), scored by the worst
-max |e_y| in motion over that sample. The chosen settings are then scored on
-held-out points (the box's corners plus fresh interior points, other noise
-seeds) that no candidate was tuned on. The feedforward row has no knob.
+max |e_y| in motion over that sample (against each row's own plan: the
+``zvd`` row follows the ZVD-shaped plan, whose moves arrive later). The
+chosen settings are then scored on held-out points (the box's corners plus
+fresh interior points, other noise seeds) that no candidate was tuned on. The
+feedforward row has no knob.
 
 Output: ``DIR/results.csv``, one row per controller x case x seed x move
-with :class:`rackfeeder.results.MoveMetrics` figures (SI units), and
-``DIR/report.md``, the held-out median and worst per controller.
+with :class:`rackfeeder.results.MoveMetrics` figures (SI units; ``duration`` is
+the move time incl. a shaper's ``added_time``) and ``time_to_settled``, and
+``DIR/report.md``, the held-out median and worst per controller, the compute
+per cycle of every row timed in Rust (:func:`timings`) and, on request, the
+fastest plan each row tracks within a threshold (:func:`throughput`).
 """
 
 from __future__ import annotations
@@ -68,6 +73,11 @@ SPACES: dict[str, list[Knob]] = {
 #: Our MPC with hard bounds (active-set passes in the N x N system) at the
 #: carriage limit: a row of its own, tuned over the MPC's knobs.
 SPACES["mpc_active_set"] = SPACES["mpc"]
+#: Input shaping as industry does it: the plan ZVD-shaped on the design
+#: model's first mode at the move's end height, taken as the carriage's
+#: reference with the drive-lag feedforward (v = y' + T_1y y''), and a PI
+#: position loop on the (delay-compensated) carriage position; no gauge.
+SPACES["zvd"] = SPACES["flatness"][:2]
 
 
 @dataclass(frozen=True)
@@ -113,7 +123,11 @@ def base_config(
     """The robust preset with ``law``; with ``v_S_max`` the carriage limit
     lowered for every law, and for the MPC also its penalty bounds (40)-(41);
     ``weak_observer`` swaps in :data:`WEAK_OBSERVER` for every law (an ablation).
-    ``"mpc_active_set"`` is the MPC with hard bounds at the carriage limit."""
+    ``"mpc_active_set"`` is the MPC with hard bounds at the carriage limit;
+    ``"zvd"`` the flatness law's PI on the ZVD-shaped carriage plan."""
+    if law == "zvd":
+        pi = base_config("flatness", v_S_max, weak_observer)
+        return dataclasses.replace(pi, shaper="zvd", shaper_kappa="end")
     if law == "mpc_active_set":
         mpc = base_config("mpc", v_S_max, weak_observer)
         return dataclasses.replace(mpc, bounds="active_set", u_min=-mpc.v_S_max, u_max=mpc.v_S_max)
@@ -228,8 +242,110 @@ def held_out_rows(
                 out.append({**base, "move": -1, "error": r["error"]})
                 continue
             for m in r["moves"]:
-                out.append({**base, "move": m["index"], **{k: m[k] for k in MOVE_COLUMNS}})
+                figures = {k: m[k] for k in MOVE_COLUMNS}
+                # Positioned: from the move's start until |e_y| stays below 0.1 mm.
+                figures["time_to_settled"] = m["duration"] + m["settling_time"]
+                out.append({**base, "move": m["index"], **figures})
     return out
+
+
+#: The parts of a cycle timed in Rust: (SimResult.cycle_time_percentiles part, heading).
+TIMED = [("estimator", "estimator [us]"), ("controller", "law + vertical [us]")]
+
+
+def timings(tuned: Sequence[Tuned], case: sweep.Case) -> dict[str, dict[str, dict[str, float]]]:
+    """Compute per cycle of every row on one held-out ``case``, timed in Rust
+    (``SimResult.estimator_time`` / ``controller_time``), the rows run one
+    after another in this process: ``{law: {part: {"p50", "p99", "max"}}}`` [s]."""
+    out = {}
+    for t in tuned:
+        res = rf.simulate(
+            case.trajectory(),
+            params=case.design_params(),
+            plant_params=case.resolved_plant_params(),
+            controller=t.controller,
+            plant=case.plant,
+            seed=case.seed,
+        )
+        out[t.law] = {part: res.cycle_time_percentiles(part) for part, _ in TIMED}  # type: ignore[arg-type]
+    return out
+
+
+def scaled_limits(limits: rf.Limits, speed: float) -> rf.Limits:
+    """``limits`` for moves ``speed`` times faster: v, a, j scaled by speed,
+    speed^2, speed^3, so every move's duration shrinks by exactly 1/speed."""
+    d = limits.to_dict()
+    power = {"v": 1, "a": 2, "j": 3}
+    return rf.Limits(**{k: v * speed ** power[k[0]] for k, v in d.items()})
+
+
+def replanned(traj: rf.Trajectory, speed: float, dwell: float = 1.0) -> rf.Trajectory:
+    """``traj``'s waypoints planned ``speed`` times faster (``dwell`` s dwells)."""
+    moves = traj.moves
+    if not moves:
+        raise ValueError("the scenario has no planned moves")
+    limits = traj.limits if traj.limits is not None else rf.Limits.paper()
+    waypoints = [m.start for m in moves] + [moves[-1].end]
+    return rf.plan_moves(waypoints, limits=scaled_limits(limits, speed), dwell=dwell, ts=traj.ts)
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """The fastest plan a row tracks within ``threshold`` [m] of max |e_y| per move
+    on every held-out point: its ``speed`` factor (1 = the scenario as planned;
+    ``None`` if not even that) and the moves' total ``move_time`` [s] then
+    (a shaper's added time included)."""
+
+    law: str
+    threshold: float
+    speed: float | None
+    move_time: float | None
+
+
+def throughput(
+    tuned: Sequence[Tuned],
+    test: Sequence[sweep.Case],
+    threshold: float,
+    speeds: Sequence[float] = (1.0, 1.15, 1.3, 1.5, 1.75, 2.0),
+    backend: str = "serial",
+) -> list[Throughput]:
+    """Per row, the largest of ``speeds`` (ascending) at which every held-out
+    point keeps max |e_y| per move <= ``threshold`` [m] (the search stops at the
+    first speed that fails), scored against the row's own (shaped) plan."""
+    out = []
+    base = test[0].trajectory()
+    for t in tuned:
+        best: tuple[float, float] | None = None
+        for speed in speeds:
+            traj = replanned(base, speed)
+            cases = [dataclasses.replace(c, scenario=traj) for c in test]
+            rows = _run(_cases(cases, [t.controller]), backend)
+            if _score(rows) > threshold:
+                break
+            moves = [m for m in rows[0]["moves"]]
+            best = (speed, float(sum(m["duration"] for m in moves)))
+        out.append(
+            Throughput(t.law, threshold, best[0] if best else None, best[1] if best else None)
+        )
+    return out
+
+
+def throughput_table(results: Sequence[Throughput], base_time: float) -> str:
+    """Markdown: the fastest admissible plan per row against the unshaped plan's
+    move time ``base_time`` [s] at speed 1."""
+    lines = [
+        "| controller | fastest speed factor | total move time [s] | vs the plan at speed 1 |",
+        "|---|---|---|---|",
+    ]
+    for r in results:
+        if r.speed is None or r.move_time is None:
+            lines.append(f"| {r.law} | none within {1e3 * r.threshold:.1f} mm | — | — |")
+            continue
+        lines.append(
+            f"| {r.law} | {r.speed:.2f} | {r.move_time:.3f} | "
+            f"{100 * (r.move_time / base_time - 1):+.0f} % |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
@@ -243,8 +359,11 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
     return path
 
 
-#: Summary columns: (MoveMetrics field, heading, scale).
+#: Summary columns: (column of :func:`held_out_rows`, heading, scale).
 SUMMARY = [
+    ("duration", "move time [s]", 1.0),
+    ("added_time", "added by shaper [s]", 1.0),
+    ("time_to_settled", "start to settled [s]", 1.0),
     ("max_abs_e_y", "max\\|e_y\\| [mm]", 1e3),
     ("rms_e_y", "rms e_y [mm]", 1e3),
     ("max_abs_e_y_rest", "max\\|e_y\\| rest [mm]", 1e3),
@@ -260,12 +379,20 @@ def _fmt(v: float) -> str:
     return f"{v:.3f}" if math.isfinite(v) else "never"
 
 
-def summary_table(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]]) -> str:
-    """Median / worst over the held-out moves per controller (markdown)."""
+def summary_table(
+    tuned: Sequence[Tuned],
+    rows: Sequence[Mapping[str, Any]],
+    times: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+) -> str:
+    """Median / worst over the held-out moves per controller (markdown); with
+    ``times`` (:func:`timings`) the compute per cycle, p50 / p99 / worst."""
     head = "| controller | candidates | train score [mm] | " + " | ".join(
         f"{h} median / worst" for _, h, _ in SUMMARY
     )
-    lines = [head + " |", "|" + "---|" * (3 + len(SUMMARY))]
+    if times is not None:
+        head += " | " + " | ".join(f"{h} p50 / p99 / worst" for _, h in TIMED)
+    n_cols = 3 + len(SUMMARY) + (len(TIMED) if times is not None else 0)
+    lines = [head + " |", "|" + "---|" * n_cols]
     for t in tuned:
         mine = [r for r in rows if r["controller"] == t.law]
         failed = sum(1 for r in mine if r.get("error"))
@@ -277,6 +404,10 @@ def summary_table(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]]) -> 
                 continue
             med, worst = np.nanmedian(v) * scale, np.max(v) * scale
             cells.append(f"{_fmt(med)} / {_fmt(worst)}")
+        if times is not None:
+            for part, _ in TIMED:
+                c = times[t.law][part]
+                cells.append(" / ".join(f"{1e6 * c[q]:.2f}" for q in ("p50", "p99", "max")))
         if failed:
             cells[0] += f" ({failed} runs failed)"
         lines.append("| " + " | ".join(cells) + " |")
@@ -290,7 +421,7 @@ def run_peers(
     n_train: int = 4,
     n_test: int = 4,
     scenario: str | rf.Trajectory = "paper",
-    laws: Sequence[str] = ("mpc", "lqr_preview", "flatness", "feedforward_only"),
+    laws: Sequence[str] = ("mpc", "lqr_preview", "flatness", "zvd", "feedforward_only"),
     backend: str = "serial",
     progress: Callable[[str], None] | None = None,
     v_S_max: float | None = None,
@@ -351,8 +482,12 @@ def write_report(
     rows: Sequence[Mapping[str, Any]],
     cmd: str,
     note: str = "",
+    times: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+    speed: tuple[Sequence[Throughput], float] | None = None,
 ) -> Path:
-    """``out/results.csv`` and ``out/report.md``; returns the report's path."""
+    """``out/results.csv`` and ``out/report.md``; returns the report's path.
+    ``times``: :func:`timings`; ``speed``: :func:`throughput` and the plan's
+    move time at speed 1 [s]."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "results.csv")
     fig = figure(tuned, rows, out / "peers_e_y.png")
@@ -376,7 +511,22 @@ def write_report(
         f"{BOX} (noise seed 0), scored on held-out points (corners + fresh interior "
         "points, noise seeds 1 and 2), per move.\n\n"
         + (f"**{note}**\n\n" if note else "")
-        + summary_table(tuned, rows)
+        + summary_table(tuned, rows, times)
+        + (
+            "\nCompute per cycle timed in Rust on one held-out case, the rows one after "
+            "another in one process (estimator = observer update and input record; "
+            "law + vertical = the horizontal law and eq. (16)).\n"
+            if times is not None
+            else ""
+        )
+        + (
+            "\nThroughput: the plan's waypoints replanned faster (v, a, j scaled by "
+            "s, s^2, s^3), the fastest s at which every held-out point keeps "
+            f"max |e_y| per move <= {1e3 * speed[0][0].threshold:.1f} mm against the row's "
+            "own plan:\n\n" + throughput_table(*speed)
+            if speed is not None and speed[0]
+            else ""
+        )
         + "\nChosen settings:\n\n"
         + settings
         + "\n\nPer-move figures: results.csv.\n"
@@ -394,7 +544,7 @@ def cmd_peers(args: Any) -> int:
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
     scenario: str | rf.Trajectory = first_move(rf.scenarios.paper(p)) if args.quick else "paper"
     t0 = time.perf_counter()
-    laws = ["mpc", "lqr_preview", "flatness", "feedforward_only"]
+    laws = ["mpc", "lqr_preview", "flatness", "zvd", "feedforward_only"]
     if args.v_S_max is not None:
         laws.insert(1, "mpc_active_set")
     tuned, rows = run_peers(
@@ -423,8 +573,20 @@ def cmd_peers(args: Any) -> int:
         if args.weak_observer
         else ""
     )
-    report = write_report(Path(args.out), tuned, rows, cmd, note)
+    test = samples(p, args.train, args.test, scenario)[1]
+    print("  timing every row in Rust on one held-out case", flush=True)
+    times = timings(tuned, test[0])
+    speed = None
+    if args.throughput is not None:
+        print(f"  throughput: speeds until max |e_y| > {args.throughput} mm", flush=True)
+        found = throughput(tuned, test, 1e-3 * args.throughput, backend=args.backend)
+        base_time = float(sum(m.duration for m in test[0].trajectory().moves))
+        speed = (found, base_time)
+        cmd += f" --throughput {args.throughput}"
+    report = write_report(Path(args.out), tuned, rows, cmd, note, times, speed)
     print()
-    print(summary_table(tuned, rows))
+    print(summary_table(tuned, rows, times))
+    if speed is not None:
+        print(throughput_table(*speed))
     print(f"wrote {report} and results.csv ({time.perf_counter() - t0:.1f} s)")
     return 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -77,7 +77,9 @@ class MoveMetrics(_Figures):
     the end of the run); zero moves (equal waypoints) have no entry.
 
     - ``index``: position of the move in ``traj.moves``;
-    - ``t_start``, ``t_end``, ``duration`` [s]: the planned move;
+    - ``t_start``, ``t_end``, ``duration`` [s]: the planned move (``duration`` is
+      the move time from start to arrival, an input shaper's added time included);
+    - ``added_time`` [s]: the time an input shaper added to the move (0 unshaped);
     - ``max_abs_e_y``, ``rms_e_y`` [m]: max and RMS |e_y| during the move;
     - ``max_abs_e_y_rest`` [m]: max |e_y| at rest after it, from 0.5 s after
       arrival until the next move starts;
@@ -92,6 +94,7 @@ class MoveMetrics(_Figures):
     t_start: float
     t_end: float
     duration: float
+    added_time: float
     max_abs_e_y: float
     rms_e_y: float
     max_abs_e_y_rest: float
@@ -138,7 +141,9 @@ class SimResult:
     ``t`` [s]; positions ``y_K``, ``y_Kd``, ``x_K``, ``x_Kd``, ``y_S`` and the
     tip deflection ``v_1``, ``v_1d`` [m]; velocities ``y_K_dot``, ``x_K_dot``
     and commands ``u_y`` (v_S), ``u_x`` (v_K), ``u_d`` [m/s]; ``cycle_time``
-    [s] the controller's compute time per cycle (0 while off); ``saturated``
+    [s] the compute time per cycle (0 while off), timed in Rust, the sum of
+    ``estimator_time`` (the observer) and ``controller_time`` (the horizontal
+    law and the vertical channel) [s]; ``saturated``
     the number of limited cycles; ``metrics`` the run's :class:`Metrics`,
     ``moves`` one :class:`MoveMetrics` per move; ``m_K_model`` [kg] the cage
     mass of the controller's design model per sample (payload scheduling,
@@ -163,6 +168,8 @@ class SimResult:
     metrics: Metrics
     moves: tuple[MoveMetrics, ...] = ()
     m_K_model: FloatArray | None = None
+    estimator_time: FloatArray | None = None
+    controller_time: FloatArray | None = None
 
     @classmethod
     def _from_raw(cls, raw: Mapping[str, Any]) -> SimResult:
@@ -182,9 +189,19 @@ class SimResult:
         """Vertical tracking error e_x = x_Kd - x_K (56) [m]."""
         return self.x_Kd - self.x_K
 
-    def cycle_time_percentiles(self) -> dict[str, float]:
-        """Controller compute time per cycle [s]: p50, p99, max (cycles with control on)."""
-        c = self.cycle_time[self.cycle_time > 0]
+    def cycle_time_percentiles(
+        self, part: Literal["cycle", "estimator", "controller"] = "cycle"
+    ) -> dict[str, float]:
+        """Compute time per cycle [s] of the whole cycle or one ``part``: p50,
+        p99, max (cycles with control on)."""
+        times = {
+            "cycle": self.cycle_time,
+            "estimator": self.estimator_time,
+            "controller": self.controller_time,
+        }[part]
+        if times is None:
+            raise ValueError(f"this result has no {part} times")
+        c = times[self.cycle_time > 0]
         if c.size == 0:
             return {"p50": 0.0, "p99": 0.0, "max": 0.0}
         return {

@@ -26,7 +26,13 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from rackfeeder._rackfeeder import Params, _controller_preset, _settings_schema, _simulate
+from rackfeeder._rackfeeder import (
+    Params,
+    _controller_preset,
+    _settings_schema,
+    _shape_trajectory,
+    _simulate,
+)
 from rackfeeder.results import SimResult
 from rackfeeder.trajectory import Trajectory
 
@@ -161,7 +167,13 @@ class ControllerConfig:
     model, handing the MPC only the first mode); ``delay_steps`` [samples] the
     delay the observers compensate (None = the plant's); ``kalman`` their
     noise levels; ``adaptation`` the online estimate of the cage mass
-    (:class:`AdaptationSettings`, off by default); ``K_R`` [1/s] of (16);
+    (:class:`AdaptationSettings`, off by default); ``shaper`` "none", "zv" or
+    "zvd": input shaping in the planner, each move's y convolved with the
+    shaper's impulses on the design model's first mode at the move's
+    ``shaper_kappa`` ("start", "mean" or "end" height); the run then follows
+    the shaped plan (its moves arrive later by the shaper's duration, the
+    dwells kept) as the carriage's reference, u_d = y_d' + T_1y y_d'' and
+    x_d = (y_d, 0, y_d', 0), and is scored against it; ``K_R`` [1/s] of (16);
     ``v_S_max``, ``v_K_max`` [m/s] the command limits.
     """
 
@@ -188,6 +200,8 @@ class ControllerConfig:
     delay_steps: int | None = _C["delay_steps"]
     kalman: KalmanTuning = field(default_factory=KalmanTuning)
     adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
+    shaper: Literal["none", "zv", "zvd"] = _C["shaper"]
+    shaper_kappa: Literal["start", "mean", "end"] = _C["shaper_kappa"]
     K_R: float = _C["K_R"]
     v_S_max: float = _C["v_S_max"]
     v_K_max: float = _C["v_K_max"]
@@ -301,3 +315,15 @@ def simulate(
         dataclasses.asdict(plant),
     )
     return SimResult._from_raw(raw)
+
+
+def shaped_plan(
+    traj: Trajectory, params: Params | None = None, controller: ControllerConfig | None = None
+) -> Trajectory:
+    """The trajectory :func:`simulate` follows with these settings: ``traj``
+    itself, or with ``controller.shaper`` its plan input-shaped on the first
+    mode of ``params``' design model (default ``lab_rig``): each move's y
+    convolved with the shaper's impulses, arriving ``Move.added_time`` later."""
+    params = params if params is not None else Params.lab_rig()
+    controller = controller if controller is not None else ControllerConfig()
+    return _shape_trajectory(traj, params, dataclasses.asdict(controller))

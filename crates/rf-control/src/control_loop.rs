@@ -10,6 +10,7 @@ use crate::reference::Reference;
 use crate::settings::{ControllerConfig, ObserverKind};
 use rf_model::Params;
 use rf_traj::Trajectory;
+use std::time::Instant;
 
 /// A new trajectory and design parameters for a running [`ControlLoop`]
 /// (e.g. the next transport order with its payload), prepared off the
@@ -243,8 +244,41 @@ impl ControlLoop {
 
     /// One cycle at sample k.
     pub fn cycle(&mut self, k: usize, input: &Input) -> Result<Command, ControlError> {
+        self.cycle_with(k, input, || ()).map(|(cmd, _)| cmd)
+    }
+
+    /// [`ControlLoop::cycle`] with its compute time split \[ns\]: the
+    /// estimator (its update, and recording the commands) and the
+    /// controller (the horizontal law, the vertical channel (16) and the
+    /// disturbance offset). Allocation-free; `Instant` reads only.
+    pub fn cycle_timed(
+        &mut self,
+        k: usize,
+        input: &Input,
+    ) -> Result<(Command, CycleTimes), ControlError> {
+        let (cmd, [t0, t1, t2, t3]) = self.cycle_with(k, input, Instant::now)?;
+        let ns = |a: Instant, b: Instant| b.duration_since(a).as_nanos() as u64;
+        Ok((
+            cmd,
+            CycleTimes {
+                estimator_ns: ns(t0, t1) + ns(t2, t3),
+                controller_ns: ns(t1, t2),
+            },
+        ))
+    }
+
+    /// The cycle, with `mark` read before the estimator, after it, after
+    /// the controller and after recording the commands.
+    fn cycle_with<T>(
+        &mut self,
+        k: usize,
+        input: &Input,
+        mut mark: impl FnMut() -> T,
+    ) -> Result<(Command, [T; 4]), ControlError> {
+        let t0 = mark();
         let (state, offset) = self.estimate(input)?;
         self.last_estimate = state;
+        let t1 = mark();
         let mut cmd = self.ctrl.cycle(k, &state)?;
         let cfg = self.ctrl.config();
         if offset != 0.0 {
@@ -252,11 +286,21 @@ impl ControlLoop {
             cmd.v_S = raw.clamp(-cfg.v_S_max, cfg.v_S_max);
             cmd.saturated |= cmd.v_S != raw;
         }
+        let t2 = mark();
         match &mut self.est {
             Estimator::Kalman(kf) => kf.record_input(cmd.v_S, cmd.v_K),
             Estimator::Modal(kf) => kf.record_input(cmd.v_S, cmd.v_K),
             _ => {}
         }
-        Ok(cmd)
+        Ok((cmd, [t0, t1, t2, mark()]))
     }
+}
+
+/// The compute time of one [`ControlLoop::cycle_timed`] \[ns\].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CycleTimes {
+    /// The estimator: its measurement update and the record of the commands.
+    pub estimator_ns: u64,
+    /// The controller: horizontal law, vertical channel, disturbance offset.
+    pub controller_ns: u64,
 }

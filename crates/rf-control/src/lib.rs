@@ -18,6 +18,7 @@
 //! - [`sim_io`]: the plant side of a simulated loop (plant, sensor chain,
 //!   payload change, sample and hold), shared with the daemon's sim backend.
 //! - [`metrics`]: the figures of a run and of each of its moves.
+//! - [`shaping`]: ZV/ZVD input shaping of a planned trajectory.
 
 #![allow(non_snake_case)]
 
@@ -31,10 +32,11 @@ pub mod modal_observer;
 pub mod observer;
 pub mod reference;
 pub mod settings;
+pub mod shaping;
 pub mod sim;
 pub mod sim_io;
 
-pub use control_loop::{ControlLoop, Input, LoopUpdate};
+pub use control_loop::{ControlLoop, CycleTimes, Input, LoopUpdate};
 pub use controller::{Command, Controller, StateMeasurement};
 pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};

@@ -114,7 +114,9 @@ pub struct Signals<'a> {
 /// The move's *segment* runs from its start to the start of the next move
 /// (or the end of the run); zero moves (equal waypoints) are skipped.
 /// - `index`: position of the move in the plan's list of moves;
-/// - `t_start`, `t_end`, `duration`: the planned move \[s\];
+/// - `t_start`, `t_end`, `duration`: the planned move \[s\] (`duration` is
+///   the move time from start to arrival, a shaper's added time included);
+/// - `added_time`: the time an input shaper added to the move \[s\] (0 unshaped);
 /// - `max_abs_e_y`, `rms_e_y`: max and RMS of |e_y| in the move
 ///   (`t_start ≤ t < t_end`);
 /// - `max_abs_e_y_rest`: max |e_y| at rest after it, from [`SETTLE`] after
@@ -133,6 +135,7 @@ pub struct MoveMetrics {
     pub t_start: f64,
     pub t_end: f64,
     pub duration: f64,
+    pub added_time: f64,
     pub max_abs_e_y: f64,
     pub rms_e_y: f64,
     pub max_abs_e_y_rest: f64,
@@ -145,11 +148,12 @@ pub struct MoveMetrics {
 
 impl MoveMetrics {
     /// Names and values of the figures (all but `index`), in a fixed order.
-    pub fn entries(&self) -> [(&'static str, f64); 11] {
+    pub fn entries(&self) -> [(&'static str, f64); 12] {
         [
             ("t_start", self.t_start),
             ("t_end", self.t_end),
             ("duration", self.duration),
+            ("added_time", self.added_time),
             ("max_abs_e_y", self.max_abs_e_y),
             ("rms_e_y", self.rms_e_y),
             ("max_abs_e_y_rest", self.max_abs_e_y_rest),
@@ -165,22 +169,23 @@ impl MoveMetrics {
 /// The [`MoveMetrics`] of every non-zero move of `traj`'s plan (none without
 /// a plan); `lookahead` \[s\] as in [`compute`].
 pub fn per_move(traj: &Trajectory, s: &Signals<'_>, lookahead: f64) -> Vec<MoveMetrics> {
-    let moves: Vec<(usize, f64, f64)> = traj
+    let moves: Vec<(usize, f64, f64, f64)> = traj
         .moves()
         .iter()
         .enumerate()
         .filter(|(_, m)| m.duration() > 0.0)
-        .map(|(i, m)| (i, m.t_start, m.t_end))
+        .map(|(i, m)| (i, m.t_start, m.t_end, m.added_time()))
         .collect();
     let n = s.t.len();
     let mut out = Vec::with_capacity(moves.len());
-    for (j, &(index, t_start, t_end)) in moves.iter().enumerate() {
+    for (j, &(index, t_start, t_end, added_time)) in moves.iter().enumerate() {
         let next = moves.get(j + 1).map_or(f64::INFINITY, |m| m.1);
         let mut m = MoveMetrics {
             index,
             t_start,
             t_end,
             duration: t_end - t_start,
+            added_time,
             ..MoveMetrics::default()
         };
         let (mut sum_sq, mut n_in) = (0.0, 0usize);

@@ -1,13 +1,15 @@
 //! The reference computed ahead for a known trajectory (paper, after eq. 37):
 //! per sample k the planned κ, the feedforward input u_d (48), the desired
-//! state x_d (53) and, for planned scheduling, the discretised model.
+//! state x_d (53) and, for planned scheduling, the discretised model. With
+//! an input shaper (`ControllerConfig::shaper`) the trajectory is the shaped
+//! plan and u_d, x_d are the carriage's ([`Reference::new`] checks it is shaped).
 //!
 //! Everything is allocated in [`Reference::new`] for the trajectory plus one
 //! horizon past its end (the plan holds its final rest value there), and can
 //! be recomputed in place for new parameters ([`Reference::recompute`]).
 
 use crate::error::ControlError;
-use crate::settings::{ControllerConfig, Discretization, Scheduling};
+use crate::settings::{ControllerConfig, Discretization, Scheduling, ShaperKind};
 use nalgebra::{Matrix4, Vector4};
 use rf_model::discretize::{euler, zoh};
 use rf_model::{CageInertia, DesignModel, Params};
@@ -56,6 +58,13 @@ pub fn discrete_model(
     })
 }
 
+/// The reference of a shaped plan taken as the carriage's: the drive lag
+/// (9) inverted, u_d = ẏ_d + T_1y ÿ_d \[m/s\], and x_d = (y_d, 0, ẏ_d, 0)
+/// (the beam is left to the shaper).
+fn carriage_reference(y: &[f64; 6], T_1y: f64) -> (f64, Vector4<f64>) {
+    (y[1] + T_1y * y[2], Vector4::new(y[0], 0.0, y[1], 0.0))
+}
+
 impl Reference {
     /// Computes the reference of `traj` for the parameters `p`.
     pub fn new(
@@ -70,6 +79,16 @@ impl Reference {
                 field: "ts",
                 value: cfg.ts,
                 rule: "equal to the trajectory's sampling time",
+            });
+        }
+        if cfg.shaper != ShaperKind::None
+            && traj.moves().iter().any(|m| m.duration() > 0.0)
+            && !crate::shaping::is_shaped(traj)
+        {
+            return Err(ControlError::InvalidConfig {
+                field: "shaper",
+                value: f64::NAN,
+                rule: "used with a shaped plan (rf_control::shaping::shape_trajectory)",
             });
         }
         let samples = traj.len();
@@ -113,11 +132,16 @@ impl Reference {
                     l: p.l,
                 });
             }
-            let map = DesignModel::new(*p, cfg.cage_inertia).desired_state_map(kappa)?;
-            let d = map.eval(&self.y[k]);
+            let (u_d, x_d) = if cfg.shaper == ShaperKind::None {
+                let map = DesignModel::new(*p, cfg.cage_inertia).desired_state_map(kappa)?;
+                let d = map.eval(&self.y[k]);
+                (d.u_d, d.x_d)
+            } else {
+                carriage_reference(&self.y[k], p.T_1y)
+            };
             self.kappa[k] = kappa;
-            self.u_d[k] = d.u_d;
-            self.x_d[k] = d.x_d;
+            self.u_d[k] = u_d;
+            self.x_d[k] = x_d;
             if !self.a_d.is_empty() {
                 let (a, b) =
                     discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;

@@ -8,15 +8,15 @@
 //! [`SimIo`], which the daemon's sim backend runs too.
 
 use crate::adaptation::{CageMassEstimator, MoveAdapter};
-use crate::control_loop::ControlLoop;
+use crate::control_loop::{ControlLoop, CycleTimes};
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics, MoveMetrics};
 use crate::settings::{ControllerConfig, SimConfig};
+use crate::shaping::shape_trajectory;
 use crate::sim_io::{PayloadSchedule, SimIo, SimModel};
 use rf_model::plant::Plant;
 use rf_model::Params;
 use rf_traj::Trajectory;
-use std::time::Instant;
 
 /// Recorded signals of a run (one entry per sample) and its metrics.
 #[allow(non_snake_case)]
@@ -35,8 +35,13 @@ pub struct SimResult {
     pub u_y: Vec<f64>,
     pub u_x: Vec<f64>,
     pub u_d: Vec<f64>,
-    /// Wall-clock compute time of each control cycle \[ns\] (0 while off).
+    /// Wall-clock compute time of each control cycle \[ns\] (0 while off):
+    /// `estimator_ns + controller_ns`.
     pub cycle_ns: Vec<u64>,
+    /// The estimator's part of each cycle \[ns\] ([`CycleTimes`]).
+    pub estimator_ns: Vec<u64>,
+    /// The controller's part (horizontal law, vertical channel) \[ns\].
+    pub controller_ns: Vec<u64>,
     /// Cycles whose command was limited.
     pub saturated: usize,
     pub metrics: Metrics,
@@ -50,13 +55,16 @@ pub struct SimResult {
 /// Runs the closed loop over the whole trajectory against the configured
 /// plant with the configured mismatch, sensors, delay, disturbance and
 /// payload change. The plant starts at rest at the trajectory's first sample
-/// (deflected by the disturbance, if any).
+/// (deflected by the disturbance, if any). With `ctrl_cfg.shaper` the run
+/// follows the shaped plan ([`shape_trajectory`]; longer by the shapers'
+/// added time), which is also what the metrics score against.
 pub fn simulate(
     traj: &Trajectory,
     params: &Params,
     ctrl_cfg: &ControllerConfig,
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
+    let traj = &*shape_trajectory(traj, params, ctrl_cfg)?;
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
     let adapter = adapter(traj, params, ctrl_cfg)?;
     run(
@@ -102,6 +110,7 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
+    let traj = &*shape_trajectory(traj, params, ctrl_cfg)?;
     let adapter = adapter(traj, params, ctrl_cfg)?;
     run(
         traj,
@@ -163,6 +172,8 @@ fn run<P: Plant>(
         v.reserve_exact(n);
     }
     r.cycle_ns.reserve_exact(n);
+    r.estimator_ns.reserve_exact(n);
+    r.controller_ns.reserve_exact(n);
     r.m_K_model.reserve_exact(n);
     let mut m_K_model = params.m_K;
 
@@ -188,14 +199,12 @@ fn run<P: Plant>(
         r.y_K_dot.push(s.y_S_dot + c2 * s.v_1_dot);
         r.x_K_dot.push(s.x_K_dot);
 
-        let (v_S, v_K, u_d, ns) = if t >= t_on {
-            let start = Instant::now();
-            let cmd = ctrl.cycle(k, &sample.input)?;
-            let ns = start.elapsed().as_nanos() as u64;
+        let (v_S, v_K, u_d, times) = if t >= t_on {
+            let (cmd, times) = ctrl.cycle_timed(k, &sample.input)?;
             r.saturated += usize::from(cmd.saturated);
-            (cmd.v_S, cmd.v_K, cmd.u_d, ns)
+            (cmd.v_S, cmd.v_K, cmd.u_d, times)
         } else {
-            (0.0, 0.0, 0.0, 0)
+            (0.0, 0.0, 0.0, CycleTimes::default())
         };
         if let Some(a) = adapter.as_mut() {
             // The observer's estimate of the first Ritz coordinate, not the raw
@@ -210,7 +219,9 @@ fn run<P: Plant>(
         r.u_y.push(v_S);
         r.u_x.push(v_K);
         r.u_d.push(u_d);
-        r.cycle_ns.push(ns);
+        r.cycle_ns.push(times.estimator_ns + times.controller_ns);
+        r.estimator_ns.push(times.estimator_ns);
+        r.controller_ns.push(times.controller_ns);
         io.write(plant, v_S, v_K)?;
     }
     let lookahead = ctrl_cfg.horizon as f64 * ts;

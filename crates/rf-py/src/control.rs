@@ -50,7 +50,23 @@ fn _simulate<'py>(
     crate::result::sim_result_dict(py, &r)
 }
 
+/// The trajectory a run with these controller settings follows: `traj`
+/// itself, or its plan input-shaped (`rf_control::shaping::shape_trajectory`).
+#[pyfunction]
+fn _shape_trajectory(
+    traj: &Bound<'_, PyTrajectory>,
+    params: &PyParams,
+    controller: &Bound<'_, PyDict>,
+) -> PyResult<PyTrajectory> {
+    let ctrl = controller_config(controller)?;
+    let t = traj.get();
+    rf_control::shaping::shape_trajectory(&t.inner, &params.inner, &ctrl)
+        .map(|s| PyTrajectory::new(s.into_owned()))
+        .map_err(control_err)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(_shape_trajectory, m)?)?;
     Ok(())
 }

@@ -19,7 +19,8 @@ macro_rules! named {
     };
 }
 
-/// `SimResult` as a dict: one numpy array per signal, `cycle_time` \[s\],
+/// `SimResult` as a dict: one numpy array per signal, `cycle_time`,
+/// `estimator_time`, `controller_time` \[s\],
 /// `saturated` (int), `metrics` (dict name → value) and `moves` (a list of
 /// dicts, one per move, with `index` and the move's figures).
 pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> {
@@ -30,8 +31,14 @@ pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'p
     for (name, v) in signals {
         out.set_item(name, PyArray1::from_slice(py, v))?;
     }
-    let ns: Vec<f64> = r.cycle_ns.iter().map(|&n| n as f64 * 1e-9).collect();
-    out.set_item("cycle_time", PyArray1::from_vec(py, ns))?;
+    for (name, ns) in [
+        ("cycle_time", &r.cycle_ns),
+        ("estimator_time", &r.estimator_ns),
+        ("controller_time", &r.controller_ns),
+    ] {
+        let s: Vec<f64> = ns.iter().map(|&n| n as f64 * 1e-9).collect();
+        out.set_item(name, PyArray1::from_vec(py, s))?;
+    }
     out.set_item("saturated", r.saturated)?;
     out.set_item("metrics", metrics_dict(py, &r.metrics)?)?;
     out.set_item("moves", moves_list(py, &r.moves)?)?;

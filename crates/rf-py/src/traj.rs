@@ -142,6 +142,17 @@ impl PyMove {
     fn binding(&self) -> Option<&'static str> {
         self.inner.binding.map(|b| b.field())
     }
+    /// The input shaper's (amplitude, delay [s]) impulses, or None if unshaped.
+    #[getter]
+    fn shaper(&self) -> Option<Vec<(f64, f64)>> {
+        self.inner.shaper.map(|s| s.impulses().collect())
+    }
+    /// The time an input shaper added to the move, s (0 if unshaped; the
+    /// unshaped polynomial lasts `duration - added_time`).
+    #[getter]
+    fn added_time(&self) -> f64 {
+        self.inner.added_time()
+    }
     /// Analytic peak TCP speed sqrt(ẏ² + ẋ²) over the move, m/s.
     #[getter]
     fn peak_speed(&self) -> f64 {

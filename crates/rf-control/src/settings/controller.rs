@@ -144,6 +144,10 @@ pub struct ControllerConfig {
     pub kalman: KalmanTuning,
     /// Online adaptation of the design model's cage mass (off by default).
     pub adaptation: super::AdaptationSettings,
+    /// Input shaping of the planned horizontal moves (none: the paper's reference).
+    pub shaper: super::ShaperKind,
+    /// The κ of a move whose first mode the shaper is tuned to.
+    pub shaper_kappa: super::ShaperKappa,
     /// Proportional gain K_R of the vertical axis (16) \[1/s\].
     pub K_R: f64,
     /// Limit of the carriage's velocity command |v_S| \[m/s\].
@@ -180,6 +184,8 @@ impl Default for ControllerConfig {
             delay_steps: None,
             kalman: KalmanTuning::default(),
             adaptation: super::AdaptationSettings::default(),
+            shaper: super::ShaperKind::None,
+            shaper_kappa: super::ShaperKappa::End,
             K_R: 20.0,
             v_S_max: 3.0,
             v_K_max: 2.5,

@@ -8,6 +8,7 @@
 //!   [`LqrTuning`], [`FlatnessTuning`].
 //! - [`observer`]: [`ObserverKind`], [`KalmanTuning`].
 //! - [`adaptation`]: [`AdaptationSettings`] (online estimate of the cage mass).
+//! - [`shaping`]: [`ShaperKind`], [`ShaperKappa`] (input shaping of the plan).
 //! - [`plant`]: [`PlantSettings`] (the simulated plant, sensors, delay,
 //!   disturbance, payload) and the resolved [`SimConfig`].
 //!
@@ -21,6 +22,7 @@ pub mod controller;
 pub mod law;
 pub mod observer;
 pub mod plant;
+pub mod shaping;
 
 pub use adaptation::AdaptationSettings;
 pub use controller::{
@@ -31,6 +33,7 @@ pub use observer::{KalmanTuning, ObserverKind, MAX_DELAY};
 pub use plant::{
     Disturbance, PayloadChange, PlantKind, PlantModel, PlantSettings, SensorConfig, SimConfig,
 };
+pub use shaping::{ShaperKappa, ShaperKind};
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -79,6 +82,8 @@ pub fn choice_names() -> Vec<(&'static str, Vec<String>)> {
         ("controller.cage_inertia", rf_model::CageInertia::names()),
         ("controller.observer", ObserverKind::names()),
         ("controller.preset", Preset::names()),
+        ("controller.shaper", ShaperKind::names()),
+        ("controller.shaper_kappa", ShaperKappa::names()),
         ("plant.kind", PlantModel::names()),
     ]
 }
