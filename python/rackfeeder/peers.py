@@ -291,42 +291,43 @@ def replanned(traj: rf.Trajectory, speed: float, dwell: float = 1.0) -> rf.Traje
 
 @dataclass(frozen=True)
 class Throughput:
-    """The fastest plan a row tracks within ``threshold`` [m] of max |e_y| per move
-    on every held-out point: its ``speed`` factor (1 = the scenario as planned;
-    ``None`` if not even that) and the moves' total ``move_time`` [s] then
-    (a shaper's added time included)."""
+    """The fastest plan a row tracks within ``threshold`` [m] of max |e_y| on
+    every held-out point: its ``speed`` factor (1 = the scenario as planned;
+    ``None`` if no speed tried passes), the moves' total ``move_time`` [s] then
+    (a shaper's added time included), and the slower speeds that failed."""
 
     law: str
     threshold: float
     speed: float | None
     move_time: float | None
+    failed_below: tuple[float, ...] = ()
 
 
 def throughput(
     tuned: Sequence[Tuned],
     test: Sequence[sweep.Case],
     threshold: float,
-    speeds: Sequence[float] = (1.0, 1.15, 1.3, 1.5, 1.75, 2.0),
+    speeds: Sequence[float] = (0.6, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5, 1.75, 2.0),
     backend: str = "serial",
 ) -> list[Throughput]:
-    """Per row, the largest of ``speeds`` (ascending) at which every held-out
-    point keeps max |e_y| per move <= ``threshold`` [m] (the search stops at the
-    first speed that fails), scored against the row's own (shaped) plan."""
+    """Per row, the largest of ``speeds`` at which every held-out point keeps
+    max |e_y| in motion <= ``threshold`` [m] (the tuning score), scored against
+    the row's own (shaped) plan; every speed is tried."""
     out = []
     base = test[0].trajectory()
     for t in tuned:
-        best: tuple[float, float] | None = None
-        for speed in speeds:
+        passed: dict[float, float] = {}
+        for speed in sorted(speeds):
             traj = replanned(base, speed)
             cases = [dataclasses.replace(c, scenario=traj) for c in test]
             rows = _run(_cases(cases, [t.controller]), backend)
-            if _score(rows) > threshold:
-                break
-            moves = [m for m in rows[0]["moves"]]
-            best = (speed, float(sum(m["duration"] for m in moves)))
-        out.append(
-            Throughput(t.law, threshold, best[0] if best else None, best[1] if best else None)
+            if _score(rows) <= threshold:
+                passed[speed] = float(sum(m["duration"] for m in rows[0]["moves"]))
+        best = max(passed, default=None)
+        failed = tuple(
+            s for s in sorted(speeds) if best is not None and s < best and s not in passed
         )
+        out.append(Throughput(t.law, threshold, best, passed.get(best) if best else None, failed))
     return out
 
 
@@ -341,8 +342,13 @@ def throughput_table(results: Sequence[Throughput], base_time: float) -> str:
         if r.speed is None or r.move_time is None:
             lines.append(f"| {r.law} | none within {1e3 * r.threshold:.1f} mm | — | — |")
             continue
+        failed = (
+            " (fails at " + ", ".join(f"{s:.2f}" for s in r.failed_below) + ")"
+            if r.failed_below
+            else ""
+        )
         lines.append(
-            f"| {r.law} | {r.speed:.2f} | {r.move_time:.3f} | "
+            f"| {r.law} | {r.speed:.2f}{failed} | {r.move_time:.3f} | "
             f"{100 * (r.move_time / base_time - 1):+.0f} % |"
         )
     return "\n".join(lines) + "\n"
@@ -506,7 +512,8 @@ def write_report(
         "# rackfeeder compare --peers\n\n"
         f"`{cmd}`\n\n"
         "Every row: the robust preset's estimator, design model, reference and vertical "
-        "channel in the Rust loop; only the horizontal law differs. Tuned by the same "
+        "channel in the Rust loop; only the horizontal law differs (and for `zvd` the "
+        "plan: ZVD-shaped, scored against itself). Tuned by the same "
         "random search with the same budget on a training sample of the box "
         f"{BOX} (noise seed 0), scored on held-out points (corners + fresh interior "
         "points, noise seeds 1 and 2), per move.\n\n"
@@ -520,10 +527,10 @@ def write_report(
             else ""
         )
         + (
-            "\nThroughput: the plan's waypoints replanned faster (v, a, j scaled by "
-            "s, s^2, s^3), the fastest s at which every held-out point keeps "
-            f"max |e_y| per move <= {1e3 * speed[0][0].threshold:.1f} mm against the row's "
-            "own plan:\n\n" + throughput_table(*speed)
+            "\nThroughput: the plan's waypoints replanned at speed s (v, a, j scaled by "
+            "s, s^2, s^3; s in 0.6 ... 2.0), the fastest s at which every held-out point "
+            f"keeps max |e_y| in motion <= {1e3 * speed[0][0].threshold:.1f} mm against the "
+            "row's own plan:\n\n" + throughput_table(*speed)
             if speed is not None and speed[0]
             else ""
         )
