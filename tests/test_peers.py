@@ -97,6 +97,10 @@ def test_full_peer_comparison_on_the_paper_scenario(tmp_path: Path) -> None:
     for law in LAWS[:3]:
         assert worst[law] < worst["feedforward_only"], worst
     assert worst["mpc"] <= min(worst[law] for law in LAWS[1:]), worst
+    # The shaped row pays move time on every move and arrives within a millimetre.
+    zvd = [r for r in rows if r["controller"] == "zvd"]
+    assert zvd and all(r["added_time"] > 0.2 for r in zvd)
+    assert max(r["max_abs_e_y_rest"] for r in zvd) < 1e-3
     peers.write_report(tmp_path, tuned, rows, "test")
 
 

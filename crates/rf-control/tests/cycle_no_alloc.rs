@@ -182,3 +182,50 @@ fn bad_measurements_and_configs_are_errors() {
         assert!(Controller::new(p, cfg, &traj).is_err(), "{cfg:?}");
     }
 }
+
+/// The timed cycle of the loop (estimator + controller, as `simulate` runs
+/// it) on a ZVD-shaped plan with the modal Kalman observer: no allocation,
+/// and the same commands as the untimed cycle.
+#[test]
+fn timed_cycles_on_a_shaped_plan_allocate_nothing() {
+    use rf_control::settings::ShaperKind;
+    use rf_control::{ControlLoop, Input, Measurement};
+    let p = Params::lab_rig();
+    let cfg = ControllerConfig {
+        law: HorizontalLaw::Flatness2Dof,
+        shaper: ShaperKind::Zvd,
+        ..ControllerConfig::robust()
+    };
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let shaped = rf_control::shaping::shape_trajectory(&traj, &p, &cfg)
+        .unwrap()
+        .into_owned();
+    let run = |timed: bool| {
+        let mut ctrl = ControlLoop::new(p, cfg, &shaped, 0).unwrap();
+        let mut plant = DesignPlant::new(p, 0.0, shaped.x[0][0], 4).unwrap();
+        let mut out = vec![0u64; 2 * shaped.len()];
+        let (_, n) = count_allocations(|| {
+            for k in 0..shaped.len() {
+                let s = plant.state();
+                let m = Measurement {
+                    y_S: s.y_S,
+                    x_K: s.x_K,
+                    v_1_gauge: s.v_1,
+                    t: shaped.t[k],
+                };
+                let c = if timed {
+                    ctrl.cycle_timed(k, &Input::Sensors(m)).unwrap().0
+                } else {
+                    ctrl.cycle(k, &Input::Sensors(m)).unwrap()
+                };
+                out[2 * k] = c.v_S.to_bits();
+                out[2 * k + 1] = c.v_K.to_bits();
+                plant.step(c.v_S, c.v_K, 0.003).unwrap();
+            }
+        });
+        (out, n)
+    };
+    let (timed, n) = run(true);
+    assert_eq!(n, 0, "{n} allocations in the timed loop");
+    assert_eq!(timed, run(false).0);
+}
