@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
+import math
 import os
+import statistics
 from pathlib import Path
 
 import numpy as np
@@ -184,3 +187,158 @@ def test_shaping_move_time_compute_and_throughput(short: rf.Trajectory, tmp_path
         tmp_path, tuned, rows, "test", times=times, speed=(loose, base)
     ).read_text()
     assert "| zvd | 1.50 |" in report
+
+
+#: The reduced end-to-end run: the first move, 2 training points, the 8 corners
+#: plus 1 interior point held out (x 2 seeds), budget 2, throughput at 5 mm.
+REDUCED = ["--quick", "--budget", "2", "--train", "2", "--test", "1", "--throughput", "5"]
+
+
+@pytest.fixture(scope="module")
+def reduced_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from rackfeeder.cli import main
+
+    out = tmp_path_factory.mktemp("peers")
+    assert main(["compare", "--peers", *REDUCED, "--out", str(out)]) == 0
+    return out
+
+
+def _csv_rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _md_table(text: str, first_heading: str) -> tuple[list[str], list[list[str]]]:
+    """The markdown table whose first heading is ``first_heading``: headings, rows of cells."""
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith(f"| {first_heading} |"))
+    table = []
+    for ln in lines[start:]:
+        if not ln.startswith("|"):
+            break
+        table.append([c.strip() for c in ln.strip().strip("|").split(" | ")])
+    return table[0], table[2:]
+
+
+def _figure(cell: str) -> float:
+    return math.inf if cell == "never" else float(cell.strip("*"))
+
+
+def test_compare_peers_end_to_end_on_a_reduced_box(reduced_run: Path) -> None:
+    """`rackfeeder compare --peers` end to end: one results.csv row per controller x
+    case x seed x move with the metric columns; report.md's median and worst are
+    those of results.csv; no held-out point was trained on."""
+    rows = _csv_rows(reduced_run / "results.csv")
+    for col in (
+        "controller",
+        "case",
+        "seed",
+        "move",
+        "max_abs_e_y",
+        "rms_e_y",
+        "max_abs_e_y_rest",
+        "residual_v_1",
+        "settling_time",
+        "time_to_settled",
+        "duration",
+        "added_time",
+        "max_abs_u_y",
+        "saturated",
+    ):
+        assert col in rows[0], col
+    keys = [(r["controller"], r["case"], r["seed"], r["move"]) for r in rows]
+    assert len(set(keys)) == len(keys)
+    # 5 laws x (8 corners + 1 point) x 2 seeds x 1 move, none failed.
+    assert {r["controller"] for r in rows} == set(peers.LAWS)
+    assert len(rows) == len(peers.LAWS) * 18 and not any(r.get("error") for r in rows)
+
+    heads, table = _md_table((reduced_run / "report.md").read_text(), "controller")
+    assert [cells[0] for cells in table] == list(peers.LAWS)
+    for key, heading, scale in peers.SUMMARY:
+        col = heads.index(f"{heading} median / worst")
+        for cells in table:
+            mine = [float(r[key]) for r in rows if r["controller"] == cells[0]]
+            shown = [_figure(x) for x in cells[col].split(" / ")]
+            expect = [scale * statistics.median(mine), scale * max(mine)]
+            assert shown == pytest.approx(expect, abs=5e-4, rel=0), (cells[0], key)
+
+    report = json.loads((reduced_run / "report.json").read_text())
+    budget = {r["law"]: r["candidates"] for r in report["laws"]}
+    assert budget == {law: 1 if law == "feedforward_only" else 2 for law in peers.LAWS}
+    trained = {tuple(sorted(t["factors"].items())) for t in report["train"]}
+    assert len(trained) == 2 and {t["seed"] for t in report["train"]} == {0}
+    held_out = {
+        tuple(
+            sorted((k.split(".", 1)[1], float(v)) for k, v in r.items() if k.startswith("factor."))
+        )
+        for r in rows
+    }
+    assert len(held_out) == 9 and not trained & held_out
+    assert {r["seed"] for r in rows} == {"1", "2"}
+
+
+def test_the_tables_are_generated_from_the_report(reduced_run: Path, tmp_path: Path) -> None:
+    report = peers.load(reduced_run)
+    table = peers.compact_table(report)
+    assert "`rackfeeder compare --peers --quick --budget 2" in table and "--out DIR" in table
+    assert "2 candidates per law (`feedforward_only`: 1, no knob)" in table
+    heads, body = _md_table(table, "law")
+    assert [c[0] for c in body] == [f"`{law}`" for law in peers.LAWS]
+    assert [c[1] for c in body] == ["2", "2", "2", "2", "1"]
+    rows = _csv_rows(reduced_run / "results.csv")
+    col = heads.index("max\\|e_y\\| [mm]")
+    for cells in body:
+        mine = [1e3 * float(r["max_abs_e_y"]) for r in rows if f"`{r['controller']}`" == cells[0]]
+        shown = [_figure(x) for x in cells[col].split(" / ")]
+        assert shown == pytest.approx([statistics.median(mine), max(mine)], rel=5e-3)
+
+    # The blocks between the markers are replaced, and again the same (idempotent).
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "intro\n<!-- peers-table:begin -->\nold\n<!-- peers-table:end -->\nmiddle\n"
+        "<!-- peers-throughput:begin -->\n<!-- peers-throughput:end -->\nend\n"
+    )
+    from rackfeeder.cli import main
+
+    argv = ["compare", "--peers", "--out", str(reduced_run), "--tables-only"]
+    assert main([*argv, "--write-tables", str(doc)]) == 0
+    once = doc.read_text()
+    assert once.startswith("intro\n<!-- peers-table:begin -->\n" + table + "<!-- peers-table:end")
+    assert "\nold\n" not in once and "middle\n" in once and once.endswith("end\n")
+    assert peers.throughput_block(report) in once and "| zvd | none within 5.0 mm |" in once
+    peers.write_tables(report, [doc])
+    assert doc.read_text() == once
+    bare = tmp_path / "bare.md"
+    bare.write_text("no markers\n")
+    with pytest.raises(ValueError, match="bare.md: no table block"):
+        peers.write_tables(report, [bare])
+    bare.write_text("a\n<!-- peers-table:begin -->\nb\n")
+    with pytest.raises(ValueError, match="bare.md:2: .* has no <!-- peers-table:end -->"):
+        peers.write_tables(report, [bare])
+    assert main([*argv, "--write-tables", str(bare)]) == 2
+
+
+def _block(path: Path, name: str) -> str:
+    text = path.read_text()
+    begin, end = f"<!-- {name}:begin -->\n", f"<!-- {name}:end -->"
+    assert begin in text and end in text, (path, name)
+    return text.split(begin, 1)[1].split(end, 1)[0]
+
+
+def test_the_readme_and_docs_tables_have_the_generators_format(reduced_run: Path) -> None:
+    """README.md and docs/comparison.md hold the generated blocks (their numbers come
+    from the full run: `rackfeeder compare --peers --budget 24 --throughput 5 --out DIR
+    --write-tables`): the generator's caption and columns, one row per law."""
+    root = Path(__file__).resolve().parents[1]
+    report = peers.load(reduced_run)
+    for path, name, make, first in (
+        (root / "README.md", "peers-table", peers.compact_table, "law"),
+        (root / "docs" / "comparison.md", "peers-summary", peers.full_table, "controller"),
+        (root / "docs" / "comparison.md", "peers-throughput", peers.throughput_block, "controller"),
+    ):
+        stored, ours = _block(path, name), make(report)
+        assert stored.startswith("`rackfeeder compare --peers --budget "), (path, name)
+        assert "--quick" not in stored.split("\n", 1)[0], (path, name)
+        heads, body = _md_table(stored, first)
+        assert heads == _md_table(ours, first)[0], (path, name)
+        assert [c[0].strip("`").split(" ")[0] for c in body] == list(peers.LAWS), (path, name)

@@ -516,4 +516,18 @@ def add_parser(sub: Any) -> None:
         action="store_true",
         help="--peers: every row on the one-mode Kalman filter (ablation, labelled as such)",
     )
+    c.add_argument(
+        "--write-tables",
+        nargs="*",
+        metavar="FILE",
+        default=None,
+        help="--peers: also write the tables into the markdown FILEs between their marker "
+        "comments (<!-- peers-table:begin --> ... <!-- peers-table:end -->, peers-summary, "
+        "peers-throughput; default README.md docs/comparison.md)",
+    )
+    c.add_argument(
+        "--tables-only",
+        action="store_true",
+        help="--peers --write-tables: run nothing, take the tables from an existing --out DIR",
+    )
     c.set_defaults(func=cmd_compare)

@@ -20,18 +20,27 @@ with :class:`rackfeeder.results.MoveMetrics` figures (SI units; ``duration`` is
 the move time incl. a shaper's ``added_time``) and ``time_to_settled``, and
 ``DIR/report.md``, the held-out median and worst per controller, the compute
 per cycle of every row timed in Rust (:func:`timings`) and, on request, the
-fastest plan each row tracks within a threshold (:func:`throughput`).
+fastest plan each row tracks within a threshold (:func:`throughput`), and
+``DIR/report.json``, the rest of report.md's data (the command, each row's
+candidates, training score and chosen knobs, the training points, timings,
+throughput). :func:`load` reads a DIR back; :func:`write_tables` puts its
+tables into markdown files between marker comments (README.md,
+docs/comparison.md: ``<!-- peers-table:begin -->`` ... ``<!-- peers-table:end -->``
+and the names in :data:`BLOCKS`).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
+import json
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import Any, Literal, Protocol, cast
 
 import numpy as np
 
@@ -78,6 +87,10 @@ SPACES["mpc_active_set"] = SPACES["mpc"]
 #: reference with the drive-lag feedforward (v = y' + T_1y y''), and a PI
 #: position loop on the (delay-compensated) carriage position; no gauge.
 SPACES["zvd"] = SPACES["flatness"][:2]
+
+
+#: The rows of the default comparison, in table order.
+LAWS: tuple[str, ...] = ("mpc", "lqr_preview", "flatness", "zvd", "feedforward_only")
 
 
 @dataclass(frozen=True)
@@ -289,6 +302,10 @@ def replanned(traj: rf.Trajectory, speed: float, dwell: float = 1.0) -> rf.Traje
     return rf.plan_moves(waypoints, limits=scaled_limits(limits, speed), dwell=dwell, ts=traj.ts)
 
 
+#: The speed factors :func:`throughput` tries by default.
+SPEEDS: tuple[float, ...] = (0.6, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5, 1.75, 2.0)
+
+
 @dataclass(frozen=True)
 class Throughput:
     """The fastest plan a row tracks within ``threshold`` [m] of max |e_y| on
@@ -307,7 +324,7 @@ def throughput(
     tuned: Sequence[Tuned],
     test: Sequence[sweep.Case],
     threshold: float,
-    speeds: Sequence[float] = (0.6, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5, 1.75, 2.0),
+    speeds: Sequence[float] = SPEEDS,
     backend: str = "serial",
 ) -> list[Throughput]:
     """Per row, the largest of ``speeds`` at which every held-out point keeps
@@ -385,8 +402,19 @@ def _fmt(v: float) -> str:
     return f"{v:.3f}" if math.isfinite(v) else "never"
 
 
+class Scored(Protocol):
+    """What a table needs of a row's tuning (:class:`Tuned`, :class:`LawRecord`)."""
+
+    @property
+    def law(self) -> str: ...
+    @property
+    def candidates(self) -> int: ...
+    @property
+    def train_score(self) -> float: ...
+
+
 def summary_table(
-    tuned: Sequence[Tuned],
+    tuned: Sequence[Scored],
     rows: Sequence[Mapping[str, Any]],
     times: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
 ) -> str:
@@ -427,7 +455,7 @@ def run_peers(
     n_train: int = 4,
     n_test: int = 4,
     scenario: str | rf.Trajectory = "paper",
-    laws: Sequence[str] = ("mpc", "lqr_preview", "flatness", "zvd", "feedforward_only"),
+    laws: Sequence[str] = LAWS,
     backend: str = "serial",
     progress: Callable[[str], None] | None = None,
     v_S_max: float | None = None,
@@ -450,7 +478,7 @@ def run_peers(
     return tuned, held_out_rows(tuned, test, backend)
 
 
-def figure(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+def figure(tuned: Sequence[Scored], rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
     """Box plots of the held-out per-move max |e_y| and RMS e_y per controller
     (``None`` without matplotlib)."""
     try:
@@ -482,6 +510,93 @@ def figure(tuned: Sequence[Tuned], rows: Sequence[Mapping[str, Any]], path: Path
     return path
 
 
+@dataclass(frozen=True)
+class LawRecord:
+    """A row's tuning as ``report.json`` stores it: the law, how many candidates
+    it had (its tuning budget), its training score [m] and its chosen knobs
+    (``"section.field"`` or ``"field"`` of :data:`SPACES`: value)."""
+
+    law: str
+    candidates: int
+    train_score: float
+    settings: dict[str, float]
+
+    @classmethod
+    def of(cls, t: Tuned) -> LawRecord:
+        def value(sec: str, name: str) -> float:
+            return float(getattr(getattr(t.controller, sec) if sec else t.controller, name))
+
+        settings = {
+            f"{sec}.{name}" if sec else name: value(sec, name)
+            for sec, name, *_ in SPACES.get(t.law, [])
+        }
+        return cls(t.law, t.candidates, t.train_score, settings)
+
+
+@dataclass(frozen=True)
+class Report:
+    """A ``compare --peers`` folder read back by :func:`load`: the command, each
+    row's tuning, the held-out rows of ``results.csv`` (numbers parsed), the
+    training points (``case``, ``seed``, ``factors``), the timings
+    (:func:`timings`), the throughput (:func:`throughput` and the plan's move
+    time at speed 1 [s]) with the speeds tried, and the run's wall time [s]."""
+
+    cmd: str
+    laws: list[LawRecord]
+    rows: list[dict[str, Any]]
+    train: list[dict[str, Any]]
+    note: str = ""
+    times: dict[str, dict[str, dict[str, float]]] | None = None
+    speed: tuple[list[Throughput], float] | None = None
+    speeds: tuple[float, ...] = SPEEDS
+    seconds: float | None = None
+
+
+def _cell(text: str) -> Any:
+    """A results.csv cell: int, float, str, or None for an empty cell."""
+    if text == "":
+        return None
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
+def load(out: Path) -> Report:
+    """Reads ``out/results.csv`` and ``out/report.json`` (written by :func:`write_report`)."""
+    out = Path(out)
+    path = out / "report.json"
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: {e.msg} at line {e.lineno} column {e.colno}") from None
+    with (out / "results.csv").open(newline="") as f:
+        rows = [{k: _cell(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    try:
+        speed = None
+        if data["throughput"] is not None:
+            found = [
+                Throughput(**{**r, "failed_below": tuple(r["failed_below"])})
+                for r in data["throughput"]["rows"]
+            ]
+            speed = (found, float(data["throughput"]["base_time"]))
+        return Report(
+            cmd=data["cmd"],
+            laws=[LawRecord(**r) for r in data["laws"]],
+            rows=rows,
+            train=data["train"],
+            note=data["note"],
+            times=data["times"],
+            speed=speed,
+            speeds=tuple(data["throughput"]["speeds"]) if speed else SPEEDS,
+            seconds=data["seconds"],
+        )
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{path}: missing or malformed entry {e}") from None
+
+
 def write_report(
     out: Path,
     tuned: Sequence[Tuned],
@@ -490,45 +605,71 @@ def write_report(
     note: str = "",
     times: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
     speed: tuple[Sequence[Throughput], float] | None = None,
+    train: Sequence[sweep.Case] = (),
+    seconds: float | None = None,
+    speeds: Sequence[float] = SPEEDS,
 ) -> Path:
-    """``out/results.csv`` and ``out/report.md``; returns the report's path.
+    """``out/results.csv``, ``out/report.json`` and ``out/report.md`` (made from
+    the first two as read back by :func:`load`); returns the report's path.
     ``times``: :func:`timings`; ``speed``: :func:`throughput` and the plan's
-    move time at speed 1 [s]."""
+    move time at speed 1 [s], ``speeds`` the factors it tried; ``train``: the
+    training points; ``seconds``: the run's wall time."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "results.csv")
-    fig = figure(tuned, rows, out / "peers_e_y.png")
+    data = {
+        "cmd": cmd,
+        "note": note,
+        "seconds": seconds,
+        "box": BOX,
+        "laws": [dataclasses.asdict(LawRecord.of(t)) for t in tuned],
+        "train": [{"case": c.case_id, "seed": c.seed, "factors": dict(c.factors)} for c in train],
+        "times": times,
+        "throughput": None
+        if speed is None
+        else {
+            "base_time": speed[1],
+            "speeds": list(speeds),
+            "rows": [dataclasses.asdict(r) for r in speed[0]],
+        },
+    }
+    (out / "report.json").write_text(json.dumps(data, indent=1) + "\n")
+    report = load(out)
+    fig = figure(report.laws, report.rows, out / "peers_e_y.png")
+    path = out / "report.md"
+    path.write_text(report_markdown(report, fig))
+    return path
+
+
+def report_markdown(report: Report, fig: Path | None = None) -> str:
+    """The text of ``report.md``: the summary table, timings, throughput, settings."""
     settings = "\n".join(
-        f"- `{t.law}`: "
-        + ", ".join(
-            f"{sec + '.' if sec else ''}{name} = "
-            f"{getattr(getattr(t.controller, sec) if sec else t.controller, name):.4g}"
-            for sec, name, *_ in SPACES[t.law]
-        )
-        for t in tuned
-        if SPACES[t.law]
+        f"- `{r.law}`: " + ", ".join(f"{k} = {v:.4g}" for k, v in r.settings.items())
+        for r in report.laws
+        if r.settings
     )
-    report = out / "report.md"
-    report.write_text(
+    speed = report.speed
+    return (
         "# rackfeeder compare --peers\n\n"
-        f"`{cmd}`\n\n"
+        f"`{report.cmd}`\n\n"
         "Every row: the robust preset's estimator, design model, reference and vertical "
         "channel in the Rust loop; only the horizontal law differs (and for `zvd` the "
         "plan: ZVD-shaped, scored against itself). Tuned by the same "
         "random search with the same budget on a training sample of the box "
         f"{BOX} (noise seed 0), scored on held-out points (corners + fresh interior "
         "points, noise seeds 1 and 2), per move.\n\n"
-        + (f"**{note}**\n\n" if note else "")
-        + summary_table(tuned, rows, times)
+        + (f"**{report.note}**\n\n" if report.note else "")
+        + summary_table(report.laws, report.rows, report.times)
         + (
             "\nCompute per cycle timed in Rust on one held-out case, the rows one after "
             "another in one process (estimator = observer update and input record; "
             "law + vertical = the horizontal law and eq. (16)).\n"
-            if times is not None
+            if report.times is not None
             else ""
         )
         + (
             "\nThroughput: the plan's waypoints replanned at speed s (v, a, j scaled by "
-            "s, s^2, s^3; s in 0.6 ... 2.0), the fastest s at which every held-out point "
+            f"s, s^2, s^3; s in {min(report.speeds)} ... {max(report.speeds)}), the fastest "
+            "s at which every held-out point "
             f"keeps max |e_y| in motion <= {1e3 * speed[0][0].threshold:.1f} mm against the "
             "row's own plan:\n\n" + throughput_table(*speed)
             if speed is not None and speed[0]
@@ -539,19 +680,232 @@ def write_report(
         + "\n\nPer-move figures: results.csv.\n"
         + (f"\n![{fig.stem}]({fig.name})\n" if fig is not None else "")
     )
-    return report
+
+
+#: The compact table's columns: (results.csv column, heading, scale, bold the best?).
+COMPACT = [
+    ("max_abs_e_y", "max\\|e_y\\| [mm]", 1e3, True),
+    ("rms_e_y", "rms e_y [mm]", 1e3, True),
+    ("max_abs_e_y_rest", "max\\|e_y\\| rest [mm]", 1e3, True),
+    ("residual_v_1", "max\\|v_1\\| rest [mm]", 1e3, True),
+    ("time_to_settled", "start to settled [s]", 1.0, True),
+    ("max_abs_u_y", "peak \\|v_S\\| [m/s]", 1.0, False),
+]
+
+
+def _short(v: float) -> str:
+    """Three significant digits (three decimals below 1), "never" for inf."""
+    if not math.isfinite(v):
+        return "never"
+    digits = 3 if abs(v) < 1 else 2 if abs(v) < 10 else 1 if abs(v) < 100 else 0
+    return f"{v:.{digits}f}"
+
+
+def _median_worst(rows: Sequence[Mapping[str, Any]], key: str) -> tuple[float, float] | None:
+    v = np.array([r[key] for r in rows if not r.get("error")], dtype=float)
+    return None if v.size == 0 else (float(np.nanmedian(v)), float(np.max(v)))
+
+
+def _bold_best(cells: list[list[str]], values: list[float | None]) -> None:
+    """Bolds ``cells[i][0]`` where ``values[i]`` is the smallest (ties too), unless all equal."""
+    shown = [c[0] for c in cells]
+    finite = [v for v in values if v is not None]
+    if not finite or len(set(shown)) == 1:
+        return
+    best = min(finite)
+    for c, v in zip(cells, values, strict=True):
+        if v is not None and _short(v) == _short(best):
+            c[0] = f"**{c[0]}**"
+
+
+def _budget(report: Report) -> str:
+    """The tuning budget in words: 24 candidates per law (`feedforward_only`: 1, no knob)."""
+    counts = [r.candidates for r in report.laws]
+    common = max(set(counts), key=counts.count)
+    rest = [
+        f"`{r.law}`: {r.candidates}" + (", no knob" if not r.settings else "")
+        for r in report.laws
+        if r.candidates != common
+    ]
+    return f"{common} candidates per law" + (f" ({'; '.join(rest)})" if rest else "")
+
+
+def _command(report: Report) -> str:
+    """The report's command with its output folder shown as DIR."""
+    return re.sub(r"--out \S+", "--out DIR", report.cmd)
+
+
+def _runs(report: Report) -> int:
+    """Held-out runs per law (case x seed)."""
+    first = report.laws[0].law
+    return len({(r["case"], r["seed"]) for r in report.rows if r["controller"] == first})
+
+
+def _speed_cell(t: Throughput, base_time: float, speeds: Sequence[float]) -> str:
+    if t.speed is None or t.move_time is None:
+        return f"none of {min(speeds):.2f}×–{max(speeds):.2f}×"
+    failed = (
+        "; fails at " + ", ".join(f"{s:.2f}×" for s in t.failed_below) if t.failed_below else ""
+    )
+    return f"{t.speed:.2f}× ({100 * (t.move_time / base_time - 1):+.0f} %{failed})"
+
+
+def compact_table(report: Report) -> str:
+    """The README's table: per law its tuning budget and the held-out median /
+    worst of the :data:`COMPACT` figures per move, the move time (with a
+    shaper's added time), the compute per cycle and the fastest plan, with a
+    caption naming the command; the best median and worst per column in bold."""
+    mm = None if report.speed is None else 1e3 * report.speed[0][0].threshold
+    limited = any((r.get("saturated") or 0) > 0 for r in report.rows)
+    head = ["law", "candidates", "move time [s] (added by shaper)"]
+    head += [h for _, h, _, _ in COMPACT]
+    head += ["limited cycles per run"] if limited else []
+    head += ["estimator / law [µs] p50 (p99)"] if report.times is not None else []
+    head += [f"fastest plan within {mm:.1f} mm"] if mm is not None else []
+    body: list[list[str]] = []
+    mine = {r.law: [row for row in report.rows if row["controller"] == r.law] for r in report.laws}
+    for r in report.laws:
+        cells = [f"`{r.law}`", str(r.candidates)]
+        d, a = _median_worst(mine[r.law], "duration"), _median_worst(mine[r.law], "added_time")
+        if d is None or a is None:
+            cells.append("—")
+        else:
+            cells.append(
+                f"{d[0]:.3f} / {d[1]:.3f}" + (f" (+{a[0]:.3f} / +{a[1]:.3f})" if a[1] > 0 else "")
+            )
+        body.append(cells)
+    for key, _, scale, best in COMPACT + ([("saturated", "", 1.0, False)] if limited else []):
+        stats = [_median_worst(mine[r.law], key) for r in report.laws]
+        for q in (0, 1):
+            qs = [None if s is None else scale * s[q] for s in stats]
+            parts = [["—" if v is None else _short(v)] for v in qs]
+            if best:
+                _bold_best(parts, qs)
+            for cells, part in zip(body, parts, strict=True):
+                cells.append(part[0] if q == 0 else f"{cells.pop()} / {part[0]}")
+    if report.times is not None:
+        for cells, r in zip(body, report.laws, strict=True):
+            t = report.times[r.law]
+            cells.append(
+                " / ".join(
+                    f"{1e6 * t[part]['p50']:.2f} ({1e6 * t[part]['p99']:.2f})" for part, _ in TIMED
+                )
+            )
+    if report.speed is not None:
+        found = {t.law: t for t in report.speed[0]}
+        for cells, r in zip(body, report.laws, strict=True):
+            cells.append(_speed_cell(found[r.law], report.speed[1], report.speeds))
+    for cells, r in zip(body, report.laws, strict=True):
+        failed = sum(1 for row in mine[r.law] if row.get("error"))
+        if failed:
+            cells[0] += f" ({failed} runs failed)"
+    took = f", {report.seconds:.0f} s" if report.seconds is not None else ""
+    caption = (
+        f"`{_command(report)}`{took}: median / worst per move over {_runs(report)} held-out runs "
+        f"per law, tuned on {len(report.train)} training point"
+        + ("" if len(report.train) == 1 else "s")
+        + f" with {_budget(report)}"
+        + (
+            "; compute per cycle timed in Rust for every row on one held-out case"
+            if report.times is not None
+            else ""
+        )
+        + (f"; {report.note}" if report.note else "")
+        + ".\n\n"
+    )
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(c) + " |" for c in body]
+    return caption + "\n".join(lines) + "\n"
+
+
+def full_table(report: Report) -> str:
+    """docs/comparison.md's table: report.md's summary table with its command."""
+    took = f" ({report.seconds:.0f} s)" if report.seconds is not None else ""
+    return (
+        f"`{_command(report)}`{took}, held-out moves, median / worst"
+        + (
+            " (compute per cycle timed in Rust for every row, p50 / p99 / worst, µs)"
+            if report.times is not None
+            else ""
+        )
+        + ":\n\n"
+        + summary_table(report.laws, report.rows, report.times)
+    )
+
+
+def throughput_block(report: Report) -> str:
+    """The throughput table with its threshold (or a line saying the run had none)."""
+    if report.speed is None or not report.speed[0]:
+        return f"`{_command(report)}` measured no throughput (add `--throughput MM`).\n"
+    mm = 1e3 * report.speed[0][0].threshold
+    speeds = ", ".join(f"{s:g}" for s in report.speeds)
+    caption = f"`{_command(report)}`, s ∈ {{{speeds}}}, threshold {mm:.1f} mm:\n\n"
+    return caption + throughput_table(*report.speed)
+
+
+#: The blocks :func:`write_tables` fills, by marker name
+#: (``<!-- NAME:begin -->`` ... ``<!-- NAME:end -->``).
+BLOCKS: dict[str, Callable[[Report], str]] = {
+    "peers-table": compact_table,
+    "peers-summary": full_table,
+    "peers-throughput": throughput_block,
+}
+
+#: The files ``--write-tables`` fills when it names none.
+TABLE_FILES = ("README.md", "docs/comparison.md")
+
+
+def _block(text: str, _match: re.Match[str]) -> str:
+    return text
+
+
+def write_tables(report: Report, files: Sequence[Path | str] = TABLE_FILES) -> list[Path]:
+    """Replaces every :data:`BLOCKS` block in ``files`` with ``report``'s table;
+    a file without any block, or with a begin marker and no end marker after
+    it, is an error naming the file (and the marker's line)."""
+    done = []
+    for name in files:
+        path = Path(name)
+        text = path.read_text()
+        count = 0
+        for block, make in BLOCKS.items():
+            begin, end = f"<!-- {block}:begin -->", f"<!-- {block}:end -->"
+            pattern = re.compile(re.escape(begin) + r"\n.*?" + re.escape(end), re.S)
+            at = text.find(begin)
+            if at >= 0 and not pattern.search(text, at):
+                line = text.count("\n", 0, at) + 1
+                raise ValueError(f"{path}:{line}: {begin} has no {end} after it")
+            table = make(report)
+            # A function as the replacement: the table's backslashes stay literal.
+            text, n = pattern.subn(functools.partial(_block, f"{begin}\n{table}{end}"), text)
+            count += n
+        if count == 0:
+            raise ValueError(f"{path}: no table block (<!-- peers-table:begin --> ... :end -->)")
+        path.write_text(text)
+        done.append(path)
+    return done
 
 
 def cmd_peers(args: Any) -> int:
-    """``rackfeeder compare --peers``: tune, score held out, write results.csv + report.md."""
+    """``rackfeeder compare --peers``: tune, score held out, write results.csv,
+    report.json and report.md; with ``--write-tables`` also the tables into the
+    markdown files named (:data:`TABLE_FILES` if none); ``--tables-only`` only
+    that, from an existing ``--out`` folder."""
     import time
 
     from rackfeeder.compare import first_move
 
+    files = getattr(args, "write_tables", None)
+    if getattr(args, "tables_only", False):
+        if files is None:
+            raise ValueError("--tables-only needs --write-tables")
+        for f in write_tables(load(Path(args.out)), files or TABLE_FILES):
+            print(f"wrote the tables of {args.out} into {f}")
+        return 0
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
     scenario: str | rf.Trajectory = first_move(rf.scenarios.paper(p)) if args.quick else "paper"
     t0 = time.perf_counter()
-    laws = ["mpc", "lqr_preview", "flatness", "zvd", "feedforward_only"]
+    laws = list(LAWS)
     if args.v_S_max is not None:
         laws.insert(1, "mpc_active_set")
     tuned, rows = run_peers(
@@ -580,7 +934,7 @@ def cmd_peers(args: Any) -> int:
         if args.weak_observer
         else ""
     )
-    test = samples(p, args.train, args.test, scenario)[1]
+    train, test = samples(p, args.train, args.test, scenario)
     print("  timing every row in Rust on one held-out case", flush=True)
     times = timings(tuned, test[0])
     speed = None
@@ -590,10 +944,16 @@ def cmd_peers(args: Any) -> int:
         base_time = float(sum(m.duration for m in test[0].trajectory().moves))
         speed = (found, base_time)
         cmd += f" --throughput {args.throughput}"
-    report = write_report(Path(args.out), tuned, rows, cmd, note, times, speed)
+    seconds = time.perf_counter() - t0
+    report = write_report(
+        Path(args.out), tuned, rows, cmd, note, times, speed, train=train, seconds=seconds
+    )
     print()
     print(summary_table(tuned, rows, times))
     if speed is not None:
         print(throughput_table(*speed))
-    print(f"wrote {report} and results.csv ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {report}, report.json and results.csv ({seconds:.1f} s)")
+    if files is not None:
+        for f in write_tables(load(Path(args.out)), files or TABLE_FILES):
+            print(f"wrote the tables into {f}")
     return 0
