@@ -316,6 +316,17 @@ def test_the_tables_are_generated_from_the_report(reduced_run: Path, tmp_path: P
     with pytest.raises(ValueError, match="bare.md:2: .* has no <!-- peers-table:end -->"):
         peers.write_tables(report, [bare])
     assert main([*argv, "--write-tables", str(bare)]) == 2
+    # A tagged block holds another run's table; untagged blocks are left alone then.
+    doc.write_text(once + "<!-- peers-summary.other:begin -->\n<!-- peers-summary.other:end -->\n")
+    peers.write_tables(report, [doc], tag="other")
+    assert doc.read_text() == (
+        once + "<!-- peers-summary.other:begin -->\n"
+        f"{peers.full_table(report)}<!-- peers-summary.other:end -->\n"
+    )
+    with pytest.raises(ValueError, match="no table block \\(<!-- peers-table.none:begin"):
+        peers.write_tables(report, [doc], tag="none")
+    with pytest.raises(ValueError, match="table tag 'a b'"):
+        peers.write_tables(report, [doc], tag="a b")
 
 
 def _block(path: Path, name: str) -> str:
@@ -331,14 +342,18 @@ def test_the_readme_and_docs_tables_have_the_generators_format(reduced_run: Path
     --write-tables`): the generator's caption and columns, one row per law."""
     root = Path(__file__).resolve().parents[1]
     report = peers.load(reduced_run)
-    for path, name, make, first in (
-        (root / "README.md", "peers-table", peers.compact_table, "law"),
-        (root / "docs" / "comparison.md", "peers-summary", peers.full_table, "controller"),
-        (root / "docs" / "comparison.md", "peers-throughput", peers.throughput_block, "controller"),
+    docs = root / "docs" / "comparison.md"
+    bounded = [peers.LAWS[0], "mpc_active_set", *peers.LAWS[1:]]
+    for path, name, make, first, laws in (
+        (root / "README.md", "peers-table", peers.compact_table, "law", peers.LAWS),
+        (docs, "peers-summary", peers.full_table, "controller", peers.LAWS),
+        (docs, "peers-throughput", peers.throughput_block, "controller", peers.LAWS),
+        (docs, "peers-summary.bounds", peers.full_table, "controller", bounded),
+        (docs, "peers-summary.weak", peers.full_table, "controller", peers.LAWS),
     ):
         stored, ours = _block(path, name), make(report)
         assert stored.startswith("`rackfeeder compare --peers --budget "), (path, name)
         assert "--quick" not in stored.split("\n", 1)[0], (path, name)
         heads, body = _md_table(stored, first)
         assert heads == _md_table(ours, first)[0], (path, name)
-        assert [c[0].strip("`").split(" ")[0] for c in body] == list(peers.LAWS), (path, name)
+        assert [c[0].strip("`").split(" ")[0] for c in body] == list(laws), (path, name)

@@ -526,6 +526,12 @@ def add_parser(sub: Any) -> None:
         "peers-throughput; default README.md docs/comparison.md)",
     )
     c.add_argument(
+        "--tables-tag",
+        default="",
+        metavar="TAG",
+        help="--write-tables: fill the blocks NAME.TAG (<!-- peers-table.TAG:begin -->) instead",
+    )
+    c.add_argument(
         "--tables-only",
         action="store_true",
         help="--peers --write-tables: run nothing, take the tables from an existing --out DIR",

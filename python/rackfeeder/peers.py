@@ -859,16 +859,23 @@ def _block(text: str, _match: re.Match[str]) -> str:
     return text
 
 
-def write_tables(report: Report, files: Sequence[Path | str] = TABLE_FILES) -> list[Path]:
-    """Replaces every :data:`BLOCKS` block in ``files`` with ``report``'s table;
-    a file without any block, or with a begin marker and no end marker after
-    it, is an error naming the file (and the marker's line)."""
+def write_tables(
+    report: Report, files: Sequence[Path | str] = TABLE_FILES, tag: str = ""
+) -> list[Path]:
+    """Replaces every :data:`BLOCKS` block in ``files`` with ``report``'s table
+    (with ``tag`` the blocks ``NAME.TAG``, e.g. ``<!-- peers-table.bounds:begin -->``,
+    so one file can hold the tables of several runs); a file without any such
+    block, or with a begin marker and no end marker after it, is an error
+    naming the file (and the marker's line)."""
+    if tag and not re.fullmatch(r"[A-Za-z0-9_-]+", tag):
+        raise ValueError(f"table tag {tag!r}: letters, digits, '-' and '_' only")
     done = []
     for name in files:
         path = Path(name)
         text = path.read_text()
         count = 0
         for block, make in BLOCKS.items():
+            block = f"{block}.{tag}" if tag else block
             begin, end = f"<!-- {block}:begin -->", f"<!-- {block}:end -->"
             pattern = re.compile(re.escape(begin) + r"\n.*?" + re.escape(end), re.S)
             at = text.find(begin)
@@ -880,7 +887,8 @@ def write_tables(report: Report, files: Sequence[Path | str] = TABLE_FILES) -> l
             text, n = pattern.subn(functools.partial(_block, f"{begin}\n{table}{end}"), text)
             count += n
         if count == 0:
-            raise ValueError(f"{path}: no table block (<!-- peers-table:begin --> ... :end -->)")
+            first = f"peers-table.{tag}" if tag else "peers-table"
+            raise ValueError(f"{path}: no table block (<!-- {first}:begin --> ... :end -->)")
         path.write_text(text)
         done.append(path)
     return done
@@ -899,7 +907,8 @@ def cmd_peers(args: Any) -> int:
     if getattr(args, "tables_only", False):
         if files is None:
             raise ValueError("--tables-only needs --write-tables")
-        for f in write_tables(load(Path(args.out)), files or TABLE_FILES):
+        tag = getattr(args, "tables_tag", "")
+        for f in write_tables(load(Path(args.out)), files or TABLE_FILES, tag):
             print(f"wrote the tables of {args.out} into {f}")
         return 0
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
@@ -954,6 +963,7 @@ def cmd_peers(args: Any) -> int:
         print(throughput_table(*speed))
     print(f"wrote {report}, report.json and results.csv ({seconds:.1f} s)")
     if files is not None:
-        for f in write_tables(load(Path(args.out)), files or TABLE_FILES):
+        tag = getattr(args, "tables_tag", "")
+        for f in write_tables(load(Path(args.out)), files or TABLE_FILES, tag):
             print(f"wrote the tables into {f}")
     return 0
