@@ -38,6 +38,8 @@ pub struct ControlContext {
     pub base_dir: PathBuf,
     /// The order book (orders mode).
     pub orders: Option<OrderBook>,
+    /// Connections subscribed to the events (kept by the control thread).
+    pub subscribers: usize,
 }
 
 /// The running control thread.
@@ -96,6 +98,7 @@ pub fn spawn(path: &Path, mut ctx: ControlContext) -> std::io::Result<ControlHan
                 }
                 clients.retain_mut(|c| serve(c, &mut ctx));
                 broadcast(&mut ctx, &mut clients);
+                ctx.subscribers = clients.iter().filter(|c| c.subscribed).count();
                 // Orders are served within a millisecond (their delay to
                 // motion counts), the other requests within 10 ms.
                 let poll = if ctx.orders.is_some() { 1 } else { 10 };
@@ -264,6 +267,7 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
             let mut s = status(&ctx.shared);
             if let Some(book) = &ctx.orders {
                 s["orders"] = book.status(&ctx.shared);
+                s["orders"]["subscribers"] = json!(ctx.subscribers);
             }
             s
         }

@@ -93,19 +93,7 @@ impl Daemon {
             engine.start();
         }
         let backend = match cfg.io.backend {
-            BackendKind::Sim => {
-                let y0 = p.traj.y_at_index(0);
-                let x0 = p.traj.x_at_index(0);
-                Backend::Sim(Box::new(SimPlant::from_sim_config(
-                    &p.params,
-                    &p.sim,
-                    p.ctrl.observer,
-                    y0[0],
-                    x0[0],
-                    p.traj.t[0],
-                    p.ctrl.ts,
-                )?))
-            }
+            BackendKind::Sim => Backend::Sim(Box::new(SimPlant::of_config(p)?)),
             BackendKind::Udp => Backend::Udp(Box::new(
                 UdpBackend::new(
                     p.bind,
@@ -472,6 +460,7 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
             traj: prepared.traj.clone(),
             base_dir: cfg.base_dir.clone(),
             orders: book,
+            subscribers: 0,
         };
         control = Some(
             crate::control::spawn(&path, ctx)

@@ -9,10 +9,17 @@
 //! command's sequence number) — lockstep with the daemon. It checks every
 //! command it receives (finite, within the limits) and stops by itself
 //! after `idle_timeout` without commands (or `max_duration`).
+//!
+//! With `orders_socket` it follows the daemon's order events there and
+//! puts each order's payload on its plant's cage when the move starts
+//! ([`follow`]; the UDP frames carry no payload).
+
+pub mod follow;
 
 use crate::protocol::{CommandFrame, SensorFrame, FRAME_RESTART};
 use crate::sim::SimPlant;
 use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// A fault injected into the reply to the `at`-th command (1-based), for
@@ -103,6 +110,9 @@ pub struct PeerConfig {
     /// without the first command.
     pub idle_timeout: Duration,
     pub max_duration: Duration,
+    /// The daemon's control socket: follow its order events and carry each
+    /// order's payload ([`follow`]); none = the plant's own m_K throughout.
+    pub orders_socket: Option<PathBuf>,
 }
 
 /// What the peer saw.
@@ -120,6 +130,14 @@ pub struct PeerReport {
     pub last_state: u32,
     pub final_truth: [f64; 6],
     pub plant_errors: u64,
+    /// Whether the peer subscribed to the daemon's order events.
+    pub followed_orders: bool,
+    /// Payload changes put on the plant, and the last payload \[kg\].
+    pub payload_changes: u64,
+    pub payload_kg: f64,
+    /// Most plant steps taken with the previous payload after a move began
+    /// (see [`follow::lag_steps`]).
+    pub max_payload_lag_steps: u64,
 }
 
 fn fault_for(faults: &[Fault], i: u64) -> Option<FaultKind> {
@@ -127,6 +145,22 @@ fn fault_for(faults: &[Fault], i: u64) -> Option<FaultKind> {
         .iter()
         .find(|f| i >= f.at && i < f.at + f.count)
         .map(|f| f.kind)
+}
+
+/// Puts a payload the daemon announced on the plant; `done` is the last
+/// command the plant has stepped with.
+fn take_payload(
+    follower: &mut Option<follow::Follower>,
+    plant: &mut SimPlant,
+    rep: &mut PeerReport,
+    done: u64,
+) {
+    if let Some(ch) = follower.as_mut().and_then(follow::Follower::poll) {
+        plant.set_payload(ch.payload_kg);
+        rep.payload_changes += 1;
+        rep.payload_kg = ch.payload_kg;
+        rep.max_payload_lag_steps = rep.max_payload_lag_steps.max(follow::lag_steps(&ch, done));
+    }
 }
 
 /// Runs the peer until it times out.
@@ -142,6 +176,10 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
     let mut last_rx = Instant::now();
     let now_ns = |t: &Instant| t.elapsed().as_nanos() as u64;
     let mut buf = [0u8; 256];
+    let mut follower = cfg
+        .orders_socket
+        .take()
+        .map(|p| follow::Follower::new(p, cfg.ts));
     loop {
         if started.elapsed() > cfg.max_duration || last_rx.elapsed() > cfg.idle_timeout {
             break;
@@ -172,6 +210,8 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                 }
                 rep.max_abs_v_S = rep.max_abs_v_S.max(c.v_S.abs());
                 rep.max_abs_v_K = rep.max_abs_v_K.max(c.v_K.abs());
+                // A payload announced by now rides on this step already.
+                take_payload(&mut follower, &mut cfg.plant, &mut rep, c.seq - 1);
                 cfg.plant.write(c.v_S, c.v_K);
                 let values = cfg.plant.read().frame_values();
                 let i = rep.commands;
@@ -229,6 +269,7 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
                 if e.kind() == std::io::ErrorKind::WouldBlock
                     || e.kind() == std::io::ErrorKind::TimedOut =>
             {
+                take_payload(&mut follower, &mut cfg.plant, &mut rep, last_cmd_seq);
                 if rep.commands == 0 {
                     // Announce the initial state until the daemon answers.
                     seq += 1;
@@ -251,5 +292,6 @@ pub fn run(mut cfg: PeerConfig) -> std::io::Result<PeerReport> {
     }
     rep.final_truth = cfg.plant.truth();
     rep.plant_errors = cfg.plant.errors();
+    rep.followed_orders = follower.is_some_and(|f| f.subscribed);
     Ok(rep)
 }

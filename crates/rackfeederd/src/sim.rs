@@ -81,6 +81,22 @@ impl SimPlant {
         })
     }
 
+    /// The plant, sensors and delay of a prepared config's `[plant]` at rest
+    /// at the trajectory's start, as the sim backend and the
+    /// plant-simulator peer serve it.
+    pub fn of_config(p: &crate::config::Prepared) -> Result<Self, String> {
+        let (y0, x0) = (p.traj.y_at_index(0)[0], p.traj.x_at_index(0)[0]);
+        Self::from_sim_config(
+            &p.params,
+            &p.sim,
+            p.ctrl.observer,
+            y0,
+            x0,
+            p.traj.t[0],
+            p.ctrl.ts,
+        )
+    }
+
     /// The plant's true state.
     pub fn state(&self) -> PlantState {
         self.plant.state()

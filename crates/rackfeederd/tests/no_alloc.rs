@@ -133,6 +133,7 @@ fn udp_cycles_allocate_nothing_even_with_faults() {
             faults,
             idle_timeout: Duration::from_millis(500),
             max_duration: Duration::from_secs(30),
+            orders_socket: None,
         })
         .unwrap()
     });

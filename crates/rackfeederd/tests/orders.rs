@@ -186,7 +186,14 @@ fn check(
     label: &str,
 ) {
     let recs: Vec<Record> = read_telemetry(dir);
-    let by_cycle = |c: u64| recs.iter().find(|r| r.cycle == c).unwrap();
+    // The newest measured record of an order up to cycle `c` (over UDP a
+    // cycle whose frame is missing has no position: NaN).
+    let measured_by = |c0: u64, c: u64| {
+        recs.iter()
+            .rev()
+            .find(|r| r.cycle >= c0 && r.cycle <= c && r.y_K.is_finite() && r.x_K.is_finite())
+            .unwrap()
+    };
     let started: Vec<&Value> = events
         .iter()
         .filter(|e| e["event"] == "order_started")
@@ -208,7 +215,7 @@ fn check(
         let samples = (a["duration_s"].as_f64().unwrap() / TS).round() as u64;
         // 0.5 s after arrival, or the last sample of a dwell that ends sooner.
         let settle = c0 + (arrival + (0.5 / TS).round() as u64).min(samples - 1);
-        let r = by_cycle(settle);
+        let r = measured_by(c0, settle);
         let to = &started[i]["to"];
         assert_eq!(
             r.y_Kd,
@@ -311,19 +318,65 @@ fn sim_bound(
     (motion, settled)
 }
 
-/// Runs `n` random orders on the sim backend configured by `sections` and
-/// checks them against `bounds(order)` = (max |e_y| in the move, |e_y| 0.5 s
-/// after arrival).
-fn sim_orders(
+/// The plant-simulator peer for the daemon of `p`: the plant of its
+/// `[plant]` section (as `rackfeeder-plant-sim` builds it), following the
+/// order events on `socket` for the payload.
+fn spawn_peer(
+    p: &rackfeederd::config::Prepared,
+    socket: &Path,
+) -> std::thread::JoinHandle<rackfeederd::peer::PeerReport> {
+    let plant = rackfeederd::sim::SimPlant::of_config(p).unwrap();
+    let cfg = rackfeederd::peer::PeerConfig {
+        bind: p.peer,
+        daemon: p.bind,
+        plant,
+        ts: TS,
+        v_S_max: p.ctrl.v_S_max,
+        v_K_max: p.ctrl.v_K_max,
+        faults: vec![],
+        idle_timeout: Duration::from_millis(400),
+        max_duration: Duration::from_secs(170),
+        orders_socket: Some(socket.to_path_buf()),
+    };
+    std::thread::spawn(move || rackfeederd::peer::run(cfg).unwrap())
+}
+
+/// The `[io]`/`[udp]` sections of the UDP backend on loopback ports
+/// `port` (daemon) and `port + 1` (peer).
+fn udp_sections(port: u16) -> String {
+    format!(
+        "[io]\nbackend = \"udp\"\n\n[udp]\nbind = \"127.0.0.1:{port}\"\npeer = \"127.0.0.1:{}\"\n",
+        port + 1
+    )
+}
+
+/// Runs `n` random orders on the backend configured by `sections` (sim, or
+/// udp with the plant-simulator peer when `udp`) and checks them against
+/// `bounds(order)` = (max |e_y| in the move, |e_y| 0.5 s after arrival).
+fn orders_e2e(
     name: &str,
     sections: &str,
+    udp: bool,
     n: usize,
     seed: u64,
     bounds: impl Fn(&rackfeederd::config::Prepared, &Value) -> (f64, f64),
 ) {
     let (dir, socket, cfg) = orders_config(name, sections, "");
     let p = cfg.prepare().unwrap();
+    let peer = udp.then(|| spawn_peer(&p, &socket));
+    let t0 = Instant::now();
     let daemon = run_daemon(cfg);
+    if udp {
+        // The peer follows the events before the first order is sent.
+        let mut c = Conn::open(&socket);
+        while c.ask(json!({"cmd": "status"}))["orders"]["subscribers"] != 1 {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "peer never subscribed"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
     let (accepted, events) = drive(&socket, n, 10.min(n / 2), p.params.m_K, true, seed);
     let mut c = Conn::open(&socket);
     let recs = records(&mut c, &accepted);
@@ -331,18 +384,36 @@ fn sim_orders(
     assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
     let s = daemon.join().unwrap();
     assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    let faults = s.counters.control_errors + s.counters.bad_cycles;
-    assert_eq!(faults, 0, "{}", s.text());
+    if let Some(peer) = peer {
+        let rep = peer.join().unwrap();
+        assert_eq!((rep.non_finite_commands, rep.out_of_limit_commands), (0, 0));
+        // Each order's payload went onto the peer's cage, the last stays.
+        assert!(rep.followed_orders, "{rep:?}");
+        assert_eq!(rep.payload_changes, n as u64, "{rep:?}");
+        assert_eq!(json!(rep.payload_kg), recs[n - 1]["payload_kg"], "{rep:?}");
+        eprintln!(
+            "{name}: the peer's plant took each payload at most {} steps after its move began; \
+             {} missing frames in {} cycles",
+            rep.max_payload_lag_steps, s.udp.missing, s.cycles
+        );
+        assert_eq!(s.counters.control_errors, 0, "{}", s.text());
+    } else {
+        let faults = s.counters.control_errors + s.counters.bad_cycles;
+        assert_eq!(faults, 0, "{}", s.text());
+    }
     assert!(recs.iter().all(|r| r["status"] == "done"));
     check(&dir, &recs, &events, |a| bounds(&p, a), name);
     let d = start_delays(&recs);
     assert!(!d.is_empty(), "{recs:?}");
     eprintln!(
-        "{name}: acceptance-to-motion delay from idle [ms] over {} orders: median {:.2} p99 {:.2} max {:.2}",
+        "{name}: acceptance-to-motion delay from idle [ms] over {} orders: median {:.2} p99 {:.2} max {:.2}; \
+         {} orders in {:.1} s",
         d.len(),
         q(d.clone(), 0.5),
         q(d.clone(), 0.99),
-        q(d, 1.0)
+        q(d, 1.0),
+        n,
+        t0.elapsed().as_secs_f64()
     );
 }
 
@@ -357,7 +428,7 @@ fn sim_bounds_of(p: &rackfeederd::config::Prepared, a: &Value) -> (f64, f64) {
 /// starts each move from the last one's residual) plus 0.05 mm.
 #[test]
 fn sim_backend_drives_50_random_orders_in_real_time() {
-    sim_orders("orders-sim", "", 50, 11, |p, a| {
+    orders_e2e("orders-sim", "", false, 50, 11, |p, a| {
         (sim_bounds_of(p, a).0 + 0.05e-3, 0.05e-3)
     });
 }
@@ -369,7 +440,7 @@ fn sim_backend_drives_50_random_orders_in_real_time() {
 /// from the last move's residual), in the move and 0.5 s after arrival.
 #[test]
 fn truth_plant_with_rig_sensors_drives_10_random_orders_in_real_time() {
-    sim_orders("orders-truth", MODAL_TRUTH, 10, 12, |p, a| {
+    orders_e2e("orders-truth", MODAL_TRUTH, false, 10, 12, |p, a| {
         let (m, r) = sim_bounds_of(p, a);
         (1.25 * m + 0.05e-3, 1.25 * r + 0.05e-3)
     });
@@ -494,79 +565,17 @@ fn invalid_orders_are_rejected_by_field_and_change_nothing() {
     check(&dir, &recs, &events, |_| (0.05, 0.05e-3), "invalid");
 }
 
+/// The acceptance over UDP with the plant-simulator peer (the design plant,
+/// its cage carrying each order's payload from the order events): as on
+/// the sim backend, tracking within the closed-loop bound of the same
+/// move from rest in rf_control::simulate plus 1 mm for the loopback's
+/// jitter (a frame that misses its cycle leaves the controller without a
+/// measurement; the plant takes the payload a few steps into the move).
 #[test]
-fn udp_backend_with_the_plant_simulator_peer_drives_10_orders() {
-    let port = 47520;
-    let udp = format!(
-        "[io]\nbackend = \"udp\"\n\n[udp]\nbind = \"127.0.0.1:{port}\"\npeer = \"127.0.0.1:{}\"\n",
-        port + 1
-    );
-    let (dir, socket, cfg) = orders_config("orders-udp", &udp, "");
-    let p = cfg.prepare().unwrap();
-    let plant = rackfeederd::sim::SimPlant::new(
-        p.params,
-        p.traj.y[0][0],
-        p.traj.x[0][0],
-        4,
-        p.sim.sensors,
-        0,
-        0,
-        TS,
-    )
-    .unwrap();
-    let (bind, daemon_addr) = (p.peer, p.bind);
-    let peer = std::thread::spawn(move || {
-        rackfeederd::peer::run(rackfeederd::peer::PeerConfig {
-            bind,
-            daemon: daemon_addr,
-            plant,
-            ts: TS,
-            v_S_max: 3.0,
-            v_K_max: 2.5,
-            faults: vec![],
-            idle_timeout: Duration::from_millis(400),
-            max_duration: Duration::from_secs(60),
-        })
-        .unwrap()
+fn udp_backend_with_the_plant_simulator_peer_drives_50_random_orders() {
+    orders_e2e("orders-udp", &udp_sections(47520), true, 50, 13, |p, a| {
+        (sim_bounds_of(p, a).0 + 1e-3, 0.05e-3)
     });
-    std::thread::sleep(Duration::from_millis(20));
-    let daemon = run_daemon(cfg);
-    // The peer's plant carries no payload (the UDP frames do not carry it).
-    let (_, events) = drive(&socket, 10, 4, p.params.m_K, false, 5);
-    let mut c = Conn::open(&socket);
-    let ids: Vec<Value> = events
-        .iter()
-        .filter(|e| e["event"] == "order_done")
-        .map(|e| e["id"].clone())
-        .collect();
-    let recs: Vec<Value> = ids
-        .iter()
-        .map(|id| c.ask(json!({"cmd": "order", "id": id})))
-        .collect();
-    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
-    let s = daemon.join().unwrap();
-    let rep = peer.join().unwrap();
-    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
-    assert_eq!((rep.non_finite_commands, rep.out_of_limit_commands), (0, 0));
-    let sim = rf_control::SimConfig {
-        substeps: 4,
-        sensors: p.sim.sensors,
-        ..rf_control::SimConfig::default()
-    };
-    // Over loopback the frames arrive with jitter: the bound of the
-    // existing UDP end-to-end test, the simulation's error plus 1 mm.
-    check(
-        &dir,
-        &recs,
-        &events,
-        |a| {
-            (
-                sim_bound(&p, &sim, pair(&a["from"]), pair(&a["to"]), 0.0).0 + 1e-3,
-                0.05e-3,
-            )
-        },
-        "udp",
-    );
 }
 
 #[test]

@@ -37,6 +37,7 @@ fn with_peer(
             faults,
             idle_timeout: Duration::from_millis(400),
             max_duration: Duration::from_secs(30),
+            orders_socket: None,
         })
         .unwrap()
     });
@@ -131,16 +132,7 @@ fn truth_plant_with_rig_sensors_and_modal_kalman_over_udp() {
         p.observer_delay, 0,
         "udp: no compensated delay unless configured"
     );
-    let plant = SimPlant::from_sim_config(
-        &p.params,
-        &p.sim,
-        p.ctrl.observer,
-        p.traj.y[0][0],
-        p.traj.x[0][0],
-        p.traj.t[0],
-        p.ctrl.ts,
-    )
-    .unwrap();
+    let plant = SimPlant::of_config(&p).unwrap();
     assert!(!plant.full_state());
     let (s, rep) = with_peer(&cfg, &p, plant, vec![]);
     assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);

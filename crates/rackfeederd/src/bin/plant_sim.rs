@@ -1,8 +1,10 @@
-//! `rackfeeder-plant-sim --udp --config daemon.toml [--fault drop@100x3 ...]`
+//! `rackfeeder-plant-sim --udp --config daemon.toml [--follow-orders] [--fault drop@100x3 ...]`
 //!
 //! The plant-simulator peer: the simulated plant of the config's `[plant]`
 //! section (design or truth) behind the UDP protocol, at
 //! the daemon's `udp.peer` address, answering the daemon at `udp.bind`.
+//! With `--follow-orders` its cage carries each transport order's payload,
+//! learnt from the daemon's order events on `control.socket`.
 
 use clap::Parser;
 use rackfeederd::peer::{Fault, PeerConfig};
@@ -24,6 +26,10 @@ struct Cli {
     /// Faults to inject: `KIND@AT[xCOUNT]` (drop, nan, crc, version, replay, burstN, impossible, maxseq, restart, silent-restart).
     #[arg(long)]
     fault: Vec<String>,
+    /// Carry each order's payload: subscribe to the order events on the
+    /// config's `control.socket` (needs `orders.enabled`).
+    #[arg(long)]
+    follow_orders: bool,
     /// Exit after this many ms without a command.
     #[arg(long, default_value_t = 1000)]
     idle_timeout_ms: u64,
@@ -52,6 +58,17 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let orders_socket = match (cli.follow_orders, cfg.socket_path()) {
+        (false, _) => None,
+        (true, Some(s)) if cfg.orders.enabled => Some(s),
+        (true, _) => {
+            eprintln!(
+                "rackfeeder-plant-sim: --follow-orders needs orders.enabled = true and control.socket in {}",
+                cli.config.display()
+            );
+            return ExitCode::from(2);
+        }
+    };
     let mut faults = Vec::new();
     for f in &cli.fault {
         match Fault::parse(f) {
@@ -62,20 +79,10 @@ fn main() -> ExitCode {
             }
         }
     }
-    let y0 = p.traj.y_at_index(0)[0];
-    let x0 = p.traj.x_at_index(0)[0];
     // The plant and sensors of the config's [plant] section: the design or
     // truth plant, full-state sensors for observer "state", else the rig's
     // (y_S, x_K, gauge; velocities sent as NaN = not measured).
-    let plant = match SimPlant::from_sim_config(
-        &p.params,
-        &p.sim,
-        p.ctrl.observer,
-        y0,
-        x0,
-        p.traj.t[0],
-        p.ctrl.ts,
-    ) {
+    let plant = match SimPlant::of_config(&p) {
         Ok(pl) => pl,
         Err(e) => {
             eprintln!("rackfeeder-plant-sim: {e}");
@@ -92,6 +99,7 @@ fn main() -> ExitCode {
         faults,
         idle_timeout: Duration::from_millis(cli.idle_timeout_ms),
         max_duration: Duration::from_secs_f64(cli.max_duration),
+        orders_socket,
     };
     match rackfeederd::peer::run(pc) {
         Ok(r) => {

@@ -6,7 +6,8 @@ use serde_json::{json, Value};
 
 /// The figures of one driven order, from the per-move metric definitions
 /// of `rf_control::metrics` (e_y = y_Kd − y_K, e_x = x_Kd − x_K; y_K, x_K
-/// as the telemetry records them).
+/// as the telemetry records them). Cycles without a measurement (a missing
+/// UDP frame) are skipped.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OrderFigures {
     /// max |e_y| during the move \[m\].
@@ -17,7 +18,7 @@ pub struct OrderFigures {
     /// the dwell \[s\]; 0 if settled on arrival, infinite if never.
     pub settling_time: f64,
     /// |e_y| and |e_x| `SETTLE` (0.5 s) after arrival, or at the end of a
-    /// shorter dwell \[m\].
+    /// shorter dwell; from the newest measurement up to that sample \[m\].
     pub abs_e_y_settled: f64,
     pub abs_e_x_settled: f64,
 }

@@ -201,19 +201,23 @@ impl OrderRunner {
             let k = out.k as usize;
             let e_y = (out.y_Kd - reading.actual[2]).abs();
             let e_x = (out.x_Kd - reading.actual[3]).abs();
+            // A cycle without a measurement (a missing UDP frame: NaN
+            // position) tells nothing about the errors and is skipped.
+            let measured = e_y.is_finite() && e_x.is_finite();
             let a = &mut self.acc;
             a.fig.max_abs_e_x = a.fig.max_abs_e_x.max(e_x);
             if k < cur.arrival {
                 a.fig.max_abs_e_y = a.fig.max_abs_e_y.max(e_y);
             } else {
                 a.last_in_window = Some(k);
-                if e_y >= SETTLE_BAND || !e_y.is_finite() {
+                if measured && e_y >= SETTLE_BAND {
                     a.last_outside = Some(k);
                 }
             }
             let settled_at =
                 (cur.arrival + (SETTLE / self.ts).round() as usize).min(cur.samples - 1);
-            if k == settled_at {
+            // The newest measurement up to the settle sample.
+            if k <= settled_at && measured {
                 a.fig.abs_e_y_settled = e_y;
                 a.fig.abs_e_x_settled = e_x;
             }
