@@ -27,6 +27,16 @@ fn run_daemon(args: &[&str], cfg: impl AsRef<std::ffi::OsStr>) -> (Output, Strin
     (out, err)
 }
 
+/// Starts the daemon binary with `--no-rt --config cfg` (stderr piped).
+fn spawn_daemon(cfg: &std::path::Path) -> std::process::Child {
+    Command::new(D)
+        .args(["--no-rt", "--config"])
+        .arg(cfg)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn example_config_checks() {
     let ex = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/daemon.toml");
@@ -100,12 +110,7 @@ fn sigint_makes_a_controlled_stop_flushes_and_exits_zero() {
         &dir,
         &format!("[telemetry]\npath = \"telemetry.csv\"\n{LAX_DEADLINES}"),
     );
-    let child = Command::new(D)
-        .args(["--no-rt", "--config"])
-        .arg(&cfg)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_daemon(&cfg);
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: plain kill(2) on our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
@@ -121,6 +126,29 @@ fn sigint_makes_a_controlled_stop_flushes_and_exits_zero() {
     assert_eq!(last.state, rackfeederd::RunState::Done as u8);
 }
 
+/// Starts the peer binary with `--udp`, `args` and `--config cfg`, and gives
+/// it 100 ms to bind.
+fn spawn_peer(args: &[&str], cfg: &std::path::Path) -> std::process::Child {
+    let peer = Command::new(PEER)
+        .arg("--udp")
+        .args(args)
+        .arg("--config")
+        .arg(cfg)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    peer
+}
+
+/// Waits for the peer binary to succeed; its report (stderr).
+fn peer_report(peer: std::process::Child) -> String {
+    let p = peer.wait_with_output().unwrap();
+    let rep = String::from_utf8_lossy(&p.stderr).into_owned();
+    assert!(p.status.success(), "peer: {rep}");
+    rep
+}
+
 #[test]
 fn plant_sim_binary_serves_a_short_move() {
     let dir = tmpdir("peerbin");
@@ -130,9 +158,8 @@ fn plant_sim_binary_serves_a_short_move() {
          [io]\nbackend = \"udp\"\n[udp]\nbind = \"127.0.0.1:47430\"\npeer = \"127.0.0.1:47431\"\n\
          [telemetry]\npath = \"telemetry.csv\"\n[safety]\nmax_deadline_misses = 1000\n",
     );
-    let peer = Command::new(PEER)
-        .args([
-            "--udp",
+    let peer = spawn_peer(
+        &[
             "--idle-timeout-ms",
             "500",
             "--max-duration",
@@ -141,23 +168,87 @@ fn plant_sim_binary_serves_a_short_move() {
             "crc@50",
             "--fault",
             "replay@60",
-            "--config",
-        ])
-        .arg(&cfg)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(100));
+        ],
+        &cfg,
+    );
     let (out, err) = run_daemon(&["--no-rt"], &cfg);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("final state done"), "{err}");
-    let p = peer.wait_with_output().unwrap();
-    assert!(
-        p.status.success(),
-        "peer: {}",
-        String::from_utf8_lossy(&p.stderr)
-    );
+    peer_report(peer);
     let recs = read_telemetry(&dir);
     let last = recs.iter().rev().find(|r| r.y_K.is_finite()).unwrap();
     assert!((last.y_K - 0.3).abs() < 1e-3, "{last:?}");
+}
+
+/// `--follow-orders`: the peer binary's cage carries the order's payload,
+/// learnt from the daemon binary's order events; refused without orders.
+#[test]
+fn plant_sim_binary_follows_the_orders_payload() {
+    use std::io::{BufRead, BufReader, Write};
+    let dir = tmpdir("peerbin-orders");
+    let sock = dir.join("rf.sock");
+    let body = format!(
+        "[trajectory]\nsource = \"waypoints\"\nwaypoints = [[0.5, 0.6]]\n\
+         [io]\nbackend = \"udp\"\n[udp]\nbind = \"127.0.0.1:47450\"\npeer = \"127.0.0.1:47451\"\n\
+         [control]\nsocket = \"{}\"\n[orders]\nenabled = true\ndwell_s = 0.2\n\
+         [telemetry]\npath = \"telemetry.csv\"\n{LAX_DEADLINES}",
+        sock.display()
+    );
+    let cfg = write_cfg(&dir, &body);
+    let peer = spawn_peer(&["--follow-orders", "--max-duration", "30"], &cfg);
+    let daemon = spawn_daemon(&cfg);
+    let t0 = std::time::Instant::now();
+    let s = loop {
+        if let Ok(s) = std::os::unix::net::UnixStream::connect(&sock) {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "no socket");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let (mut w, mut r) = (s.try_clone().unwrap(), BufReader::new(s));
+    let mut ask = |req: &str| {
+        writeln!(w, "{req}").unwrap();
+        let mut l = String::new();
+        r.read_line(&mut l).unwrap();
+        l
+    };
+    // The order goes out once the peer follows the events.
+    while !ask(r#"{"cmd":"status"}"#).contains(r#""subscribers":1"#) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "peer never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let r1 = ask(r#"{"cmd":"move","id":"a","to":[0.7,0.7],"payload_kg":4.25}"#);
+    assert!(r1.contains(r#""ok":true"#), "{r1}");
+    while !ask(r#"{"cmd":"order","id":"a"}"#).contains(r#""status":"done""#) {
+        assert!(t0.elapsed() < Duration::from_secs(20), "order not done");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(ask(r#"{"cmd":"stop"}"#).contains(r#""ok":true"#));
+    let d = daemon.wait_with_output().unwrap();
+    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+    let rep = peer_report(peer);
+    for want in [
+        "followed_orders: true",
+        "payload_changes: 1,",
+        "payload_kg: 4.25,",
+    ] {
+        assert!(rep.contains(want), "{want} not in: {rep}");
+    }
+    // Without orders in the config the option is refused, naming the file.
+    let plain = write_cfg(&dir, "[trajectory]\nsource = \"paper\"\n");
+    let out = Command::new(PEER)
+        .args(["--udp", "--follow-orders", "--config"])
+        .arg(&plain)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--follow-orders needs orders.enabled") && err.contains("daemon.toml"),
+        "{err}"
+    );
 }
