@@ -88,8 +88,9 @@ def test_a_move_is_driven_to_its_target_and_reported(running: Path) -> None:
         names = [e["event"] for e in seen]
         assert names.index("order_started") < names.index("order_done")
         assert seen[-1]["id"] == accepted["id"] and seen[-1]["result"] == res
+        # The open event stream is the one subscriber.
         assert c.status()["orders"] == {
-            "current": None, "queued": 0, "eta_s": 0.0, "events_dropped": 0
+            "current": None, "queued": 0, "eta_s": 0.0, "events_dropped": 0, "subscribers": 1
         }  # fmt: skip
 
 
