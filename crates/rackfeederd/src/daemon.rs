@@ -433,15 +433,9 @@ pub fn run(cfg: &DaemonConfig, opts: &RunOptions) -> Result<Summary, String> {
             let (plan_p, plan_c) = rtrb::RingBuffer::new(cap);
             let (ev_p, ev_c) = rtrb::RingBuffer::new(4 * cap + 64);
             d.connect_orders(plan_c, ev_p);
-            let limits = prepared
-                .traj
-                .plan
-                .as_ref()
-                .and_then(|pl| pl.limits().copied())
-                .unwrap_or(rf_traj::Limits::PAPER);
             crate::orders::OrderBook::new(
                 cfg.orders,
-                limits,
+                prepared.order_limits(),
                 prepared.params,
                 prepared.ctrl,
                 prepared.observer_delay,

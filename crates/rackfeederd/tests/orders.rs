@@ -291,33 +291,6 @@ fn records(c: &mut Conn, accepted: &[Value]) -> Vec<Value> {
         .collect()
 }
 
-/// A move from rest in the closed-loop simulation of the same plant: the
-/// bound of its tracking error.
-fn sim_bound(
-    p: &rackfeederd::config::Prepared,
-    sim: &rf_control::SimConfig,
-    from: [f64; 2],
-    to: [f64; 2],
-    kg: f64,
-) -> (f64, f64) {
-    let traj = rf_traj::plan_moves(
-        &[from, to],
-        &rf_traj::Limits::PAPER,
-        rf_traj::Dwell::Each(vec![0.0, 1.0]),
-        TS,
-    )
-    .unwrap();
-    let params = p.params.with("m_K", p.params.m_K + kg).unwrap();
-    let r = rf_control::simulate(&traj, &params, &p.ctrl, sim).unwrap();
-    let n = (traj.moves()[0].t_end / TS).ceil() as usize;
-    let e = |k: usize| (r.y_K[k] - r.y_Kd[k]).abs();
-    let motion = (0..n).map(e).fold(0.0, f64::max);
-    let settled = (n + (0.5 / TS).round() as usize..traj.len())
-        .map(e)
-        .fold(0.0, f64::max);
-    (motion, settled)
-}
-
 /// The plant-simulator peer for the daemon of `p`: the plant of its
 /// `[plant]` section (as `rackfeeder-plant-sim` builds it), following the
 /// order events on `socket` for the payload.
@@ -417,9 +390,16 @@ fn orders_e2e(
     );
 }
 
-fn sim_bounds_of(p: &rackfeederd::config::Prepared, a: &Value) -> (f64, f64) {
+/// The order `a`'s move from rest in the closed-loop simulation of the
+/// config's plant: the max |e_y| in the move, the order's bound.
+fn sim_bounds_of(p: &rackfeederd::config::Prepared, a: &Value) -> f64 {
     let kg = a["payload_kg"].as_f64().unwrap();
-    sim_bound(p, &p.sim, pair(&a["from"]), pair(&a["to"]), kg)
+    let (from, to) = (pair(&a["from"]), pair(&a["to"]));
+    let (r, arrival) =
+        rackfeederd::orders::segment::simulate_from_rest(p, &p.sim, from, to, kg, 1.0).unwrap();
+    (0..arrival)
+        .map(|k| (r.y_K[k] - r.y_Kd[k]).abs())
+        .fold(0.0, f64::max)
 }
 
 /// The acceptance on the design plant: every order at its target within
@@ -429,20 +409,22 @@ fn sim_bounds_of(p: &rackfeederd::config::Prepared, a: &Value) -> (f64, f64) {
 #[test]
 fn sim_backend_drives_50_random_orders_in_real_time() {
     orders_e2e("orders-sim", "", false, 50, 11, |p, a| {
-        (sim_bounds_of(p, a).0 + 0.05e-3, 0.05e-3)
+        (sim_bounds_of(p, a) + 0.05e-3, 0.05e-3)
     });
 }
 
 /// The truth plant (three Ritz functions) on the rig's sensors with noise
-/// and a delay, the modal Kalman observer: each order within its
-/// simulation's closed-loop figures from rest plus 25 % and 0.05 mm (the
-/// daemon's move meets another stretch of the noise sequence, and starts
-/// from the last move's residual), in the move and 0.5 s after arrival.
+/// and a delay, the robust preset (modal Kalman observer, eta = 0.5): every
+/// order within |e_y| <= 0.05 mm and |e_x| <= 0.5 mm 0.5 s after arrival,
+/// and tracking within its simulation's figure from rest plus 25 % and
+/// 0.05 mm (the daemon's move meets another stretch of the noise sequence,
+/// and starts from the last move's residual). With the slower eta = 0.2 of
+/// MODAL_TRUTH the residual 0.5 s after arrival reaches 0.2 mm
+/// (crates/rackfeederd/examples/settle_study.rs).
 #[test]
 fn truth_plant_with_rig_sensors_drives_10_random_orders_in_real_time() {
-    orders_e2e("orders-truth", MODAL_TRUTH, false, 10, 12, |p, a| {
-        let (m, r) = sim_bounds_of(p, a);
-        (1.25 * m + 0.05e-3, 1.25 * r + 0.05e-3)
+    orders_e2e("orders-truth", ROBUST_TRUTH, false, 10, 12, |p, a| {
+        (1.25 * sim_bounds_of(p, a) + 0.05e-3, 0.05e-3)
     });
 }
 
@@ -574,7 +556,7 @@ fn invalid_orders_are_rejected_by_field_and_change_nothing() {
 #[test]
 fn udp_backend_with_the_plant_simulator_peer_drives_50_random_orders() {
     orders_e2e("orders-udp", &udp_sections(47520), true, 50, 13, |p, a| {
-        (sim_bounds_of(p, a).0 + 1e-3, 0.05e-3)
+        (sim_bounds_of(p, a) + 1e-3, 0.05e-3)
     });
 }
 

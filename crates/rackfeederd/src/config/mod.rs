@@ -94,6 +94,18 @@ pub struct Prepared {
     pub commands: Option<Vec<[f64; 2]>>,
 }
 
+impl Prepared {
+    /// The limits that bound every transport order: the trajectory's
+    /// (`trajectory.limits`), default the paper's.
+    pub fn order_limits(&self) -> rf_traj::Limits {
+        self.traj
+            .plan
+            .as_ref()
+            .and_then(|pl| pl.limits().copied())
+            .unwrap_or(rf_traj::Limits::PAPER)
+    }
+}
+
 /// `p` against `base_dir` unless absolute.
 pub(crate) fn resolve(base_dir: &Path, p: &Path) -> PathBuf {
     if p.is_absolute() {

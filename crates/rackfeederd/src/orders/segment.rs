@@ -1,9 +1,9 @@
 //! One planned transport order as the cycle drives it, and its planning
 //! (off the real-time thread).
 
-use rf_control::{ControllerConfig, LoopUpdate};
+use rf_control::{ControllerConfig, LoopUpdate, SimConfig, SimResult};
 use rf_model::Params;
-use rf_traj::{plan_moves, Dwell, Limits};
+use rf_traj::{plan_moves, Dwell, Limits, Trajectory};
 
 /// A planned order: the reference of its move plus the dwell after it,
 /// computed for the design parameters with its payload. Built on the
@@ -67,9 +67,8 @@ pub fn plan(
         .with("m_K", base.m_K + req.payload_kg)
         .map_err(|e| format!("payload_kg: {e}"))?;
     let update = LoopUpdate::new(&traj, params, cfg, delay_steps).map_err(|e| e.to_string())?;
-    let t_end = traj.moves().first().map_or(0.0, |m| m.t_end);
     let samples = traj.len();
-    let arrival = ((t_end / cfg.ts - 1e-9).ceil().max(0.0) as usize).min(samples - 1);
+    let arrival = arrival_sample(&traj, cfg.ts);
     Ok(Box::new(Segment {
         seq,
         after,
@@ -81,4 +80,40 @@ pub fn plan(
         samples,
         plan_ns: crate::rt::now_ns().saturating_sub(t0),
     }))
+}
+
+/// The sample at which the first move of `traj` arrives (the last sample if
+/// it has none).
+fn arrival_sample(traj: &Trajectory, ts: f64) -> usize {
+    let t_end = traj.moves().first().map_or(0.0, |m| m.t_end);
+    ((t_end / ts - 1e-9).ceil().max(0.0) as usize).min(traj.len() - 1)
+}
+
+/// An order's move from rest in the closed-loop simulation
+/// (`rf_control::simulate` on the plant and sensors of `sim`): planned as
+/// the daemon plans it (`p`'s order limits, `dwell_s` after it), the design
+/// parameters with `payload_kg` added to m_K for the controller and the
+/// plant. The reference the daemon's orders are measured against; returns
+/// the run and the arrival sample. Allocates.
+pub fn simulate_from_rest(
+    p: &crate::config::Prepared,
+    sim: &SimConfig,
+    from: [f64; 2],
+    to: [f64; 2],
+    payload_kg: f64,
+    dwell_s: f64,
+) -> Result<(SimResult, usize), String> {
+    let traj = plan_moves(
+        &[from, to],
+        &p.order_limits(),
+        Dwell::Each(vec![0.0, dwell_s]),
+        p.ctrl.ts,
+    )
+    .map_err(|e| e.to_string())?;
+    let params = p
+        .params
+        .with("m_K", p.params.m_K + payload_kg)
+        .map_err(|e| format!("payload_kg: {e}"))?;
+    let r = rf_control::simulate(&traj, &params, &p.ctrl, sim).map_err(|e| e.to_string())?;
+    Ok((r, arrival_sample(&traj, p.ctrl.ts)))
 }

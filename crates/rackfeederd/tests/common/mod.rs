@@ -74,3 +74,10 @@ pub const MODAL_TRUTH: &str =
     "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\n\
      eta = 0.2\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
      seed = 7\n";
+
+/// The realistic case with today's best setting for it: the robust preset
+/// (modal Kalman observer, energy-consistent model, blended target, M = 50,
+/// eta = 0.5) on the truth plant and noisy, delayed rig sensors of
+/// [`MODAL_TRUTH`].
+pub const ROBUST_TRUTH: &str = "[controller]\npreset = \"robust\"\n[plant]\nkind = \"truth\"\n\
+     modes = 3\nnoise = true\ndelay_steps = 1\nseed = 7\n";
