@@ -27,15 +27,8 @@ const TRUTH: &str =
 const MODAL: &str =
     "observer = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\neta = 0.2\n";
 
-const SETTINGS: [(&str, &str); 11] = [
+const SETTINGS: [(&str, &str); 10] = [
     ("tests' MODAL_TRUTH: modal Kalman, energy, M=50, eta=0.2", MODAL),
-    (
-        "MODAL_TRUTH, blended reference",
-        concat!(
-            "observer = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\neta = 0.2\n",
-            "reference = \"blended\"\n"
-        ),
-    ),
     (
         "MODAL_TRUTH, eta = 0.5",
         "observer = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\neta = 0.5\n",
