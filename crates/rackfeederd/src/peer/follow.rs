@@ -40,7 +40,7 @@ pub struct Follower {
     conn: Option<BufReader<UnixStream>>,
     next_try: Instant,
     line: Vec<u8>,
-    /// Whether the socket was ever connected and subscribed.
+    /// Whether the peer has subscribed at least once.
     pub subscribed: bool,
 }
 
@@ -58,7 +58,7 @@ impl Follower {
     }
 
     fn connect(&mut self) {
-        if self.subscribed || Instant::now() < self.next_try {
+        if self.conn.is_some() || Instant::now() < self.next_try {
             return;
         }
         self.next_try = Instant::now() + RETRY;
@@ -73,8 +73,8 @@ impl Follower {
     }
 
     /// Reads what has arrived (never blocks) and returns the newest payload
-    /// change in it. Connects (again every few ms) until it has subscribed
-    /// once; a daemon that went away is not followed further.
+    /// change in it. While not connected (the daemon not up yet, or gone and
+    /// perhaps restarting) it tries to connect every few ms.
     pub fn poll(&mut self) -> Option<PayloadChange> {
         self.connect();
         let conn = self.conn.as_mut()?;
@@ -135,4 +135,63 @@ fn payload_of(v: &Value, ts: f64) -> Option<PayloadChange> {
 /// `last_cmd_seq + 1`.
 pub fn lag_steps(change: &PayloadChange, last_cmd_seq: u64) -> u64 {
     last_cmd_seq.saturating_sub(change.cycle)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn payloads_from_events_and_the_listing() {
+        let ts = 0.003;
+        let ev = json!({"event": "order_started", "id": "a", "payload_kg": 2.5, "t": 3.0});
+        assert_eq!(
+            payload_of(&ev, ts),
+            Some(PayloadChange {
+                payload_kg: 2.5,
+                cycle: 1000
+            })
+        );
+        assert_eq!(
+            payload_of(&json!({"event": "order_done", "t": 3.0}), ts),
+            None
+        );
+        assert_eq!(
+            payload_of(&json!({"ok": true, "subscribed": true}), ts),
+            None
+        );
+        // The listing: the running order, else the newest finished one that
+        // started (a cancelled one never did).
+        let running = json!({"ok": true, "orders": [
+            {"status": "running", "payload_kg": 1.0, "started_t": 0.3},
+            {"status": "queued", "payload_kg": 7.0, "started_t": null}],
+            "finished": [{"status": "done", "payload_kg": 4.0, "started_t": 0.1}]});
+        assert_eq!(
+            payload_of(&running, ts).map(|c| (c.payload_kg, c.cycle)),
+            Some((1.0, 100))
+        );
+        let idle = json!({"ok": true, "orders": [], "finished": [
+            {"status": "cancelled", "payload_kg": 9.0, "started_t": null},
+            {"status": "done", "payload_kg": 4.0, "started_t": 0.6}]});
+        assert_eq!(
+            payload_of(&idle, ts).map(|c| (c.payload_kg, c.cycle)),
+            Some((4.0, 200))
+        );
+        let fresh = json!({"ok": true, "orders": [], "finished": []});
+        assert_eq!(payload_of(&fresh, ts), None);
+    }
+
+    #[test]
+    fn lag_counts_the_steps_with_the_old_payload() {
+        let ch = PayloadChange {
+            payload_kg: 1.0,
+            cycle: 10,
+        };
+        // The move's first command is seq 11: taken before it, no lag.
+        assert_eq!(lag_steps(&ch, 10), 0);
+        // Commands 11 and 12 already stepped the plant.
+        assert_eq!(lag_steps(&ch, 12), 2);
+        assert_eq!(lag_steps(&ch, 3), 0);
+    }
 }
