@@ -13,7 +13,7 @@
 //!
 //! The event reaches the peer after the command of the move's first cycle
 //! (the daemon's control thread forwards it within about a millisecond),
-//! so the plant takes the payload a step or a few late; [`Follower::apply`]
+//! so the plant takes the payload a step or a few late; [`lag_steps`]
 //! reports that lag. Not real-time code: it allocates.
 
 use serde_json::Value;
