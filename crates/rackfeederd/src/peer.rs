@@ -132,11 +132,11 @@ pub struct PeerReport {
     pub plant_errors: u64,
     /// Whether the peer subscribed to the daemon's order events.
     pub followed_orders: bool,
-    /// Payload changes put on the plant, and the last payload \[kg\].
-    pub payload_changes: u64,
-    pub payload_kg: f64,
-    /// Most plant steps taken with the previous payload after a move began
-    /// (see [`follow::lag_steps`]).
+    /// The payload changes put on the plant, in order: each with the
+    /// daemon cycle its move began and the plant steps taken with the
+    /// previous payload after that (see [`follow::lag_steps`]).
+    pub payloads: Vec<(follow::PayloadChange, u64)>,
+    /// The most steps of any change in `payloads`.
     pub max_payload_lag_steps: u64,
 }
 
@@ -157,9 +157,9 @@ fn take_payload(
 ) {
     if let Some(ch) = follower.as_mut().and_then(follow::Follower::poll) {
         plant.set_payload(ch.payload_kg);
-        rep.payload_changes += 1;
-        rep.payload_kg = ch.payload_kg;
-        rep.max_payload_lag_steps = rep.max_payload_lag_steps.max(follow::lag_steps(&ch, done));
+        let lag = follow::lag_steps(&ch, done);
+        rep.payloads.push((ch, lag));
+        rep.max_payload_lag_steps = rep.max_payload_lag_steps.max(lag);
     }
 }
 

@@ -233,8 +233,7 @@ fn plant_sim_binary_follows_the_orders_payload() {
     let rep = peer_report(peer);
     for want in [
         "followed_orders: true",
-        "payload_changes: 1,",
-        "payload_kg: 4.25,",
+        "payloads: [(PayloadChange { payload_kg: 4.25, cycle: ",
     ] {
         assert!(rep.contains(want), "{want} not in: {rep}");
     }

@@ -360,10 +360,22 @@ fn orders_e2e(
     if let Some(peer) = peer {
         let rep = peer.join().unwrap();
         assert_eq!((rep.non_finite_commands, rep.out_of_limit_commands), (0, 0));
-        // Each order's payload went onto the peer's cage, the last stays.
+        // Each order's payload went onto the peer's cage, in order, at the
+        // start of its move.
         assert!(rep.followed_orders, "{rep:?}");
-        assert_eq!(rep.payload_changes, n as u64, "{rep:?}");
-        assert_eq!(json!(rep.payload_kg), recs[n - 1]["payload_kg"], "{rep:?}");
+        let taken: Vec<Value> = rep
+            .payloads
+            .iter()
+            .map(|(c, _)| json!([c.payload_kg, c.cycle]))
+            .collect();
+        let orders: Vec<Value> = recs
+            .iter()
+            .map(|r| {
+                let cycle = (r["started_t"].as_f64().unwrap() / TS).round() as u64;
+                json!([r["payload_kg"], cycle])
+            })
+            .collect();
+        assert_eq!(taken, orders, "{rep:?}");
         eprintln!(
             "{name}: the peer's plant took each payload at most {} steps after its move began; \
              {} missing frames in {} cycles",
