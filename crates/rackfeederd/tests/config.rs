@@ -187,3 +187,41 @@ fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
         other => panic!("{:?}", other.err()),
     }
 }
+
+#[test]
+fn a_shaper_shapes_the_configured_plan_and_needs_one() {
+    // The paper scenario's four moves, each ZVD-shaped: the plan lasts longer
+    // by the shapers' added time, and every move ends where it did.
+    let plain = prepare("[controller]\nlaw = \"flatness\"\n").unwrap();
+    let p = prepare("[controller]\nlaw = \"flatness\"\nshaper = \"zvd\"\n").unwrap();
+    assert!(rf_control::shaping::is_shaped(&p.traj));
+    let added: f64 = p.traj.moves().iter().map(|m| m.added_time()).sum();
+    assert!(added > 4.0 * 0.2, "{added}");
+    let (d0, d1) = (plain.traj.duration(), p.traj.duration());
+    assert!(
+        (d1 - d0 - added).abs() <= 2.0 * p.ctrl.ts,
+        "{d0} + {added} vs {d1}"
+    );
+    for (a, b) in plain.traj.moves().iter().zip(p.traj.moves()) {
+        assert_eq!((a.from, a.to), (b.from, b.to));
+    }
+    // A trajectory without its plan cannot be shaped: the error names the key.
+    let dir = std::env::temp_dir().join(format!("rf-shaper-csv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("plain.csv");
+    let mut text = Vec::new();
+    rf_traj::write_csv(&plain.traj, &mut text).unwrap();
+    let no_plan: String = String::from_utf8(text)
+        .unwrap()
+        .lines()
+        .filter(|l| !(l.starts_with("# start") || l.starts_with("# move")))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&csv, no_plan).unwrap();
+    let body = format!(
+        "[controller]\nlaw = \"flatness\"\nshaper = \"zvd\"\n[trajectory]\nsource = \"csv\"\ncsv = \"{}\"\n",
+        csv.display()
+    );
+    let e = prepare(&body).unwrap_err().to_string();
+    assert!(e.contains("shaper"), "{e}");
+}

@@ -440,6 +440,101 @@ fn truth_plant_with_rig_sensors_drives_10_random_orders_in_real_time() {
     });
 }
 
+/// Input shaping in the daemon: the `zvd` row of `compare --peers` (the
+/// flatness law's PI on the ZVD-shaped carriage plan) on the design plant.
+const SHAPED: &str = "[controller]\nlaw = \"flatness\"\nshaper = \"zvd\"\n";
+
+/// With `controller.shaper = "zvd"` each order's move is ZVD-shaped in the
+/// planner on the first mode of the design model with the order's payload
+/// at the target height: its record's move time is the unshaped move's plus
+/// that mode's damped period (the shaper's added time counted in the
+/// order's plan), and it arrives at its target. The first order starts from
+/// rest and tracks and arrives exactly as the same shaped move from rest in
+/// rf_control::simulate (max |e_y| in the move and |e_y| 0.5 s after
+/// arrival within 1 µm of that run's). The later ones start from what the
+/// previous move left: this loop has no beam feedback, and a shaper tuned
+/// to the end height (the mode moves with the cage) leaves some vibration
+/// that the 0.5 s dwell does not remove: they are bounded (that run's max
+/// |e_y| plus 1 mm in motion, 1 mm 0.5 s after arrival), not matched.
+#[test]
+fn shaped_orders_arrive_at_their_shaped_plans_time_with_its_residual() {
+    let (dir, socket, cfg) = orders_config("orders-shaped", SHAPED, "");
+    let p = cfg.prepare().unwrap();
+    let daemon = run_daemon(cfg);
+    let mut c = Conn::open(&socket);
+    let mut sub = Conn::subscribed(&socket);
+    let (mut accepted, mut events) = (Vec::new(), Vec::new());
+    for (to, kg) in [([1.2, 0.9], 3.5), ([0.4, 1.3], 0.0), ([1.0, 0.5], 6.0)] {
+        let o = json!({"cmd": "move", "to": to, "payload_kg": kg});
+        let r = c.ask(o.clone());
+        assert_eq!(r["ok"], true, "{o} -> {r}");
+        accepted.push(r);
+        loop {
+            let e = sub.line();
+            let end = e["event"] == "order_done" || e["event"] == "order_aborted";
+            events.push(e);
+            if end {
+                break;
+            }
+        }
+    }
+    let recs = records(&mut c, &accepted);
+    assert_eq!(c.ask(json!({"cmd": "stop"}))["ok"], true);
+    let s = daemon.join().unwrap();
+    assert_eq!(s.final_state, RunState::Done, "{}", s.text());
+    check(
+        &dir,
+        &recs,
+        &events,
+        |a| {
+            let kg = a["payload_kg"].as_f64().unwrap();
+            let (from, to) = (pair(&a["from"]), pair(&a["to"]));
+            let dwell = rf_traj::Dwell::Each(vec![0.0, 1.0]);
+            let unshaped = rf_traj::plan_moves(&[from, to], &p.order_limits(), dwell, TS)
+                .unwrap()
+                .moves()[0]
+                .duration();
+            let params = p.params.with("m_K", p.params.m_K + kg).unwrap();
+            let model = rf_model::DesignModel::new(params, p.ctrl.cage_inertia);
+            let (f, zeta) = model.first_mode(to[1] / params.l).unwrap();
+            let period = 1.0 / (f * (1.0 - zeta * zeta).sqrt());
+            let move_s = a["move_s"].as_f64().unwrap();
+            assert!(
+                (move_s - (unshaped + period)).abs() <= TS && period > 0.2,
+                "{a}: move time {move_s} s, unshaped {unshaped} s + damped period {period} s"
+            );
+            let (r, arrival) =
+                rackfeederd::orders::segment::simulate_from_rest(&p, &p.sim, from, to, kg, 1.0)
+                    .unwrap();
+            assert_eq!(arrival, (move_s / TS).round() as usize, "{a}");
+            let samples = (a["duration_s"].as_f64().unwrap() / TS).round() as usize;
+            let settle = (arrival + (0.5 / TS).round() as usize).min(samples - 1);
+            let moving = (0..arrival).map(|k| (r.y_K[k] - r.y_Kd[k]).abs());
+            let residual = (r.y_K[settle] - r.y_Kd[settle]).abs();
+            let moving = moving.fold(0.0, f64::max);
+            eprintln!(
+                "shaped {}: from rest in simulate: max |e_y| {moving:.3e} m, residual {residual:.3e} m",
+                a["id"]
+            );
+            if a["seq"] == 1 {
+                let res = &a["result"];
+                let (e_move, e_settled) = (
+                    res["max_abs_e_y"].as_f64().unwrap(),
+                    res["abs_e_y_settled"].as_f64().unwrap(),
+                );
+                assert!(
+                    (e_move - moving).abs() <= 1e-6 && (e_settled - residual).abs() <= 1e-6,
+                    "{a}: from rest as in simulate ({moving:.3e}, {residual:.3e})"
+                );
+                (moving + 1e-6, residual + 1e-6)
+            } else {
+                (moving + 1e-3, 1e-3)
+            }
+        },
+        "orders-shaped",
+    );
+}
+
 fn pair(v: &Value) -> [f64; 2] {
     [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
 }

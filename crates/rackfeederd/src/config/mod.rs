@@ -276,6 +276,11 @@ impl DaemonConfig {
         let traj = self
             .trajectory
             .build(&params, ts, dir, commands.as_deref(), &ctrl)?;
+        // Shaped in the planner if `controller.shaper` asks (a CSV without
+        // its plan cannot be).
+        let traj = rf_control::shaping::shape_trajectory(&traj, &params, &ctrl)
+            .map_err(|e| ConfigError::from_control("controller", e))?
+            .into_owned();
         // The control loop's own checks (reference over the whole
         // trajectory, the observer's models).
         rf_control::ControlLoop::new(params, ctrl, &traj, observer_delay)

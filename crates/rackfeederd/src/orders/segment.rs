@@ -1,6 +1,7 @@
 //! One planned transport order as the cycle drives it, and its planning
 //! (off the real-time thread).
 
+use rf_control::shaping::shape_trajectory;
 use rf_control::{ControllerConfig, LoopUpdate, SimConfig, SimResult};
 use rf_model::Params;
 use rf_traj::{plan_moves, Dwell, Limits, Trajectory};
@@ -45,8 +46,11 @@ pub struct MoveRequest {
 }
 
 /// Plans the synchronous two-axis C4 move of `req` (rf-traj's planner) with
-/// the dwell after it, and the control loop's update for it with the design
-/// parameters `base` plus the payload (`delay_steps` as the observer's). Allocates; never call it on the real-time thread.
+/// the dwell after it, shaped if `cfg.shaper` asks (on the first mode of the
+/// design model with the payload; the shaper's added time is part of the
+/// move, so of `arrival` and `samples`), and the control loop's update for
+/// it with the design parameters `base` plus the payload (`delay_steps` as
+/// the observer's). Allocates; never call it on the real-time thread.
 pub fn plan(
     seq: u64,
     after: u64,
@@ -56,16 +60,15 @@ pub fn plan(
     delay_steps: usize,
 ) -> Result<Box<Segment>, String> {
     let t0 = crate::rt::now_ns();
-    let traj = plan_moves(
-        &[req.from, req.to],
+    let (traj, params) = planned(
+        req.from,
+        req.to,
         &req.limits,
-        Dwell::Each(vec![0.0, req.dwell_s]),
-        cfg.ts,
-    )
-    .map_err(|e| e.to_string())?;
-    let params = base
-        .with("m_K", base.m_K + req.payload_kg)
-        .map_err(|e| format!("payload_kg: {e}"))?;
+        req.dwell_s,
+        base,
+        req.payload_kg,
+        cfg,
+    )?;
     let update = LoopUpdate::new(&traj, params, cfg, delay_steps).map_err(|e| e.to_string())?;
     let samples = traj.len();
     let arrival = arrival_sample(&traj, cfg.ts);
@@ -82,6 +85,29 @@ pub fn plan(
     }))
 }
 
+/// The move `from` → `to` with `limits` and `dwell_s` after it, shaped as
+/// `cfg` asks for the design parameters `base` with `payload_kg` added to
+/// m_K, and those parameters.
+fn planned(
+    from: [f64; 2],
+    to: [f64; 2],
+    limits: &Limits,
+    dwell_s: f64,
+    base: &Params,
+    payload_kg: f64,
+    cfg: &ControllerConfig,
+) -> Result<(Trajectory, Params), String> {
+    let traj = plan_moves(&[from, to], limits, Dwell::Each(vec![0.0, dwell_s]), cfg.ts)
+        .map_err(|e| e.to_string())?;
+    let params = base
+        .with("m_K", base.m_K + payload_kg)
+        .map_err(|e| format!("payload_kg: {e}"))?;
+    let traj = shape_trajectory(&traj, &params, cfg)
+        .map_err(|e| e.to_string())?
+        .into_owned();
+    Ok((traj, params))
+}
+
 /// The sample at which the first move of `traj` arrives (the last sample if
 /// it has none).
 fn arrival_sample(traj: &Trajectory, ts: f64) -> usize {
@@ -90,10 +116,10 @@ fn arrival_sample(traj: &Trajectory, ts: f64) -> usize {
 }
 
 /// An order's move from rest in the closed-loop simulation
-/// (`rf_control::simulate` on the plant and sensors of `sim`): planned as
-/// the daemon plans it (`p`'s order limits, `dwell_s` after it), the design
-/// parameters with `payload_kg` added to m_K for the controller and the
-/// plant. The reference the daemon's orders are measured against; returns
+/// (`rf_control::simulate` on the plant and sensors of `sim`): planned (and
+/// shaped) as the daemon plans it (`p`'s order limits, `dwell_s` after it),
+/// the design parameters with `payload_kg` added to m_K for the controller
+/// and the plant. The reference the daemon's orders are measured against; returns
 /// the run and the arrival sample. Allocates.
 pub fn simulate_from_rest(
     p: &crate::config::Prepared,
@@ -103,17 +129,8 @@ pub fn simulate_from_rest(
     payload_kg: f64,
     dwell_s: f64,
 ) -> Result<(SimResult, usize), String> {
-    let traj = plan_moves(
-        &[from, to],
-        &p.order_limits(),
-        Dwell::Each(vec![0.0, dwell_s]),
-        p.ctrl.ts,
-    )
-    .map_err(|e| e.to_string())?;
-    let params = p
-        .params
-        .with("m_K", p.params.m_K + payload_kg)
-        .map_err(|e| format!("payload_kg: {e}"))?;
+    let limits = p.order_limits();
+    let (traj, params) = planned(from, to, &limits, dwell_s, &p.params, payload_kg, &p.ctrl)?;
     let r = rf_control::simulate(&traj, &params, &p.ctrl, sim).map_err(|e| e.to_string())?;
     Ok((r, arrival_sample(&traj, p.ctrl.ts)))
 }
