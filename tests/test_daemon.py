@@ -98,6 +98,11 @@ def test_rejections_carry_the_daemons_reason_and_change_nothing(running: Path) -
     with Client(running) as c:
         first = c.move(1.8, 1.2, id="long")
         c.move(1.0, 0.8, id="second")
+        # Accepted is not yet started: the book learns of the start from the cycle.
+        deadline = time.monotonic() + 10.0
+        while c.order("long")["status"] != "running" and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert c.order("long")["status"] == "running"
         before = c.orders()["orders"]
         for kwargs, field in [
             ({"y": 1.0, "x": 9.0}, "to[1]"),
