@@ -29,15 +29,8 @@ import time
 import numpy as np
 
 from rackfeeder._rackfeeder import Params
-from rackfeeder.baselines.common import (
-    V_MAX,
-    EstimateFeedback,
-    FloatArray,
-    KalmanFilter,
-    Reference,
-    check_method,
-    kappa_grid,
-)
+from rackfeeder.baselines import common
+from rackfeeder.baselines.common import V_MAX, FloatArray
 from rackfeeder.baselines.lqr import LqrWeights, design_lqr
 
 
@@ -70,7 +63,7 @@ def condensed(a: FloatArray, b: FloatArray, m: int) -> tuple[FloatArray, FloatAr
     return phi, gamma
 
 
-class OsqpMpc(EstimateFeedback):
+class OsqpMpc(common.EstimateFeedback):
     """Condensed QP-MPC with hard bounds |v_S| <= ``u_max`` (OSQP, warm-started)."""
 
     name = "QP-MPC (OSQP)"
@@ -78,13 +71,13 @@ class OsqpMpc(EstimateFeedback):
     def __init__(
         self,
         p: Params,
-        ref: Reference,
+        ref: common.Reference,
         *,
         horizon: int = 35,
         u_max: float = 2.5,
         weights: LqrWeights | None = None,
         grid_points: int = 101,
-        observer: KalmanFilter | None = None,
+        observer: common.KalmanFilter | None = None,
         y_S0: float = 0.0,
         eps: float = 1e-7,
         max_iter: int = 4000,
@@ -93,7 +86,7 @@ class OsqpMpc(EstimateFeedback):
         osqp = _import_osqp()
         from scipy import sparse  # type: ignore[import-untyped]
 
-        check_method(method)
+        common.check_method(method)
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
         if not 0.0 < u_max <= V_MAX[0]:
@@ -105,7 +98,9 @@ class OsqpMpc(EstimateFeedback):
         w = weights if weights is not None else LqrWeights()
         self.r = w.r
         # The models and terminal weights P: the LQR design on the QP's grid.
-        design = design_lqr(p, ref.ts, weights=w, method=method, grid=kappa_grid(grid_points))
+        design = design_lqr(
+            p, ref.ts, weights=w, method=method, grid=common.kappa_grid(grid_points)
+        )
         self.grid = design.grid
         m, n = horizon, 4
         self.h_grid, self.f_x0, self.f_xd = [], [], []

@@ -109,8 +109,12 @@ def scaled_params(nominal: Params, what: str, factors: Mapping[str, float]) -> P
 
 
 @dataclass(frozen=True)
-class _Common:
-    """What every case of a box or grid shares."""
+class CaseTemplate:
+    """What every case of a box, a grid or a study's point shares.
+
+    ``design`` maps the plant's parameters at a point to the controller's design
+    parameters there (default: always ``params``, or ``nominal`` if that is None).
+    """
 
     nominal: Params
     params: Params | None
@@ -118,21 +122,28 @@ class _Common:
     plant: PlantConfig | None
     scenario: str | Trajectory
     seeds: list[int]
+    design: Callable[[Params], Params] | None = None
 
-    def cases(self, points: Iterable[tuple[dict[str, float], dict[str, Any]]]) -> list[Case]:
-        """One case per point and seed; a point is (parameter factors, settings changes)."""
+    def cases(
+        self,
+        points: Iterable[tuple[Mapping[str, float], Mapping[str, Any]]],
+        start: int = 0,
+    ) -> list[Case]:
+        """One case per point and seed, numbered from ``start``; a point is
+        (parameter factors, settings changes)."""
         controller = self.controller if self.controller is not None else ControllerConfig()
         plant = self.plant if self.plant is not None else PlantConfig()
-        design = self.params if self.params is not None else self.nominal
+        fixed = self.params if self.params is not None else self.nominal
         out: list[Case] = []
         for factors, settings in points:
             ctrl = dataclasses.replace(controller, **settings.get("controller", {}))
             pl = dataclasses.replace(plant, **settings.get("plant", {}))
             plant_params = scaled_params(self.nominal, "point", factors)
+            design = self.design(plant_params) if self.design is not None else fixed
             for seed in self.seeds:
                 out.append(
                     Case(
-                        case_id=len(out),
+                        case_id=start + len(out),
                         controller=ctrl,
                         plant=pl,
                         params=design,
@@ -200,7 +211,7 @@ def box(
         high = np.array([bounds[n][1] for n in names])
         draws = rng.uniform(low, high, size=(samples, len(names)))
         points += [{n: float(v) for n, v in zip(names, row, strict=True)} for row in draws]
-    common = _Common(nominal, params, controller, plant, scenario, _check_seeds(seeds))
+    common = CaseTemplate(nominal, params, controller, plant, scenario, _check_seeds(seeds))
     return common.cases((p, {}) for p in points)
 
 
@@ -260,5 +271,5 @@ def grid(
             else:
                 settings[target[0]][target[1]] = tuple(v) if isinstance(v, list) else v
         points.append((factors, settings))
-    common = _Common(nominal, params, controller, plant, scenario, _check_seeds(seeds))
+    common = CaseTemplate(nominal, params, controller, plant, scenario, _check_seeds(seeds))
     return common.cases(points)

@@ -27,16 +27,8 @@ import numpy as np
 from rackfeeder._rackfeeder import Limits, Params, Trajectory
 from rackfeeder.simulation import ControllerConfig, PlantConfig
 from rackfeeder.sweep.runner import Backend
+from rackfeeder.tuning import study
 from rackfeeder.tuning.criteria import Bounds
-from rackfeeder.tuning.study import (
-    RIG_PLANT,
-    Run,
-    evaluate,
-    machine_controller,
-    machine_scenarios,
-    points,
-    summary,
-)
 
 __all__ = ["Candidate", "TuneResult", "tune"]
 
@@ -58,12 +50,12 @@ class TuneResult:
     controller: ControllerConfig
     candidates: list[Candidate]
     train_runs: int
-    held_out: list[Run]
+    held_out: list[study.Run]
     bounds: Bounds
 
     def held_out_summary(self) -> dict[str, object]:
         """:func:`rackfeeder.tuning.study.summary` of the held-out runs."""
-        return summary(self.held_out)
+        return study.summary(self.held_out)
 
     def to_toml(self) -> str:
         """A run file in the daemon's config schema (``rackfeeder simulate --config``
@@ -159,7 +151,7 @@ def tune(
     test_samples: int = 8,
     test_seed: int = 1,
     test_seeds: Sequence[int] = (1, 2),
-    plant: PlantConfig = RIG_PLANT,
+    plant: PlantConfig = study.RIG_PLANT,
     bounds: Bounds | None = None,
     backend: Backend = "processes",
     workers: int | None = None,
@@ -185,20 +177,22 @@ def tune(
         )
     if budget < 1:
         raise ValueError(f"budget = {budget!r}: expected at least 1 candidate")
-    base = base if base is not None else machine_controller(nominal, limits)
+    base = base if base is not None else study.machine_controller(nominal, limits)
     if adaptive:
         base = dataclasses.replace(
             base, adaptation=dataclasses.replace(base.adaptation, enabled=True)
         )
-    trajectories = dict(scenarios) if scenarios is not None else machine_scenarios(nominal, limits)
+    trajectories = (
+        dict(scenarios) if scenarios is not None else study.machine_scenarios(nominal, limits)
+    )
     bounds = bounds if bounds is not None else Bounds.for_machine(nominal, limits)
     if horizon is None:
         period = 1.0 / model.first_mode(nominal, 0.5)[0]
         horizon = (round(0.25 * period / base.ts), round(0.6 * period / base.ts))
-    train = points(box, "train", samples=train_samples, seed=train_seed)
+    train = study.points(box, "train", samples=train_samples, seed=train_seed)
     scored: list[Candidate] = []
     for c in _candidates(base, horizon, eta, log10_mu, budget, train_seed):
-        runs = evaluate(
+        runs = study.evaluate(
             nominal,
             c,
             train,
@@ -213,11 +207,11 @@ def tune(
         scored.append(Candidate(c, max(scores), statistics.median(scores)))
     best = min(scored, key=lambda c: (c.worst_score, c.median_score))
     held_pts = (
-        points(box, "corners")
-        + points(box, "midpoints")
-        + points(box, "random", samples=test_samples, seed=test_seed)
+        study.points(box, "corners")
+        + study.points(box, "midpoints")
+        + study.points(box, "random", samples=test_samples, seed=test_seed)
     )
-    held = evaluate(
+    held = study.evaluate(
         nominal,
         best.controller,
         held_pts,

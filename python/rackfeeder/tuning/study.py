@@ -21,7 +21,7 @@ import numpy as np
 from rackfeeder import scenarios, sweep
 from rackfeeder._rackfeeder import Limits, Params, Trajectory
 from rackfeeder.simulation import ControllerConfig, PlantConfig
-from rackfeeder.sweep.cases import Case, scaled_params
+from rackfeeder.sweep.cases import Case, CaseTemplate
 from rackfeeder.tuning.criteria import Bounds, Verdict, verdict
 
 __all__ = [
@@ -162,23 +162,10 @@ def evaluate(
     cases: list[Case] = []
     meta: list[tuple[dict[str, float], str, int]] = []
     for pt in pts:
-        pp = scaled_params(nominal, "point", pt)
-        dp = design(pp) if design is not None else nominal
         for name, traj in trajectories.items():
-            for s in seeds:
-                cases.append(
-                    Case(
-                        case_id=len(cases),
-                        controller=controller,
-                        plant=plant,
-                        params=dp,
-                        plant_params=pp,
-                        scenario=traj,
-                        seed=s,
-                        factors=dict(pt),
-                    )
-                )
-                meta.append((dict(pt), name, s))
+            at = CaseTemplate(nominal, None, controller, plant, traj, list(seeds), design)
+            cases += at.cases([(pt, {})], start=len(cases))
+            meta += [(dict(pt), name, s) for s in seeds]
     table = sweep.run(cases, backend=backend, workers=workers, progress=False)
     rows = table.to_pylist()
     return [
