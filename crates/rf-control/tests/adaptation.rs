@@ -2,7 +2,10 @@
 //! design model (the estimator's own equations), the truth plant with N = 3
 //! Ritz functions and sensor noise (a different model), and at rest.
 
+mod common;
+
 use alloc_counter::{count_allocations, CountingAlloc};
+use common::edited;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rf_control::adaptation::{AdaptationSettings, CageMassEstimator};
@@ -153,52 +156,20 @@ fn falls_back_to_the_prior_when_unexcited_and_takes_an_announced_payload() {
 #[test]
 fn settings_are_validated_by_field() {
     let p = Params::lab_rig();
-    let cases: [(AdaptationSettings, &str); 6] = [
+    type Edit = fn(&mut AdaptationSettings);
+    let cases: [(Edit, &str); 6] = [
+        (|s| s.min_excitation = -1.0, "adaptation.min_excitation"),
+        (|s| s.filter_factor = 0.0, "adaptation.filter_factor"),
+        (|s| s.min_factor = 1.2, "adaptation.min_factor"),
+        (|s| s.max_factor = 0.9, "adaptation.max_factor"),
+        (|s| s.prior_weight = -1.0, "adaptation.prior_weight"),
         (
-            AdaptationSettings {
-                min_excitation: -1.0,
-                ..Default::default()
-            },
-            "adaptation.min_excitation",
-        ),
-        (
-            AdaptationSettings {
-                filter_factor: 0.0,
-                ..Default::default()
-            },
-            "adaptation.filter_factor",
-        ),
-        (
-            AdaptationSettings {
-                min_factor: 1.2,
-                ..Default::default()
-            },
-            "adaptation.min_factor",
-        ),
-        (
-            AdaptationSettings {
-                max_factor: 0.9,
-                ..Default::default()
-            },
-            "adaptation.max_factor",
-        ),
-        (
-            AdaptationSettings {
-                prior_weight: -1.0,
-                ..Default::default()
-            },
-            "adaptation.prior_weight",
-        ),
-        (
-            AdaptationSettings {
-                max_rel_std_error: f64::NAN,
-                ..Default::default()
-            },
+            |s| s.max_rel_std_error = f64::NAN,
             "adaptation.max_rel_std_error",
         ),
     ];
-    for (s, name) in cases {
-        match CageMassEstimator::new(p, CageInertia::FromEnergy, TS, s) {
+    for (edit, name) in cases {
+        match CageMassEstimator::new(p, CageInertia::FromEnergy, TS, edited(edit)) {
             Err(ControlError::InvalidConfig { field, .. }) => assert_eq!(field, name),
             other => panic!("{name}: {other:?}"),
         }

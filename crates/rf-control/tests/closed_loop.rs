@@ -1,6 +1,9 @@
 //! Acceptance of the closed-loop issue on the design-model plant: `lab_rig`,
 //! the paper scenario, M = 35, exact parameters, no noise, no delay.
 
+mod common;
+
+use common::config;
 use rf_control::{
     simulate, ControllerConfig, Disturbance, HorizontalLaw, ReferenceMethod, Scheduling, SimConfig,
     SimResult,
@@ -30,21 +33,21 @@ fn print(name: &str, r: &SimResult) {
     );
 }
 
+/// Runs the default settings and `other` on the paper scenario without
+/// noise or delay, and prints both under `names`.
+fn against_default(names: [&str; 2], other: ControllerConfig) -> (SimResult, SimResult) {
+    let (traj, sim) = (paper(), SimConfig::default());
+    let base = run(ControllerConfig::default(), &traj, &sim);
+    let r = run(other, &traj, &sim);
+    print(names[0], &base);
+    print(names[1], &r);
+    (base, r)
+}
+
 #[test]
 fn paper_scenario_frozen_meets_the_bounds_and_beats_feedforward() {
-    let traj = paper();
-    let sim = SimConfig::default();
-    let mpc = run(ControllerConfig::default(), &traj, &sim);
-    let ff = run(
-        ControllerConfig {
-            law: HorizontalLaw::FeedforwardOnly,
-            ..ControllerConfig::default()
-        },
-        &traj,
-        &sim,
-    );
-    print("MPC frozen", &mpc);
-    print("feedforward", &ff);
+    let feedforward = config(|c| c.law = HorizontalLaw::FeedforwardOnly);
+    let (mpc, ff) = against_default(["MPC frozen", "feedforward"], feedforward);
     let m = mpc.metrics;
     assert!(m.max_abs_e_y_motion <= 1.5e-3, "{m:?}");
     // After arrival the error is far below the bound. In the last M t_s
@@ -65,19 +68,8 @@ fn paper_scenario_frozen_meets_the_bounds_and_beats_feedforward() {
 
 #[test]
 fn planned_scheduling_is_at_least_as_good_as_frozen() {
-    let traj = paper();
-    let sim = SimConfig::default();
-    let frozen = run(ControllerConfig::default(), &traj, &sim);
-    let planned = run(
-        ControllerConfig {
-            scheduling: Scheduling::Planned,
-            ..ControllerConfig::default()
-        },
-        &traj,
-        &sim,
-    );
-    print("frozen", &frozen);
-    print("planned", &planned);
+    let planned = config(|c| c.scheduling = Scheduling::Planned);
+    let (frozen, planned) = against_default(["frozen", "planned"], planned);
     assert!(planned.metrics.max_abs_e_y_motion <= frozen.metrics.max_abs_e_y_motion * 1.0001);
     assert!(planned.metrics.max_abs_e_y_arrived <= 0.05e-3);
 }

@@ -1,6 +1,9 @@
 //! A control cycle allocates nothing and is deterministic.
 
+mod common;
+
 use alloc_counter::{count_allocations, CountingAlloc};
+use common::config;
 use rf_control::{
     simulate, Controller, ControllerConfig, HorizontalLaw, ReferenceMethod, Scheduling, SimConfig,
     StateMeasurement, WarmStart,
@@ -34,40 +37,14 @@ fn closed_loop_cycles(cfg: ControllerConfig) -> (Vec<f64>, u64) {
 fn control_cycles_allocate_nothing() {
     for cfg in [
         ControllerConfig::default(),
-        ControllerConfig {
-            scheduling: Scheduling::Planned,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            warm_start: WarmStart::Shift,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            law: HorizontalLaw::FeedforwardOnly,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            reference: ReferenceMethod::Blended,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            reference: ReferenceMethod::Blended,
-            scheduling: Scheduling::Planned,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            law: HorizontalLaw::LqrPreview,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            law: HorizontalLaw::LqrPreview,
-            reference: ReferenceMethod::Blended,
-            ..ControllerConfig::default()
-        },
-        ControllerConfig {
-            law: HorizontalLaw::Flatness2Dof,
-            ..ControllerConfig::default()
-        },
+        config(|c| c.scheduling = Scheduling::Planned),
+        config(|c| c.warm_start = WarmStart::Shift),
+        config(|c| c.law = HorizontalLaw::FeedforwardOnly),
+        config(|c| c.reference = ReferenceMethod::Blended),
+        config(|c| (c.reference, c.scheduling) = (ReferenceMethod::Blended, Scheduling::Planned)),
+        config(|c| c.law = HorizontalLaw::LqrPreview),
+        config(|c| (c.law, c.reference) = (HorizontalLaw::LqrPreview, ReferenceMethod::Blended)),
+        config(|c| c.law = HorizontalLaw::Flatness2Dof),
     ] {
         let (_, n) = closed_loop_cycles(cfg);
         assert_eq!(n, 0, "{cfg:?}: {n} allocations in the control loop");

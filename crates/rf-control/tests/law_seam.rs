@@ -2,6 +2,9 @@
 //! design model, reference and vertical channel, and the MPC through the
 //! seam is the controller it was before.
 
+mod common;
+
+use common::config;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use rf_control::lqr_preview::{solve_dare, LqrPreview};
 use rf_control::reference::discrete_model;
@@ -66,29 +69,29 @@ fn mpc_and_feedforward_through_the_seam_reproduce_their_rows_bit_for_bit() {
     let robust = on_mismatched_truth(ControllerConfig::robust());
     assert_eq!(robust.u_y.len(), 4129);
     assert_eq!(digest(&robust), 0x3d5a_a42a_872d_cd70, "robust MPC row");
-    let ff = ControllerConfig {
+    let ff = |base| ControllerConfig {
         law: HorizontalLaw::FeedforwardOnly,
-        ..ControllerConfig::robust()
+        ..base
     };
-    assert_eq!(
-        digest(&on_mismatched_truth(ff)),
-        0xc64f_5985_fba5_165b,
-        "feedforward row"
-    );
-    assert_eq!(
-        digest(&on_design(ControllerConfig::paper())),
-        0xba7f_8d8e_c387_6cfb,
-        "paper MPC row"
-    );
-    let ff = ControllerConfig {
-        law: HorizontalLaw::FeedforwardOnly,
-        ..ControllerConfig::paper()
-    };
-    assert_eq!(
-        digest(&on_design(ff)),
-        0xdfa3_ef90_3645_9ecc,
-        "paper feedforward row"
-    );
+    for (r, expected, row) in [
+        (
+            on_mismatched_truth(ff(ControllerConfig::robust())),
+            0xc64f_5985_fba5_165b,
+            "feedforward row",
+        ),
+        (
+            on_design(ControllerConfig::paper()),
+            0xba7f_8d8e_c387_6cfb,
+            "paper MPC row",
+        ),
+        (
+            on_design(ff(ControllerConfig::paper())),
+            0xdfa3_ef90_3645_9ecc,
+            "paper feedforward row",
+        ),
+    ] {
+        assert_eq!(digest(&r), expected, "{row}");
+    }
 }
 
 #[test]
@@ -289,36 +292,9 @@ fn feedback_laws_remove_an_initial_carriage_offset_the_feedforward_keeps() {
 #[test]
 fn bad_peer_tuning_is_an_error_naming_the_field() {
     for (cfg, field) in [
-        (
-            ControllerConfig {
-                lqr: LqrTuning {
-                    r: 0.0,
-                    ..LqrTuning::default()
-                },
-                ..ControllerConfig::default()
-            },
-            "lqr.r",
-        ),
-        (
-            ControllerConfig {
-                lqr: LqrTuning {
-                    kappa_points: 1,
-                    ..LqrTuning::default()
-                },
-                ..ControllerConfig::default()
-            },
-            "lqr.kappa_points",
-        ),
-        (
-            ControllerConfig {
-                flatness: rf_control::FlatnessTuning {
-                    k_p: f64::NAN,
-                    ..Default::default()
-                },
-                ..ControllerConfig::default()
-            },
-            "flatness.k_p",
-        ),
+        (config(|c| c.lqr.r = 0.0), "lqr.r"),
+        (config(|c| c.lqr.kappa_points = 1), "lqr.kappa_points"),
+        (config(|c| c.flatness.k_p = f64::NAN), "flatness.k_p"),
     ] {
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains(field), "{e}");

@@ -1,5 +1,8 @@
 //! The settings schema: spellings, defaults, presets, unknown keys and rules.
 
+mod common;
+
+use common::config;
 use rf_control::settings::{choice_names, controller_from_table, from_table, Choices};
 use rf_control::{
     ControllerConfig, HorizontalLaw, ObserverKind, PlantModel, PlantSettings, Preset,
@@ -120,27 +123,9 @@ fn unknown_keys_and_spellings_are_errors_naming_them() {
 #[test]
 fn validate_names_the_field_and_the_value() {
     for (cfg, field) in [
-        (
-            ControllerConfig {
-                horizon: 0,
-                ..ControllerConfig::default()
-            },
-            "horizon",
-        ),
-        (
-            ControllerConfig {
-                eta: 1.5,
-                ..ControllerConfig::default()
-            },
-            "eta",
-        ),
-        (
-            ControllerConfig {
-                delay_steps: Some(17),
-                ..ControllerConfig::default()
-            },
-            "delay_steps",
-        ),
+        (config(|c| c.horizon = 0), "horizon"),
+        (config(|c| c.eta = 1.5), "eta"),
+        (config(|c| c.delay_steps = Some(17)), "delay_steps"),
     ] {
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains(field), "{e}");
