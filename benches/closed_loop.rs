@@ -8,7 +8,7 @@
 //! `cargo bench -p rf-benches --bench closed_loop`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use rf_benches::closed_loop::{at_sample, measure, modal_kalman, paper, truth_plant, truth_sim};
+use rf_benches::closed_loop::{bench_cycle, modal_kalman, paper, truth_plant, truth_sim};
 use rf_control::{
     simulate, simulate_with_plant, ControllerConfig, HorizontalLaw, Scheduling, SimConfig,
 };
@@ -36,15 +36,7 @@ fn cycle(c: &mut Criterion) {
             },
         ),
     ] {
-        let (ctrl, plant, _) = at_sample(cfg, k);
-        let m = measure(&plant);
-        g.bench_function(name, |b| {
-            b.iter_batched_ref(
-                || ctrl.clone(),
-                |ctrl| black_box(ctrl.cycle(black_box(k), black_box(&m)).expect("cycle")),
-                BatchSize::SmallInput,
-            )
-        });
+        bench_cycle(&mut g, name, cfg, k);
     }
     g.finish();
 }

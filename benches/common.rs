@@ -289,6 +289,8 @@ pub mod closed_loop {
     //! Fixtures of `benches/closed_loop.rs`: the paper scenario with
     //! `lab_rig` and a controller/plant pair positioned at a sample.
 
+    use criterion::measurement::WallTime;
+    use criterion::{BatchSize, BenchmarkGroup};
     use rf_control::{
         Controller, ControllerConfig, ObserverKind, PlantKind, SimConfig, StateMeasurement,
     };
@@ -296,6 +298,7 @@ pub mod closed_loop {
     use rf_model::truth::{TruthConfig, TruthPlant};
     use rf_model::Params;
     use rf_traj::Trajectory;
+    use std::hint::black_box;
 
     /// The paper scenario at t_s = 3 ms.
     pub fn paper() -> (Params, Trajectory) {
@@ -322,6 +325,26 @@ pub mod closed_loop {
                 .expect("step");
         }
         (ctrl, plant, traj)
+    }
+
+    /// Times one `Controller::cycle` under `name`: the controller `cfg` and the
+    /// design plant run in closed loop up to sample `k`, each iteration on a
+    /// fresh clone of the controller at that sample.
+    pub fn bench_cycle(
+        g: &mut BenchmarkGroup<'_, WallTime>,
+        name: &str,
+        cfg: ControllerConfig,
+        k: usize,
+    ) {
+        let (ctrl, plant, _) = at_sample(cfg, k);
+        let m = measure(&plant);
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || ctrl.clone(),
+                |ctrl| black_box(ctrl.cycle(black_box(k), black_box(&m)).expect("cycle")),
+                BatchSize::SmallInput,
+            )
+        });
     }
 
     /// The controller of the truth-plant runs: the modal Kalman observer

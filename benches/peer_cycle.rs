@@ -6,8 +6,8 @@
 //!
 //! `cargo bench -p rf-benches --bench peer_cycle -- --measurement-time 2`
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use rf_benches::closed_loop::{at_sample, measure};
+use criterion::{criterion_group, criterion_main, Criterion};
+use rf_benches::closed_loop::{at_sample, bench_cycle, measure};
 use rf_control::modal_observer::ModalKalmanObserver;
 use rf_control::{ControllerConfig, HorizontalLaw, Measurement};
 use std::hint::black_box;
@@ -28,15 +28,7 @@ fn law_cycle(c: &mut Criterion) {
             observer: rf_control::ObserverKind::State,
             ..ControllerConfig::robust()
         };
-        let (ctrl, plant, _) = at_sample(cfg, k);
-        let m = measure(&plant);
-        g.bench_function(format!("{law:?}"), |b| {
-            b.iter_batched_ref(
-                || ctrl.clone(),
-                |ctrl| black_box(ctrl.cycle(black_box(k), black_box(&m)).expect("cycle")),
-                BatchSize::SmallInput,
-            )
-        });
+        bench_cycle(&mut g, &format!("{law:?}"), cfg, k);
     }
     g.finish();
 }

@@ -2,8 +2,12 @@
 //! allocation-free cycles.
 #![allow(non_snake_case)] // the paper's symbols (v_S, v_K)
 
+mod common;
+
 use alloc_counter::{count_allocations, CountingAlloc};
+use common::config;
 use rf_control::modal_observer::ModalKalmanObserver;
+use rf_control::settings::Choices;
 use rf_control::{
     ControlLoop, ControllerConfig, Discretization, Input, KalmanObserver, KalmanTuning,
     Measurement, ObserverKind,
@@ -123,16 +127,8 @@ fn modal_kalman_separates_the_first_mode_on_the_truth_plant() {
 fn control_loop_cycles_allocate_nothing_with_every_observer() {
     let p = Params::lab_rig();
     let traj = rf_traj::paper_scenario(p.l, TS).unwrap();
-    for observer in [
-        ObserverKind::State,
-        ObserverKind::FiniteDifference,
-        ObserverKind::Kalman,
-        ObserverKind::KalmanModal,
-    ] {
-        let cfg = ControllerConfig {
-            observer,
-            ..ControllerConfig::default()
-        };
+    for &observer in ObserverKind::ALL {
+        let cfg = config(|c| c.observer = observer);
         let mut lp = ControlLoop::new(p, cfg, &traj, 1).unwrap();
         let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).unwrap();
         let (_, n) = count_allocations(|| {
