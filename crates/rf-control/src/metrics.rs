@@ -20,48 +20,52 @@ use rf_traj::Trajectory;
 /// The settling time after a move before "rest" begins \[s\].
 pub const SETTLE: f64 = 0.5;
 
-/// The closed-loop figures defined in the module docs.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Metrics {
-    pub max_abs_e_y_motion: f64,
-    pub max_abs_e_y_rest: f64,
-    pub max_abs_e_y_arrived: f64,
-    pub max_abs_e_x: f64,
-    pub rms_e_y: f64,
-    pub residual_v_1: f64,
-    pub max_abs_u_y: f64,
-    pub max_abs_u_x: f64,
+/// A `Copy` struct of `f64` figures (after optional other leading fields)
+/// and its `entries()`, the names and values of the figures in field order:
+/// each figure is named once.
+macro_rules! figures {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident { $($pre:ident: $pty:ty,)* ; $($f:ident),+ $(,)? }
+        $entries_doc:literal
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        pub struct $name {
+            $(pub $pre: $pty,)*
+            $(pub $f: f64,)+
+        }
+
+        impl $name {
+            #[doc = $entries_doc]
+            pub fn entries(&self) -> [(&'static str, f64); [$(stringify!($f)),+].len()] {
+                [$((stringify!($f), self.$f)),+]
+            }
+        }
+    };
 }
 
-impl Metrics {
-    /// Names and values, in a fixed order (for tables and Python dicts).
-    pub fn entries(&self) -> [(&'static str, f64); 8] {
-        [
-            ("max_abs_e_y_motion", self.max_abs_e_y_motion),
-            ("max_abs_e_y_rest", self.max_abs_e_y_rest),
-            ("max_abs_e_y_arrived", self.max_abs_e_y_arrived),
-            ("max_abs_e_x", self.max_abs_e_x),
-            ("rms_e_y", self.rms_e_y),
-            ("residual_v_1", self.residual_v_1),
-            ("max_abs_u_y", self.max_abs_u_y),
-            ("max_abs_u_x", self.max_abs_u_x),
-        ]
+figures! {
+    /// The closed-loop figures defined in the module docs.
+    pub struct Metrics {
+        ;
+        max_abs_e_y_motion,
+        max_abs_e_y_rest,
+        max_abs_e_y_arrived,
+        max_abs_e_x,
+        rms_e_y,
+        residual_v_1,
+        max_abs_u_y,
+        max_abs_u_x,
     }
+    "Names and values, in a fixed order (for tables and Python dicts)."
 }
 
 /// Computes the [`Metrics`] of the signals `s` of a run on `traj`'s grid;
 /// `lookahead` \[s\] is the prediction horizon M t_s.
 pub fn compute(traj: &Trajectory, s: &Signals<'_>, lookahead: f64) -> Metrics {
-    let Signals {
-        t,
-        y_K,
-        y_Kd,
-        x_K,
-        x_Kd,
-        v_1,
-        u_y,
-        u_x,
-    } = *s;
+    let t = s.t;
+    let [y_K, y_Kd, x_K, x_Kd, v_1, u_y, u_x] = s.columns();
     let mut m = Metrics::default();
     let (mut sum_sq, mut n_motion, mut sum_sq_all) = (0.0, 0usize, 0.0);
     for k in 0..t.len() {
@@ -109,57 +113,88 @@ pub struct Signals<'a> {
     pub u_x: &'a [f64],
 }
 
-/// The figures of one move of the plan (metres, m/s, seconds).
-///
-/// The move's *segment* runs from its start to the start of the next move
-/// (or the end of the run); zero moves (equal waypoints) are skipped.
-/// - `index`: position of the move in the plan's list of moves;
-/// - `t_start`, `t_end`, `duration`: the planned move \[s\];
-/// - `max_abs_e_y`, `rms_e_y`: max and RMS of |e_y| in the move
-///   (`t_start ≤ t < t_end`);
-/// - `max_abs_e_y_rest`: max |e_y| at rest after it, from [`SETTLE`] after
-///   arrival until the next move starts;
-/// - `residual_v_1`: max |v_1| over the same rest window;
-/// - `max_abs_e_x`, `max_abs_u_y`, `max_abs_u_x`: over the whole segment;
-/// - `settling_time`: time after arrival from which |e_y| < [`SETTLE_BAND`]
-///   until the next move starts less `lookahead` (where a predictive
-///   controller already acts on the next move) or the run ends; 0 if it is
-///   settled on arrival, `f64::INFINITY` if it never settles in that window.
-///
-/// A quantity over an empty set of samples is 0.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MoveMetrics {
-    pub index: usize,
-    pub t_start: f64,
-    pub t_end: f64,
-    pub duration: f64,
-    pub max_abs_e_y: f64,
-    pub rms_e_y: f64,
-    pub max_abs_e_y_rest: f64,
-    pub residual_v_1: f64,
-    pub max_abs_e_x: f64,
-    pub max_abs_u_y: f64,
-    pub max_abs_u_x: f64,
-    pub settling_time: f64,
+/// A recorded signal whose length differs from the time grid's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{name} has {len} samples, t has {expected}")]
+pub struct SignalLengthError {
+    pub name: &'static str,
+    pub len: usize,
+    pub expected: usize,
 }
 
-impl MoveMetrics {
-    /// Names and values of the figures (all but `index`), in a fixed order.
-    pub fn entries(&self) -> [(&'static str, f64); 11] {
+impl<'a> Signals<'a> {
+    /// The names of the signals after `t`, in the order [`Signals::from_columns`] takes them.
+    pub const NAMES: [&'static str; 7] = ["y_K", "y_Kd", "x_K", "x_Kd", "v_1", "u_y", "u_x"];
+
+    /// The signals on the time grid `t` from `columns` in [`Signals::NAMES`]
+    /// order; the first column of another length than `t` is the error.
+    pub fn from_columns(t: &'a [f64], columns: [&'a [f64]; 7]) -> Result<Self, SignalLengthError> {
+        for (name, c) in Self::NAMES.into_iter().zip(columns) {
+            if c.len() != t.len() {
+                let (len, expected) = (c.len(), t.len());
+                return Err(SignalLengthError {
+                    name,
+                    len,
+                    expected,
+                });
+            }
+        }
+        let [y_K, y_Kd, x_K, x_Kd, v_1, u_y, u_x] = columns;
+        Ok(Signals {
+            t,
+            y_K,
+            y_Kd,
+            x_K,
+            x_Kd,
+            v_1,
+            u_y,
+            u_x,
+        })
+    }
+
+    /// The signals after `t`, in [`Signals::NAMES`] order.
+    pub fn columns(&self) -> [&'a [f64]; 7] {
         [
-            ("t_start", self.t_start),
-            ("t_end", self.t_end),
-            ("duration", self.duration),
-            ("max_abs_e_y", self.max_abs_e_y),
-            ("rms_e_y", self.rms_e_y),
-            ("max_abs_e_y_rest", self.max_abs_e_y_rest),
-            ("residual_v_1", self.residual_v_1),
-            ("max_abs_e_x", self.max_abs_e_x),
-            ("max_abs_u_y", self.max_abs_u_y),
-            ("max_abs_u_x", self.max_abs_u_x),
-            ("settling_time", self.settling_time),
+            self.y_K, self.y_Kd, self.x_K, self.x_Kd, self.v_1, self.u_y, self.u_x,
         ]
     }
+}
+
+figures! {
+    /// The figures of one move of the plan (metres, m/s, seconds).
+    ///
+    /// The move's *segment* runs from its start to the start of the next move
+    /// (or the end of the run); zero moves (equal waypoints) are skipped.
+    /// - `index`: position of the move in the plan's list of moves;
+    /// - `t_start`, `t_end`, `duration`: the planned move \[s\];
+    /// - `max_abs_e_y`, `rms_e_y`: max and RMS of |e_y| in the move
+    ///   (`t_start ≤ t < t_end`);
+    /// - `max_abs_e_y_rest`: max |e_y| at rest after it, from [`SETTLE`] after
+    ///   arrival until the next move starts;
+    /// - `residual_v_1`: max |v_1| over the same rest window;
+    /// - `max_abs_e_x`, `max_abs_u_y`, `max_abs_u_x`: over the whole segment;
+    /// - `settling_time`: time after arrival from which |e_y| < [`SETTLE_BAND`]
+    ///   until the next move starts less `lookahead` (where a predictive
+    ///   controller already acts on the next move) or the run ends; 0 if it is
+    ///   settled on arrival, `f64::INFINITY` if it never settles in that window.
+    ///
+    /// A quantity over an empty set of samples is 0.
+    pub struct MoveMetrics {
+        index: usize,
+        ;
+        t_start,
+        t_end,
+        duration,
+        max_abs_e_y,
+        rms_e_y,
+        max_abs_e_y_rest,
+        residual_v_1,
+        max_abs_e_x,
+        max_abs_u_y,
+        max_abs_u_x,
+        settling_time,
+    }
+    "Names and values of the figures (all but `index`), in a fixed order."
 }
 
 /// The [`MoveMetrics`] of every non-zero move of `traj`'s plan (none without
@@ -243,6 +278,33 @@ mod tests {
     use super::*;
     use rf_traj::{plan_moves, Limits};
 
+    #[test]
+    fn signals_from_columns_name_the_column_of_another_length() {
+        let (t, a, short) = ([0.0, 1.0, 2.0], [1.0, 2.0, 3.0], [1.0, 2.0]);
+        let s = Signals::from_columns(&t, [&a[..], &a, &a, &a, &a, &a, &a]).unwrap();
+        assert_eq!(s.columns(), [&a[..]; 7]);
+        for (i, name) in Signals::NAMES.into_iter().enumerate() {
+            let mut columns = [&a[..]; 7];
+            columns[i] = &short;
+            let e = Signals::from_columns(&t, columns).unwrap_err();
+            let (len, expected) = (2, 3);
+            assert_eq!(
+                e,
+                SignalLengthError {
+                    name,
+                    len,
+                    expected
+                }
+            );
+        }
+        assert_eq!(
+            Signals::from_columns(&t, [&short[..]; 7])
+                .unwrap_err()
+                .to_string(),
+            "y_K has 2 samples, t has 3"
+        );
+    }
+
     /// Two moves with a zero move between them; e_y is 2 mm inside the first
     /// move, one 0.5 mm spike 0.7 s after its arrival, 0 elsewhere.
     #[test]
@@ -280,16 +342,8 @@ mod tests {
             .collect();
         let u_y: Vec<f64> = traj.y.iter().map(|y| y[1]).collect();
         let u_x = vec![0.0; n];
-        let s = Signals {
-            t: &traj.t,
-            y_K: &y_K,
-            y_Kd: &y_Kd,
-            x_K: &x_K,
-            x_Kd: &x_Kd,
-            v_1: &v_1,
-            u_y: &u_y,
-            u_x: &u_x,
-        };
+        let columns = [&y_K[..], &y_Kd, &x_K, &x_Kd, &v_1, &u_y, &u_x];
+        let s = Signals::from_columns(&traj.t, columns).unwrap();
         let m = per_move(&traj, &s, 0.1);
         assert_eq!(m.len(), 2);
         assert_eq!((m[0].index, m[1].index), (0, 2));
@@ -315,16 +369,7 @@ mod tests {
         let y_Kd: Vec<f64> = traj.y.iter().map(|y| y[0]).collect();
         let y_K: Vec<f64> = y_Kd.iter().map(|y| y - 2e-4).collect();
         let z = vec![0.0; n];
-        let s = Signals {
-            t: &traj.t,
-            y_K: &y_K,
-            y_Kd: &y_Kd,
-            x_K: &z,
-            x_Kd: &z,
-            v_1: &z,
-            u_y: &z,
-            u_x: &z,
-        };
+        let s = Signals::from_columns(&traj.t, [&y_K[..], &y_Kd, &z, &z, &z, &z, &z]).unwrap();
         let m = per_move(&traj, &s, 0.1);
         assert_eq!(m.len(), 1);
         assert_eq!(m[0].settling_time, f64::INFINITY);

@@ -58,16 +58,7 @@ pub fn simulate(
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        &mut plant,
-        SimModel::gauge,
-        adapter,
-    )
+    run(traj, params, ctrl_cfg, sim, &mut plant, SimModel::gauge)
 }
 
 /// With `ctrl_cfg.adaptation.enabled`: a [`MoveAdapter`] fed by the
@@ -102,16 +93,7 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        plant,
-        |p| p.state().v_1,
-        adapter,
-    )
+    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1)
 }
 
 fn run<P: Plant>(
@@ -121,8 +103,8 @@ fn run<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
     gauge: fn(&P) -> f64,
-    mut adapter: Option<MoveAdapter>,
 ) -> Result<SimResult, ControlError> {
+    let mut adapter = adapter(traj, params, ctrl_cfg)?;
     let mut ctrl = ControlLoop::new(
         *params,
         *ctrl_cfg,

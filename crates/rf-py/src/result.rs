@@ -8,14 +8,11 @@ use pyo3::types::{IntoPyDict, PyDict, PyList};
 use rf_control::metrics::{self, Metrics, MoveMetrics, Signals};
 use rf_control::SimResult;
 
-/// `[("a", &a), ("b", &b), …]` for the named variables, or
-/// `[("a", &r.a), …]` for the named fields of `r`: each name written once.
+/// `[("a", &r.a), ("b", &r.b), …]` for the named fields of `r`: each name
+/// written once.
 macro_rules! named {
     ($r:ident . { $($f:ident),* $(,)? }) => {
         [$((stringify!($f), &$r.$f)),*]
-    };
-    ($($v:ident),* $(,)?) => {
-        [$((stringify!($v), &$v)),*]
     };
 }
 
@@ -74,26 +71,10 @@ fn _metrics<'py>(
     u_x: Vec<f64>,
     lookahead: f64,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyList>)> {
-    let n = t.len();
-    for (name, v) in named!(y_K, y_Kd, x_K, x_Kd, v_1, u_y, u_x) {
-        if v.len() != n {
-            return Err(crate::errors::value_error(format!(
-                "{name} has {} samples, t has {n}",
-                v.len()
-            )));
-        }
-    }
+    let columns = [&y_K[..], &y_Kd, &x_K, &x_Kd, &v_1, &u_y, &u_x];
+    let s = Signals::from_columns(&t, columns)
+        .map_err(|e| crate::errors::value_error(e.to_string()))?;
     let tr = traj.get();
-    let s = Signals {
-        t: &t,
-        y_K: &y_K,
-        y_Kd: &y_Kd,
-        x_K: &x_K,
-        x_Kd: &x_Kd,
-        v_1: &v_1,
-        u_y: &u_y,
-        u_x: &u_x,
-    };
     let m = metrics::compute(&tr.inner, &s, lookahead);
     Ok((
         metrics_dict(py, &m)?,
