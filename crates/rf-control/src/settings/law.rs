@@ -81,12 +81,7 @@ impl Default for LqrTuning {
 impl LqrTuning {
     /// Checks every weight (finite, ≥ 0; r > 0) and the grid (2..=101 points).
     pub fn validate(&self) -> Result<(), ControlError> {
-        nonnegative(&[
-            ("lqr.q_y_S", self.q_y_S),
-            ("lqr.q_v_1", self.q_v_1),
-            ("lqr.q_y_S_dot", self.q_y_S_dot),
-            ("lqr.q_v_1_dot", self.q_v_1_dot),
-        ])?;
+        nonnegative(&super::dotted!(self, "lqr": q_y_S, q_v_1, q_y_S_dot, q_v_1_dot))?;
         if !(self.r.is_finite() && self.r > 0.0) {
             return Err(ControlError::InvalidConfig {
                 field: "lqr.r",
@@ -131,10 +126,6 @@ impl Default for FlatnessTuning {
 impl FlatnessTuning {
     /// Checks that every gain is finite and ≥ 0.
     pub fn validate(&self) -> Result<(), ControlError> {
-        nonnegative(&[
-            ("flatness.k_p", self.k_p),
-            ("flatness.k_i", self.k_i),
-            ("flatness.k_v1", self.k_v1),
-        ])
+        nonnegative(&super::dotted!(self, "flatness": k_p, k_i, k_v1))
     }
 }

@@ -65,6 +65,15 @@ macro_rules! choices {
 }
 pub(crate) use choices;
 
+/// `[("section.a", s.a), ("section.b", s.b), …]`: fields of the settings value
+/// `s` with the dotted names the errors give, each name written once.
+macro_rules! dotted {
+    ($s:ident, $section:literal: $($f:ident),+ $(,)?) => {
+        [$((concat!($section, ".", stringify!($f)), $s.$f)),+]
+    };
+}
+pub(crate) use dotted;
+
 /// The field → choice names of every enum-valued setting of
 /// [`ControllerConfig`] and [`PlantSettings`] (for the surfaces' agreement
 /// test and for documentation).

@@ -76,16 +76,9 @@ impl Default for KalmanTuning {
 impl KalmanTuning {
     /// Checks that every noise level is finite and > 0.
     pub fn validate(&self) -> Result<(), ControlError> {
-        for (field, v) in [
-            ("kalman.r_y_S", self.r_y_S),
-            ("kalman.r_v_1", self.r_v_1),
-            ("kalman.r_x_K", self.r_x_K),
-            ("kalman.q_y_S_ddot", self.q_y_S_ddot),
-            ("kalman.q_v_1_ddot", self.q_v_1_ddot),
-            ("kalman.q_d", self.q_d),
-            ("kalman.q_higher_modes", self.q_higher_modes),
-            ("kalman.q_x_K_ddot", self.q_x_K_ddot),
-        ] {
+        for (field, v) in super::dotted!(self, "kalman":
+            r_y_S, r_v_1, r_x_K, q_y_S_ddot, q_v_1_ddot, q_d, q_higher_modes, q_x_K_ddot
+        ) {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ControlError::InvalidConfig {
                     field,
