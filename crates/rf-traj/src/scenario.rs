@@ -23,6 +23,12 @@ fn there_and_back_twice(l: f64, y_far: f64, lo: f64, hi: f64) -> Result<[[f64; 2
     Ok([[0.0, lo], [y_far, hi], [0.0, lo], [y_far, hi], [0.0, lo]])
 }
 
+/// Synchronous moves through `waypoints` under `limits` with the same
+/// `dwell` \[s\] before, between and after the moves.
+fn synchronous(waypoints: [[f64; 2]; 5], limits: &Limits, dwell: f64) -> Result<Plan, TrajError> {
+    Plan::new(&waypoints, limits, &Dwell::Uniform(dwell))
+}
+
 /// A plan sampled at `ts`, `ts` checked first.
 fn sampled(
     plan: impl FnOnce() -> Result<Plan, TrajError>,
@@ -38,11 +44,7 @@ fn sampled(
 /// [`Limits::PAPER`], synchronous moves, [`PAPER_DWELL`] before, between
 /// and after the moves.
 pub fn paper_plan(l: f64) -> Result<Plan, TrajError> {
-    Plan::new(
-        &paper_waypoints(l)?,
-        &Limits::PAPER,
-        &Dwell::Uniform(PAPER_DWELL),
-    )
+    synchronous(paper_waypoints(l)?, &Limits::PAPER, PAPER_DWELL)
 }
 
 /// [`paper_plan`] sampled at `ts`.
@@ -66,10 +68,10 @@ pub fn industrial_waypoints(l: f64) -> Result<[[f64; 2]; 5], TrajError> {
 /// [`Limits::INDUSTRIAL`], synchronous moves, [`INDUSTRIAL_DWELL`] before,
 /// between and after the moves.
 pub fn industrial_plan(l: f64) -> Result<Plan, TrajError> {
-    Plan::new(
-        &industrial_waypoints(l)?,
+    synchronous(
+        industrial_waypoints(l)?,
         &Limits::INDUSTRIAL,
-        &Dwell::Uniform(INDUSTRIAL_DWELL),
+        INDUSTRIAL_DWELL,
     )
 }
 
