@@ -295,7 +295,7 @@ impl VerticalKalman {
     /// For the lag T_1x of `p`, sampling time `ts` and the noise levels of `t`.
     pub fn new(p: &Params, ts: f64, t: &KalmanTuning) -> Result<Self, ControlError> {
         let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
-        let (a, b) = rf_model::discretize::zoh(&ax, &bx, ts)?;
+        let (a, b) = Discretization::Zoh.apply(&ax, &bx, ts)?;
         Ok(VerticalKalman {
             a,
             b,

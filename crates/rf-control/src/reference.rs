@@ -9,7 +9,6 @@
 use crate::error::ControlError;
 use crate::settings::{ControllerConfig, Discretization, Scheduling};
 use nalgebra::{Matrix4, Vector4};
-use rf_model::discretize::{euler, zoh};
 use rf_model::{CageInertia, DesignModel, Params};
 use rf_traj::Trajectory;
 
@@ -50,10 +49,7 @@ pub fn discrete_model(
     cage: CageInertia,
 ) -> Result<(Matrix4<f64>, Vector4<f64>), ControlError> {
     let m = DesignModel::new(*p, cage).state_space(kappa)?;
-    Ok(match method {
-        Discretization::Euler => euler(&m.a, &m.b, ts)?,
-        Discretization::Zoh => zoh(&m.a, &m.b, ts)?,
-    })
+    Ok(method.apply(&m.a, &m.b, ts)?)
 }
 
 impl Reference {

@@ -1,35 +1,55 @@
-//! Time discretisation of x' = A x + b u with the input held over a sample.
+//! Time discretisation of x' = A x + b u with the input held over a sample,
+//! [`Discretization::apply`]:
 //!
-//! - [`euler`]: eq. (42), A_d = I + t_s A, b_d = t_s b (the paper's choice).
-//! - [`zoh`]: the exact zero-order hold, A_d = e^{A t_s},
+//! - [`Discretization::Euler`]: eq. (42), A_d = I + t_s A, b_d = t_s b (the
+//!   paper's choice).
+//! - [`Discretization::Zoh`]: the exact zero-order hold, A_d = e^{A t_s},
 //!   b_d = ∫₀^{t_s} e^{Aτ} dτ b, by scaling and squaring of a Taylor series
 //!   for the pair (E(h), G(h)) = (e^{Ah}, ∫₀^h e^{Aτ}dτ) with the doubling
-//!   rules E(2h) = E(h)², G(2h) = (I + E(h)) G(h).
+//!   rules E(2h) = E(h)², G(2h) = (I + E(h)) G(h) ([`exp_and_integral`]).
 //!
 //! Both are generic in the state dimension and allocate nothing.
 
 use crate::error::ModelError;
 use nalgebra::{SMatrix, SVector};
 
-/// Euler discretisation, eq. (42).
-pub fn euler<const N: usize>(
-    a: &SMatrix<f64, N, N>,
-    b: &SVector<f64, N>,
-    ts: f64,
-) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ModelError> {
-    check_inputs(a, b, ts)?;
-    Ok((SMatrix::<f64, N, N>::identity() + a * ts, b * ts))
+/// How the continuous model is discretised; spelled `"euler"` / `"zoh"` in
+/// settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Discretization {
+    /// Euler, eq. (42) (the paper).
+    #[default]
+    Euler,
+    /// Exact zero-order hold (matrix exponential).
+    Zoh,
 }
 
-/// Exact zero-order-hold discretisation (matrix exponential).
-pub fn zoh<const N: usize>(
-    a: &SMatrix<f64, N, N>,
-    b: &SVector<f64, N>,
-    ts: f64,
-) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ModelError> {
-    check_inputs(a, b, ts)?;
-    let (e, g) = exp_and_integral(a, ts);
-    Ok((e, g * b))
+impl Discretization {
+    /// (A_d, b_d) of x' = A x + b u for the sampling time `ts` \[s\]; an
+    /// error names `ts` (finite, > 0) or the first non-finite entry's `A`/`b`.
+    pub fn apply<const N: usize>(
+        self,
+        a: &SMatrix<f64, N, N>,
+        b: &SVector<f64, N>,
+        ts: f64,
+    ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ModelError> {
+        let positive = ts.is_finite() && ts > 0.0;
+        let reason = "the sampling time must be finite and > 0 s";
+        ModelError::unless(positive, "ts", ts, reason)?;
+        for (name, entries) in [("A", a.as_slice()), ("b", b.as_slice())] {
+            if let Some(&v) = entries.iter().find(|v| !v.is_finite()) {
+                ModelError::unless(false, name, v, "all entries must be finite")?;
+            }
+        }
+        Ok(match self {
+            Discretization::Euler => (SMatrix::<f64, N, N>::identity() + a * ts, b * ts),
+            Discretization::Zoh => {
+                let (e, g) = exp_and_integral(a, ts);
+                (e, g * b)
+            }
+        })
+    }
 }
 
 /// (e^{A t}, ∫₀^t e^{Aτ} dτ) for t >= 0.
@@ -63,20 +83,4 @@ pub fn exp_and_integral<const N: usize>(
         e = e * e;
     }
     (e, g)
-}
-
-fn check_inputs<const N: usize>(
-    a: &SMatrix<f64, N, N>,
-    b: &SVector<f64, N>,
-    ts: f64,
-) -> Result<(), ModelError> {
-    let positive = ts.is_finite() && ts > 0.0;
-    let reason = "the sampling time must be finite and > 0 s";
-    ModelError::unless(positive, "ts", ts, reason)?;
-    for (name, entries) in [("A", a.as_slice()), ("b", b.as_slice())] {
-        if let Some(&v) = entries.iter().find(|v| !v.is_finite()) {
-            ModelError::unless(false, name, v, "all entries must be finite")?;
-        }
-    }
-    Ok(())
 }

@@ -40,6 +40,7 @@ pub mod sensors;
 pub mod truth;
 
 pub use coefficients::CageInertia;
+pub use discretize::Discretization;
 pub use error::ModelError;
 pub use feedforward::{DesiredState, DesiredStateMap, TransferFunction};
 pub use matrices::{DesignModel, HorizontalModel};

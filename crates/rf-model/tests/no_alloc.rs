@@ -1,8 +1,8 @@
 //! Evaluating the model allocates nothing (counting global allocator).
 
 use alloc_counter::{count_allocations, CountingAlloc};
-use rf_model::discretize::{euler, zoh};
 use rf_model::plant::{DesignPlant, Plant};
+use rf_model::Discretization::{Euler, Zoh};
 use rf_model::{DesignModel, Params};
 
 #[global_allocator]
@@ -18,8 +18,8 @@ fn model_evaluation_allocates_nothing() {
             let kappa = i as f64 / 999.0;
             let (m, _, k) = DesignModel::paper(p).mass_damping_stiffness(kappa).unwrap();
             let s = DesignModel::paper(p).state_space(kappa).unwrap();
-            let (ad, bd) = euler(&s.a, &s.b, 0.003).unwrap();
-            let (az, bz) = zoh(&s.a, &s.b, 0.003).unwrap();
+            let (ad, bd) = Euler.apply(&s.a, &s.b, 0.003).unwrap();
+            let (az, bz) = Zoh.apply(&s.a, &s.b, 0.003).unwrap();
             let tf = DesignModel::paper(p).transfer_function(kappa).unwrap();
             let kv = DesignModel::paper(p).feedforward_gains(kappa).unwrap();
             let d = DesignModel::paper(p)

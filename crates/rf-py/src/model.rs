@@ -8,7 +8,7 @@ use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::IntoPyDict;
 use pyo3::types::PyDict;
-use rf_model::{discretize as disc, CageInertia, DesignModel, Params, RawParams, PARAM_NAMES};
+use rf_model::{CageInertia, DesignModel, Discretization, Params, RawParams, PARAM_NAMES};
 
 /// Physical parameters of the rack feeder (SI units, the paper's symbols).
 /// Immutable: use `replace(**changes)` for a validated copy.
@@ -324,16 +324,16 @@ fn discretize_n<'py, const N: usize>(
 ) -> PyResult<(Arr2<'py>, Arr1<'py>)> {
     let a = read_matrix::<N, N>("A", a)?;
     let b = read_vector::<N>("b", b)?;
-    let (ad, bd) = match method {
-        "euler" => disc::euler(&a, &b, ts),
-        "zoh" => disc::zoh(&a, &b, ts),
+    let method = match method {
+        "euler" => Discretization::Euler,
+        "zoh" => Discretization::Zoh,
         other => {
             return Err(value_error(format!(
                 "unknown method {other:?}: expected \"euler\" or \"zoh\""
             )))
         }
-    }
-    .map_err(model_err)?;
+    };
+    let (ad, bd) = method.apply(&a, &b, ts).map_err(model_err)?;
     Ok((matrix_to_py(py, &ad), slice_to_py(py, bd.as_slice())))
 }
 

@@ -19,15 +19,7 @@ pub enum Scheduling {
 }
 
 /// How the continuous design model is discretised for the prediction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Discretization {
-    /// Euler, eq. (42) (the paper).
-    #[default]
-    Euler,
-    /// Exact zero-order hold.
-    Zoh,
-}
+pub use rf_model::Discretization;
 
 /// The initial input vector of each MPC sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
