@@ -1,4 +1,5 @@
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,24 @@ REPO = Path(__file__).resolve().parent.parent
 @pytest.fixture
 def p() -> rf.Params:
     return rf.Params.lab_rig()
+
+
+@pytest.fixture
+def direct_run() -> Callable[[rf.Trajectory, rf.sweep.Case], rf.SimResult]:
+    """``rf.simulate`` of a sweep case on ``traj``, called directly (not through
+    the sweep's runner): the reference the sweep's and the peers' rows are checked on."""
+
+    def run(traj: rf.Trajectory, case: rf.sweep.Case) -> rf.SimResult:
+        return rf.simulate(
+            traj,
+            params=case.design_params(),
+            plant_params=case.resolved_plant_params(),
+            controller=case.controller,
+            plant=case.plant,
+            seed=case.seed,
+        )
+
+    return run
 
 
 def _daemon_binary() -> Path | None:

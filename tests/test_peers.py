@@ -45,7 +45,7 @@ def test_candidates_share_the_budget_and_change_only_their_law(short: rf.Traject
         assert len(set(cands)) == len(cands)
 
 
-def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path) -> None:
+def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path, direct_run) -> None:
     tuned, rows = peers.run_peers(budget=2, n_train=2, n_test=0, scenario=short, laws=LAWS)
     assert [t.law for t in tuned] == list(LAWS)
     # The tuned MPC row is one of its candidates, scored on the training points;
@@ -53,14 +53,7 @@ def test_peer_rows_through_the_seam(short: rf.Trajectory, tmp_path: Path) -> Non
     mpc = tuned[0]
     assert mpc.controller in peers.candidates("mpc", 2)
     case = peers.samples(rf.Params.lab_rig(), 2, 0, short)[1][3]
-    res = rf.simulate(
-        short,
-        params=case.design_params(),
-        plant_params=case.resolved_plant_params(),
-        controller=mpc.controller,
-        plant=peers.PLANT,
-        seed=case.seed,
-    )
+    res = direct_run(short, dataclasses.replace(case, controller=mpc.controller, plant=peers.PLANT))
     mine = [r for r in rows if r["controller"] == "mpc" and r["case"] == case.case_id]
     assert [r["max_abs_e_y"] for r in mine] == [m.max_abs_e_y for m in res.moves]
     # 8 corners x 2 seeds x 1 move per law, no failures.

@@ -142,16 +142,9 @@ def test_processes_give_the_serial_table(traj, serial_table, workers, chunk) -> 
     assert rf.sweep.tables_equal(table, serial_table)
 
 
-def test_rows_match_a_direct_simulation(traj, serial_table) -> None:
+def test_rows_match_a_direct_simulation(traj, serial_table, direct_run) -> None:
     case = _cases(traj)[5]
-    res = rf.simulate(
-        traj,
-        params=case.design_params(),
-        plant_params=case.resolved_plant_params(),
-        controller=case.controller,
-        plant=case.plant,
-        seed=case.seed,
-    )
+    res = direct_run(traj, case)
     row = serial_table.to_pylist()[5]
     assert {k: row[k] for k in rf.sweep.METRIC_COLUMNS} == dict(res.metrics)
     assert row["moves"] == [dataclasses.asdict(m) for m in res.moves]
