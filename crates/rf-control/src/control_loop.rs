@@ -97,14 +97,9 @@ impl ControlLoop {
             ObserverKind::FiniteDifference => {
                 Estimator::FiniteDifference(FiniteDifference::new(cfg.ts))
             }
-            ObserverKind::Kalman => Estimator::Kalman(Box::new(KalmanObserver::new(
-                params,
-                cfg.ts,
-                cfg.discretization,
-                cfg.cage_inertia,
-                cfg.kalman,
-                delay_steps,
-            )?)),
+            ObserverKind::Kalman => {
+                Estimator::Kalman(Box::new(KalmanObserver::new(params, &cfg, delay_steps)?))
+            }
             ObserverKind::KalmanModal => Estimator::Modal(Box::new(ModalKalmanObserver::new(
                 params,
                 cfg.ts,

@@ -32,7 +32,7 @@
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
 use crate::reference::discrete_model;
-use crate::settings::{Discretization, KalmanTuning};
+use crate::settings::{ControllerConfig, Discretization, KalmanTuning};
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 pub use rf_model::sensors::Measurement;
 use rf_model::Params;
@@ -136,22 +136,17 @@ pub(crate) fn check_settings(tuning: &KalmanTuning, delay: usize) -> Result<(), 
 }
 
 impl KalmanObserver {
-    /// A filter for the design parameters `p`, sampling time `ts` and a
+    /// A filter for the design parameters `p` with the sampling time,
+    /// discretisation, cage inertia and noise levels of `cfg`, and a
     /// measurement delay of `delay` samples (<= [`MAX_DELAY`]).
-    pub fn new(
-        p: Params,
-        ts: f64,
-        method: Discretization,
-        cage: rf_model::CageInertia,
-        tuning: KalmanTuning,
-        delay: usize,
-    ) -> Result<Self, ControlError> {
+    pub fn new(p: Params, cfg: &ControllerConfig, delay: usize) -> Result<Self, ControlError> {
+        let (ts, tuning) = (cfg.ts, cfg.kalman);
         check_settings(&tuning, delay)?;
         Ok(KalmanObserver {
             p,
             ts,
-            method,
-            cage,
+            method: cfg.discretization,
+            cage: cfg.cage_inertia,
             tuning,
             delay,
             z: Z::zeros(),

@@ -35,15 +35,11 @@ fn kalman_tracks_the_present_state_through_a_delay() {
     let p = Params::lab_rig();
     for delay in [0usize, 1, 3] {
         let mut plant = DesignPlant::new(p, 0.0, 0.8, 4).unwrap();
-        let mut kf = KalmanObserver::new(
-            p,
-            TS,
-            Discretization::Zoh,
-            CageInertia::AsPrinted,
-            KalmanTuning::default(),
-            delay,
-        )
-        .unwrap();
+        let cfg = config(|c| {
+            (c.ts, c.discretization, c.cage_inertia) =
+                (TS, Discretization::Zoh, CageInertia::AsPrinted)
+        });
+        let mut kf = KalmanObserver::new(p, &cfg, delay).unwrap();
         let mut line: VecDeque<Measurement> = VecDeque::new();
         let mut worst = [0.0f64; 4];
         for k in 0..2000 {
@@ -155,38 +151,32 @@ fn control_loop_cycles_allocate_nothing_with_every_observer() {
 #[test]
 fn observer_rejects_bad_input() {
     let p = Params::lab_rig();
-    let e = KalmanObserver::new(
-        p,
-        TS,
-        Discretization::Euler,
-        CageInertia::AsPrinted,
-        KalmanTuning::default(),
-        17,
-    )
-    .unwrap_err();
+    let euler = config(|c| {
+        (c.ts, c.discretization, c.cage_inertia) =
+            (TS, Discretization::Euler, CageInertia::AsPrinted)
+    });
+    let e = KalmanObserver::new(p, &euler, 17).unwrap_err();
     assert!(e.to_string().contains("delay_steps"));
     let bad = KalmanTuning {
         r_v_1: 0.0,
         ..KalmanTuning::default()
     };
-    assert!(
-        KalmanObserver::new(p, TS, Discretization::Euler, CageInertia::AsPrinted, bad, 0).is_err()
-    );
+    assert!(KalmanObserver::new(
+        p,
+        &ControllerConfig {
+            kalman: bad,
+            ..euler
+        },
+        0
+    )
+    .is_err());
     let bad_modal = KalmanTuning {
         q_higher_modes: f64::NAN,
         ..KalmanTuning::default()
     };
     let e = ModalKalmanObserver::new(p, TS, bad_modal, 0).unwrap_err();
     assert!(e.to_string().contains("kalman.q_higher_modes"), "{e}");
-    let mut kf = KalmanObserver::new(
-        p,
-        TS,
-        Discretization::Euler,
-        CageInertia::AsPrinted,
-        KalmanTuning::default(),
-        0,
-    )
-    .unwrap();
+    let mut kf = KalmanObserver::new(p, &euler, 0).unwrap();
     let e = kf
         .update(&Measurement {
             y_S: f64::NAN,
