@@ -15,6 +15,10 @@ use pyo3::prelude::*;
 
 /// Any array-like convertible to a float64 array.
 pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
+/// A float64 numpy vector handed to Python.
+pub type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+/// A float64 numpy matrix handed to Python.
+pub type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
 /// The shape of `a` as a tuple-like string, e.g. `(4, 4)`.
 pub fn shape_str(a: &AnyArray<'_>) -> String {
@@ -80,12 +84,12 @@ pub fn read_vector<const N: usize>(name: &str, a: &AnyArray<'_>) -> PyResult<SVe
 pub fn matrix_to_py<'py, const R: usize, const C: usize>(
     py: Python<'py>,
     m: &SMatrix<f64, R, C>,
-) -> Bound<'py, PyArray2<f64>> {
+) -> Arr2<'py> {
     Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
 /// A numpy (N,) array from a slice.
-pub fn slice_to_py<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+pub fn slice_to_py<'py>(py: Python<'py>, v: &[f64]) -> Arr1<'py> {
     PyArray1::from_slice(py, v)
 }
 

@@ -1,10 +1,10 @@
 //! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
 
 use crate::convert::{
-    finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
+    finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray, Arr1, Arr2,
 };
 use crate::errors::{model_err, value_error, ParameterError};
-use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use numpy::PyUntypedArrayMethods;
 use pyo3::prelude::*;
 use pyo3::types::IntoPyDict;
 use pyo3::types::PyDict;
@@ -234,9 +234,6 @@ impl PyParams {
         Ok((f, (slf.get().inner.to_toml_string(),)))
     }
 }
-
-type Arr2<'py> = Bound<'py, PyArray2<f64>>;
-type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 
 /// The design model of `p` with the cage term called `cage_inertia`.
 fn design(p: &PyParams, cage_inertia: &str) -> PyResult<DesignModel> {

@@ -7,20 +7,18 @@
 
 use mpc_core::{ArmijoConfig, BoundTreatment, LtvModel, MpcConfig, MpcError, StepInfo};
 use nalgebra::{SMatrix, SVector};
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use crate::convert::dims_str;
+use crate::convert::{dims_str, AnyArray, Arr1, Arr2};
 use crate::errors::{mpc_err as to_py, value_error};
 
 /// The state dimensions n compiled into the extension.
 const SIZES: &str = "2, 4, 6, 8";
 
-type Arr<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
-
 /// The data of `a` in row-major (C) order, checked finite; `what` names the
 /// argument in errors.
-fn data<'a>(what: &str, a: &'a Arr<'_>, buf: &'a mut Vec<f64>) -> PyResult<&'a [f64]> {
+fn data<'a>(what: &str, a: &'a AnyArray<'_>, buf: &'a mut Vec<f64>) -> PyResult<&'a [f64]> {
     // `as_slice` also succeeds for Fortran-ordered arrays: take it only for
     // C order, else copy in logical (row-major) order.
     let s: &[f64] = match a.as_slice() {
@@ -75,7 +73,7 @@ impl<const N: usize> Inner<N> {
         })
     }
 
-    fn vector(what: &str, a: &Arr<'_>, buf: &mut Vec<f64>) -> PyResult<SVector<f64, N>> {
+    fn vector(what: &str, a: &AnyArray<'_>, buf: &mut Vec<f64>) -> PyResult<SVector<f64, N>> {
         if a.shape() != [N] {
             return Err(bad_shape(what, &format!("({N},)"), a.shape()));
         }
@@ -84,7 +82,7 @@ impl<const N: usize> Inner<N> {
 
     /// Writes A and b into the model: (n, n) and (n,) → `set_all` (LTI);
     /// (M, n, n) and/or (M, n) → `set_stage` for every stage (LPV).
-    fn load_model(&mut self, a: &Arr<'_>, b: &Arr<'_>) -> PyResult<()> {
+    fn load_model(&mut self, a: &AnyArray<'_>, b: &AnyArray<'_>) -> PyResult<()> {
         let m = self.u.len();
         let lti_a = a.shape() == [N, N];
         let lti_b = b.shape() == [N];
@@ -124,12 +122,12 @@ impl<const N: usize> Inner<N> {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        x0: &Arr<'py>,
-        a: &Arr<'py>,
-        b: &Arr<'py>,
-        u_init: &Arr<'py>,
-        x_d: &Arr<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, StepInfo)> {
+        x0: &AnyArray<'py>,
+        a: &AnyArray<'py>,
+        b: &AnyArray<'py>,
+        u_init: &AnyArray<'py>,
+        x_d: &AnyArray<'py>,
+    ) -> PyResult<(Arr1<'py>, StepInfo)> {
         let m = self.u.len();
         let x0 = Self::vector("x0", x0, &mut self.scratch)?;
         let x_d = Self::vector("x_d", x_d, &mut self.scratch)?;
@@ -148,7 +146,7 @@ impl<const N: usize> Inner<N> {
         Ok((PyArray1::from_slice(py, v), info))
     }
 
-    fn jacobian<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+    fn jacobian<'py>(&self, py: Python<'py>) -> Arr2<'py> {
         let cols = self.mpc.jacobian();
         let rows: Vec<Vec<f64>> = (0..N)
             .map(|r| cols.iter().map(|c| c[r]).collect())
@@ -353,25 +351,25 @@ impl PyTerminalMpc {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        x0: Arr<'py>,
-        A: Arr<'py>,
-        b: Arr<'py>,
-        u_init: Arr<'py>,
-        x_d: Arr<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, PyMpcInfo)> {
+        x0: AnyArray<'py>,
+        A: AnyArray<'py>,
+        b: AnyArray<'py>,
+        u_init: AnyArray<'py>,
+        x_d: AnyArray<'py>,
+    ) -> PyResult<(Arr1<'py>, PyMpcInfo)> {
         let (v, info) =
             dispatch!(&mut self.core, inner => inner.step(py, &x0, &A, &b, &u_init, &x_d))?;
         Ok((v, info.into()))
     }
 
     /// J = dphi_M/du of the last successful step, shape (n, M).
-    fn jacobian<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+    fn jacobian<'py>(&self, py: Python<'py>) -> Arr2<'py> {
         dispatch!(&self.core, inner => inner.jacobian(py))
     }
 
     /// Warm start (a), eq. (32): [v_1, ..., v_{M-1}, u_d] as a new array.
     #[staticmethod]
-    fn shift<'py>(py: Python<'py>, v: Arr<'py>, u_d: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn shift<'py>(py: Python<'py>, v: AnyArray<'py>, u_d: f64) -> PyResult<Arr1<'py>> {
         if v.ndim() != 1 {
             return Err(bad_shape("v", "(M,)", v.shape()));
         }

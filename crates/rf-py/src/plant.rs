@@ -2,10 +2,11 @@
 //! `rf_model::sensors`): `Plant` (a `SensedPlant`) and `Measurement`.
 //! Conversion and error mapping only.
 
+use crate::convert::{Arr1, Arr2};
 use crate::errors::{model_err, value_error};
 use crate::model::PyParams;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rf_model::plant::Plant;
@@ -114,7 +115,7 @@ fn shape_from(name: &str) -> PyResult<DeflectionShape> {
     }
 }
 
-fn dmatrix_to_py<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+fn dmatrix_to_py<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> Arr2<'py> {
     Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
@@ -154,7 +155,7 @@ impl PyPlant {
         py: Python<'py>,
         kappa: Option<f64>,
         which: fn(&TruthPlant, f64) -> Result<Vec<f64>, rf_model::ModelError>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    ) -> PyResult<Arr1<'py>> {
         let f = which(self.truth(), self.kappa_or_present(kappa)).map_err(model_err)?;
         Ok(PyArray1::from_vec(py, f))
     }
@@ -282,21 +283,13 @@ impl PyPlant {
     /// The first `modes` bending frequencies [Hz] with the carriage clamped
     /// (velocity-controlled), at `kappa` (default: the present cage height).
     #[pyo3(signature = (kappa=None))]
-    fn frequencies<'py>(
-        &self,
-        py: Python<'py>,
-        kappa: Option<f64>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn frequencies<'py>(&self, py: Python<'py>, kappa: Option<f64>) -> PyResult<Arr1<'py>> {
         self.frequency_array(py, kappa, TruthPlant::frequencies)
     }
 
     /// The first `modes` bending frequencies [Hz] with a free carriage.
     #[pyo3(signature = (kappa=None))]
-    fn frequencies_free<'py>(
-        &self,
-        py: Python<'py>,
-        kappa: Option<f64>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn frequencies_free<'py>(&self, py: Python<'py>, kappa: Option<f64>) -> PyResult<Arr1<'py>> {
         self.frequency_array(py, kappa, TruthPlant::frequencies_free)
     }
 
@@ -320,12 +313,7 @@ impl PyPlant {
 
     /// The Ritz functions' k-th x-derivative (k = 0..3) at heights `x` [m]:
     /// an array (len(x), modes).
-    fn ritz<'py>(
-        &self,
-        py: Python<'py>,
-        k: usize,
-        x: Vec<f64>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn ritz<'py>(&self, py: Python<'py>, k: usize, x: Vec<f64>) -> PyResult<Arr2<'py>> {
         if k > 3 {
             return Err(value_error(format!(
                 "derivative order k must be 0..3, got {k}"

@@ -5,7 +5,7 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use crate::convert::{shape_str, AnyArray};
+use crate::convert::{shape_str, AnyArray, Arr1, Arr2};
 use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
@@ -217,10 +217,7 @@ fn readonly<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
     Ok(a)
 }
 
-fn rows_to_py<'py, const N: usize>(
-    py: Python<'py>,
-    rows: &[[f64; N]],
-) -> Bound<'py, PyArray2<f64>> {
+fn rows_to_py<'py, const N: usize>(py: Python<'py>, rows: &[[f64; N]]) -> Arr2<'py> {
     Array2::from_shape_fn((rows.len(), N), |(i, j)| rows[i][j]).into_pyarray(py)
 }
 
@@ -312,7 +309,7 @@ impl PyTrajectory {
 
     /// Sample times (N,), s.
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
         if let Some(a) = self.t.get() {
             return Ok(a.bind(py).clone());
         }
@@ -322,7 +319,7 @@ impl PyTrajectory {
 
     /// y_K and derivatives 1..5 (N, 6): m, m/s, m/s², m/s³, m/s⁴, m/s⁵.
     #[getter]
-    fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn y<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         if let Some(a) = self.y.get() {
             return Ok(a.bind(py).clone());
         }
@@ -332,7 +329,7 @@ impl PyTrajectory {
 
     /// x_K and derivatives 1..2 (N, 3): m, m/s, m/s².
     #[getter]
-    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         if let Some(a) = self.x.get() {
             return Ok(a.bind(py).clone());
         }
