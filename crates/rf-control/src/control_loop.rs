@@ -205,7 +205,7 @@ impl ControlLoop {
                 kf.record_input(applied.0, applied.1);
             }
             Estimator::Modal(kf) => {
-                kf.coast();
+                kf.coast()?;
                 kf.record_input(applied.0, applied.1);
             }
             Estimator::State => {}

@@ -20,11 +20,9 @@
 
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
-use crate::observer::{
-    check_measurement, check_settings, measurement_update, InputHistory, VerticalKalman,
-};
+use crate::observer::{check_settings, DelayedKalman, HorizontalFilter, VerticalKalman};
 use crate::settings::KalmanTuning;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{SMatrix, SVector, Vector2};
 use rf_model::discretize::exp_and_integral;
 use rf_model::sensors::Measurement;
 use rf_model::truth::{TruthConfig, TruthPlant};
@@ -49,21 +47,17 @@ struct GridModel {
     r: SVector<f64, OBS_MODES>,
 }
 
-/// The multi-mode Kalman filter with delay compensation.
+/// The three-mode beam model of [`ModalKalmanObserver`]: z = \[y_S,
+/// q_1..q_3, ẏ_S, q̇_1..q̇_3, d\], the models precomputed on the κ grid.
 #[derive(Debug, Clone)]
-pub struct ModalKalmanObserver {
+pub struct ModalFilter {
     grid: Vec<GridModel>,
     l: f64,
     h_gauge: SVector<f64, OBS_MODES>,
-    tuning: KalmanTuning,
-    ts: f64,
-    delay: usize,
-    z: Z,
-    cov: PZ,
-    vertical: VerticalKalman,
-    inputs: InputHistory,
-    started: bool,
 }
+
+/// The multi-mode Kalman filter with delay compensation.
+pub type ModalKalmanObserver = DelayedKalman<ModalFilter, NZ>;
 
 fn model_at(
     plant: &TruthPlant,
@@ -159,21 +153,27 @@ impl ModalKalmanObserver {
             .collect::<Result<Vec<_>, _>>()?;
         let c2 = plant.basis().eval(2, 0.0);
         let h_gauge = SVector::<f64, OBS_MODES>::from_fn(|i, _| c2[i] / c2[0]);
-        Ok(ModalKalmanObserver {
+        let model = ModalFilter {
             grid,
             l: p.l,
             h_gauge,
-            tuning,
-            ts,
-            delay,
-            z: Z::zeros(),
-            cov: PZ::zeros(),
-            vertical,
-            inputs: InputHistory::default(),
-            started: false,
-        })
+        };
+        Ok(DelayedKalman::on(model, ts, tuning, delay, vertical))
     }
 
+    /// Takes the models of `other` (built off the real-time thread for new
+    /// design parameters, e.g. a payload in m_K) and keeps this filter's
+    /// estimate; `other` gets the old models. Allocation-free: the grids
+    /// change hands.
+    pub fn swap_models(&mut self, other: &mut ModalKalmanObserver) {
+        let (mine, theirs) = (&mut self.model, &mut other.model);
+        std::mem::swap(&mut mine.grid, &mut theirs.grid);
+        std::mem::swap(&mut mine.h_gauge, &mut theirs.h_gauge);
+        std::mem::swap(&mut mine.l, &mut theirs.l);
+    }
+}
+
+impl ModalFilter {
     fn model(&self, x_K: f64) -> GridModel {
         let s = (x_K / self.l).clamp(0.0, 1.0) * (KAPPA_GRID - 1) as f64;
         let j = (s.floor() as usize).min(KAPPA_GRID - 2);
@@ -185,113 +185,61 @@ impl ModalKalmanObserver {
             r: a.r * (1.0 - w) + b.r * w,
         }
     }
+}
 
-    /// Takes the models of `other` (built off the real-time thread for new
-    /// design parameters, e.g. a payload in m_K) and keeps this filter's
-    /// estimate; `other` gets the old models. Allocation-free: the grids
-    /// change hands.
-    pub fn swap_models(&mut self, other: &mut ModalKalmanObserver) {
-        std::mem::swap(&mut self.grid, &mut other.grid);
-        std::mem::swap(&mut self.h_gauge, &mut other.h_gauge);
-        std::mem::swap(&mut self.l, &mut other.l);
+impl HorizontalFilter<NZ> for ModalFilter {
+    fn transition(&self, x_K: f64) -> Result<(PZ, Z), ControlError> {
+        let m = self.model(x_K);
+        Ok((m.f, m.g))
     }
 
-    /// The estimated input disturbance d̂ \[m/s\] (apply v_S − d̂).
-    pub fn input_offset(&self) -> f64 {
-        self.z[NP]
-    }
-
-    /// Forgets the estimate: the next update starts again at rest at the
-    /// measurement.
-    pub fn reset(&mut self) {
-        self.started = false;
-        self.vertical.reset();
-        self.inputs.clear();
-    }
-
-    /// Records the commands applied in this cycle.
-    pub fn record_input(&mut self, v_S: f64, v_K: f64) {
-        self.inputs.record(v_S, v_K);
-    }
-
-    /// Predicts z from k−D−1 to k−D with the input applied at k−D−1.
-    fn time_update(&mut self) {
-        let (t, n) = (&self.tuning, OBS_MODES);
-        let (u_S, _) = self.inputs.get(self.delay);
-        let m = self.model(self.vertical.x_K());
-        self.z = m.f * self.z + m.g * u_S;
-        let mut q = Z::zeros();
-        q[n + 1] = (t.q_y_S_ddot * self.ts).powi(2);
-        q[n + 2] = (t.q_v_1_ddot * self.ts).powi(2);
-        for i in 1..n {
-            q[n + 2 + i] = (t.q_higher_modes * self.ts).powi(2);
-        }
-        q[NP] = t.q_d.powi(2) * self.ts;
-        self.cov = m.f * self.cov * m.f.transpose() + PZ::from_diagonal(&q);
-    }
-
-    /// A cycle without a measurement: the time update alone (see
-    /// [`KalmanObserver::coast`](crate::KalmanObserver::coast)).
-    pub fn coast(&mut self) {
-        if self.started {
-            self.time_update();
-            self.vertical.coast(self.inputs.get(self.delay).1);
-        }
-    }
-
-    /// One cycle: `meas` was taken `delay` samples ago; returns the present
-    /// state with the first mode only.
-    pub fn update(&mut self, meas: &Measurement) -> Result<StateMeasurement, ControlError> {
-        check_measurement(meas)?;
-        let t = self.tuning;
+    fn process_noise(&self, t: &KalmanTuning, ts: f64) -> Z {
         let n = OBS_MODES;
-        if !self.started {
-            self.z = Z::zeros();
-            self.z[0] = meas.y_S;
-            self.z[1] = meas.v_1_gauge;
-            let mut d = Z::repeat(1e-4);
-            d[0] = t.r_y_S.powi(2);
-            d[1] = t.r_v_1.powi(2);
-            for i in 1..n {
-                d[1 + i] = t.r_v_1.powi(2);
-            }
-            self.cov = PZ::from_diagonal(&d);
-            self.started = true;
-        } else {
-            self.time_update();
+        let mut q = Z::zeros();
+        q[n + 1] = (t.q_y_S_ddot * ts).powi(2);
+        q[n + 2] = (t.q_v_1_ddot * ts).powi(2);
+        for i in 1..n {
+            q[n + 2 + i] = (t.q_higher_modes * ts).powi(2);
         }
-        self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
+        q[NP] = t.q_d.powi(2) * ts;
+        q
+    }
+
+    fn start(&self, meas: &Measurement, t: &KalmanTuning) -> (Z, PZ) {
+        let mut z = Z::zeros();
+        z[0] = meas.y_S;
+        z[1] = meas.v_1_gauge;
+        let mut d = Z::repeat(1e-4);
+        d[0] = t.r_y_S.powi(2);
+        d[1] = t.r_v_1.powi(2);
+        for i in 1..OBS_MODES {
+            d[1 + i] = t.r_v_1.powi(2);
+        }
+        (z, PZ::from_diagonal(&d))
+    }
+
+    fn measurement_rows(&self) -> SMatrix<f64, 2, NZ> {
         let mut h = SMatrix::<f64, 2, NZ>::zeros();
         h[(0, 0)] = 1.0;
-        for i in 0..n {
+        for i in 0..OBS_MODES {
             h[(1, 1 + i)] = self.h_gauge[i];
         }
-        let r = SMatrix::<f64, 2, 2>::from_diagonal(&nalgebra::Vector2::new(
-            t.r_y_S.powi(2),
-            t.r_v_1.powi(2),
-        ));
-        let y = nalgebra::Vector2::new(meas.y_S, meas.v_1_gauge);
-        measurement_update(&mut self.z, &mut self.cov, &h, &r, &y)?;
+        h
+    }
 
-        // Delay compensation over the inputs applied at k−D … k−1.
-        let mut z = self.z;
-        let mut xv = self.vertical.state();
-        for j in (0..self.delay).rev() {
-            let (u_S, u_K) = self.inputs.get(j);
-            let m = self.model(xv[0]);
-            z = m.f * z + m.g * u_S;
-            xv = self.vertical.predict(&xv, u_K);
-        }
+    /// The present state with the first mode only.
+    fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
+        let n = OBS_MODES;
         let m = self.model(xv[0]);
         let q = z.fixed_rows::<OBS_MODES>(1);
         let q_dot = z.fixed_rows::<OBS_MODES>(n + 2);
-        Ok(StateMeasurement {
+        StateMeasurement {
             y_S: z[0],
             v_1: m.r.dot(&q),
             y_S_dot: z[n + 1],
             v_1_dot: m.r.dot(&q_dot),
             x_K: xv[0],
             x_K_dot: xv[1],
-        })
+        }
     }
 }

@@ -101,20 +101,35 @@ pub(crate) fn measurement_update<const N: usize>(
     Ok(())
 }
 
-type Z = SVector<f64, 5>;
-type P5 = SMatrix<f64, 5, 5>;
+/// A horizontal model of [`DelayedKalman`]: state z of dimension `N` with the
+/// input disturbance d last, the measurement y = \[y_S, v_1 (gauge)\].
+pub trait HorizontalFilter<const N: usize> {
+    /// The transition of z over a sample at the cage height `x_K` \[m\]:
+    /// z' = F z + G u_S.
+    fn transition(&self, x_K: f64) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ControlError>;
+    /// The diagonal of the process noise covariance over a sample `ts` \[s\].
+    fn process_noise(&self, t: &KalmanTuning, ts: f64) -> SVector<f64, N>;
+    /// The estimate and its covariance at the first measurement (at rest).
+    fn start(&self, meas: &Measurement, t: &KalmanTuning) -> (SVector<f64, N>, SMatrix<f64, N, N>);
+    /// The rows of y in z.
+    fn measurement_rows(&self) -> SMatrix<f64, 2, N>;
+    /// The controller's state from the present z and \[x_K, ẋ_K\].
+    fn present(&self, z: &SVector<f64, N>, xv: &Vector2<f64>) -> StateMeasurement;
+}
 
-/// The Kalman filter with delay compensation of the module docs.
+/// The Kalman filter with an input-disturbance state and delay compensation
+/// of the module docs on the horizontal model `M`, beside the vertical axis'
+/// filter: [`KalmanObserver`] on the design model, and
+/// [`ModalKalmanObserver`](crate::modal_observer::ModalKalmanObserver) on a
+/// three-mode beam.
 #[derive(Debug, Clone)]
-pub struct KalmanObserver {
-    p: Params,
-    ts: f64,
-    method: Discretization,
-    cage: rf_model::CageInertia,
+pub struct DelayedKalman<M, const N: usize> {
+    pub(crate) model: M,
     tuning: KalmanTuning,
+    ts: f64,
     delay: usize,
-    z: Z,
-    cov: P5,
+    z: SVector<f64, N>,
+    cov: SMatrix<f64, N, N>,
     vertical: VerticalKalman,
     /// Inputs (v_S, v_K) applied at k−1, k−2, …, newest first.
     inputs: InputHistory,
@@ -135,62 +150,54 @@ pub(crate) fn check_settings(tuning: &KalmanTuning, delay: usize) -> Result<(), 
     Ok(())
 }
 
-impl KalmanObserver {
-    /// A filter for the design parameters `p` with the sampling time,
-    /// discretisation, cage inertia and noise levels of `cfg`, and a
-    /// measurement delay of `delay` samples (<= [`MAX_DELAY`]).
-    pub fn new(p: Params, cfg: &ControllerConfig, delay: usize) -> Result<Self, ControlError> {
-        let (ts, tuning) = (cfg.ts, cfg.kalman);
-        check_settings(&tuning, delay)?;
-        Ok(KalmanObserver {
-            p,
-            ts,
-            method: cfg.discretization,
-            cage: cfg.cage_inertia,
+impl<M: HorizontalFilter<N>, const N: usize> DelayedKalman<M, N> {
+    /// A filter on `model` at rest, for the sampling time `ts`, the noise
+    /// levels `tuning` and a measurement delay of `delay` samples, with the
+    /// vertical filter `vertical` (the settings checked by the caller).
+    pub(crate) fn on(
+        model: M,
+        ts: f64,
+        tuning: KalmanTuning,
+        delay: usize,
+        vertical: VerticalKalman,
+    ) -> Self {
+        DelayedKalman {
+            model,
             tuning,
+            ts,
             delay,
-            z: Z::zeros(),
-            cov: P5::zeros(),
-            vertical: VerticalKalman::new(&p, ts, &tuning)?,
+            z: SVector::zeros(),
+            cov: SMatrix::zeros(),
+            vertical,
             inputs: InputHistory::default(),
             started: false,
-        })
+        }
     }
 
-    /// Replaces the design parameters (e.g. a payload change).
-    pub fn set_params(&mut self, p: Params) {
-        self.p = p;
+    /// The estimated input disturbance d̂ \[m/s\] (apply v_S − d̂).
+    pub fn input_offset(&self) -> f64 {
+        self.z[N - 1]
     }
 
-    /// The estimated input disturbance d̂ \[m/s\].
-    pub fn disturbance(&self) -> f64 {
-        self.z[4]
+    /// Forgets the estimate: the next update starts again at rest at the
+    /// measurement (e.g. when the controller is switched on again).
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.vertical.reset();
+        self.inputs.clear();
     }
 
-    fn models(&self, x_K: f64) -> Result<(P5, Z), ControlError> {
-        let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
-        let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
-        let mut f = P5::identity();
-        f.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
-        f.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
-        let mut g = Z::zeros();
-        g.fixed_rows_mut::<4>(0).copy_from(&b);
-        Ok((f, g))
+    /// Records the commands applied in this cycle (newest first buffer).
+    pub fn record_input(&mut self, v_S: f64, v_K: f64) {
+        self.inputs.record(v_S, v_K);
     }
 
     /// Predicts z from k−D−1 to k−D with the input applied at k−D−1.
     fn time_update(&mut self) -> Result<(), ControlError> {
-        let (t, ts) = (&self.tuning, self.ts);
         let (u_S, _) = self.inputs.get(self.delay);
-        let (f, g) = self.models(self.vertical.x_K())?;
+        let (f, g) = self.model.transition(self.vertical.x_K())?;
         self.z = f * self.z + g * u_S;
-        let q = P5::from_diagonal(&Z::new(
-            0.0,
-            0.0,
-            (t.q_y_S_ddot * ts).powi(2),
-            (t.q_v_1_ddot * ts).powi(2),
-            t.q_d.powi(2) * ts,
-        ));
+        let q = SMatrix::from_diagonal(&self.model.process_noise(&self.tuning, self.ts));
         self.cov = f * self.cov * f.transpose() + q;
         Ok(())
     }
@@ -214,62 +221,114 @@ impl KalmanObserver {
         check_measurement(meas)?;
         let t = self.tuning;
         if !self.started {
-            // Start at rest at the first measurement, with the measurement
-            // uncertainty on the positions and a generous one elsewhere.
-            self.z = Z::new(meas.y_S, meas.v_1_gauge, 0.0, 0.0, 0.0);
-            self.cov =
-                P5::from_diagonal(&Z::new(t.r_y_S.powi(2), t.r_v_1.powi(2), 1e-4, 1e-4, 1e-4));
+            (self.z, self.cov) = self.model.start(meas, &t);
             self.started = true;
         } else {
             self.time_update()?;
         }
         self.vertical.step(meas.x_K, self.inputs.get(self.delay).1);
-        // Update with y = [y_S, v_1] (rows 0 and 1 of z).
-        let h = SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let h = self.model.measurement_rows();
         let r = Matrix2::from_diagonal(&Vector2::new(t.r_y_S.powi(2), t.r_v_1.powi(2)));
-        measurement_update(
-            &mut self.z,
-            &mut self.cov,
-            &h,
-            &r,
-            &Vector2::new(meas.y_S, meas.v_1_gauge),
-        )?;
+        let y = Vector2::new(meas.y_S, meas.v_1_gauge);
+        measurement_update(&mut self.z, &mut self.cov, &h, &r, &y)?;
 
         // Delay compensation: predict over the inputs applied at k−D … k−1.
         let mut z = self.z;
         let mut xv = self.vertical.state();
         for j in (0..self.delay).rev() {
             let (u_S, u_K) = self.inputs.get(j);
-            let (f, g) = self.models(xv[0])?;
+            let (f, g) = self.model.transition(xv[0])?;
             z = f * z + g * u_S;
             xv = self.vertical.predict(&xv, u_K);
         }
-        Ok(StateMeasurement {
+        Ok(self.model.present(&z, &xv))
+    }
+}
+
+type Z = SVector<f64, 5>;
+type P5 = SMatrix<f64, 5, 5>;
+
+/// The design model of [`KalmanObserver`]: z = \[y_S, v_1, ẏ_S, v̇_1, d\]
+/// discretised at the measured κ.
+#[derive(Debug, Clone)]
+pub struct DesignFilter {
+    p: Params,
+    ts: f64,
+    method: Discretization,
+    cage: rf_model::CageInertia,
+}
+
+impl HorizontalFilter<5> for DesignFilter {
+    fn transition(&self, x_K: f64) -> Result<(P5, Z), ControlError> {
+        let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
+        let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
+        let mut f = P5::identity();
+        f.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
+        f.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
+        let mut g = Z::zeros();
+        g.fixed_rows_mut::<4>(0).copy_from(&b);
+        Ok((f, g))
+    }
+
+    fn process_noise(&self, t: &KalmanTuning, ts: f64) -> Z {
+        let (q_y, q_v) = ((t.q_y_S_ddot * ts).powi(2), (t.q_v_1_ddot * ts).powi(2));
+        Z::new(0.0, 0.0, q_y, q_v, t.q_d.powi(2) * ts)
+    }
+
+    fn start(&self, meas: &Measurement, t: &KalmanTuning) -> (Z, P5) {
+        // At rest at the first measurement, with the measurement uncertainty
+        // on the positions and a generous one elsewhere.
+        let z = Z::new(meas.y_S, meas.v_1_gauge, 0.0, 0.0, 0.0);
+        let cov = P5::from_diagonal(&Z::new(t.r_y_S.powi(2), t.r_v_1.powi(2), 1e-4, 1e-4, 1e-4));
+        (z, cov)
+    }
+
+    fn measurement_rows(&self) -> SMatrix<f64, 2, 5> {
+        SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    }
+
+    fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
+        StateMeasurement {
             y_S: z[0],
             v_1: z[1],
             y_S_dot: z[2],
             v_1_dot: z[3],
             x_K: xv[0],
             x_K_dot: xv[1],
-        })
+        }
+    }
+}
+
+/// The Kalman filter with delay compensation of the module docs, on the
+/// design model.
+pub type KalmanObserver = DelayedKalman<DesignFilter, 5>;
+
+impl KalmanObserver {
+    /// A filter for the design parameters `p` with the sampling time,
+    /// discretisation, cage inertia and noise levels of `cfg`, and a
+    /// measurement delay of `delay` samples (<= [`MAX_DELAY`]).
+    pub fn new(p: Params, cfg: &ControllerConfig, delay: usize) -> Result<Self, ControlError> {
+        let (ts, tuning) = (cfg.ts, cfg.kalman);
+        check_settings(&tuning, delay)?;
+        let vertical = VerticalKalman::new(&p, ts, &tuning)?;
+        let (method, cage) = (cfg.discretization, cfg.cage_inertia);
+        let model = DesignFilter {
+            p,
+            ts,
+            method,
+            cage,
+        };
+        Ok(DelayedKalman::on(model, ts, tuning, delay, vertical))
     }
 
-    /// The present estimate of the input disturbance d̂ (use v_S − d̂).
-    pub fn input_offset(&self) -> f64 {
-        self.z[4]
+    /// Replaces the design parameters (e.g. a payload change).
+    pub fn set_params(&mut self, p: Params) {
+        self.model.p = p;
     }
 
-    /// Forgets the estimate: the next update starts again at rest at the
-    /// measurement (e.g. when the controller is switched on again).
-    pub fn reset(&mut self) {
-        self.started = false;
-        self.vertical.reset();
-        self.inputs.clear();
-    }
-
-    /// Records the commands applied in this cycle (newest first buffer).
-    pub fn record_input(&mut self, v_S: f64, v_K: f64) {
-        self.inputs.record(v_S, v_K);
+    /// The estimated input disturbance d̂ \[m/s\] (as [`Self::input_offset`]).
+    pub fn disturbance(&self) -> f64 {
+        self.input_offset()
     }
 }
 
