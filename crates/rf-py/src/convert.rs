@@ -12,6 +12,7 @@ use numpy::{
     AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
+use pyo3::types::{IntoPyDict, PyDict};
 
 /// Any array-like convertible to a float64 array.
 pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
@@ -19,6 +20,15 @@ pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 pub type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 /// A float64 numpy matrix handed to Python.
 pub type Arr2<'py> = Bound<'py, PyArray2<f64>>;
+
+/// A dict {name: value} of `names` and `values` paired in order.
+pub fn named_dict<'py, const N: usize>(
+    py: Python<'py>,
+    names: &[&'static str; N],
+    values: [f64; N],
+) -> PyResult<Bound<'py, PyDict>> {
+    names.iter().copied().zip(values).into_py_dict(py)
+}
 
 /// The shape of `a` as a tuple-like string, e.g. `(4, 4)`.
 pub fn shape_str(a: &AnyArray<'_>) -> String {

@@ -1,12 +1,12 @@
 //! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
 
 use crate::convert::{
-    finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray, Arr1, Arr2,
+    finite, matrix_to_py, named_dict, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
+    Arr1, Arr2,
 };
 use crate::errors::{model_err, value_error, ParameterError};
 use numpy::PyUntypedArrayMethods;
 use pyo3::prelude::*;
-use pyo3::types::IntoPyDict;
 use pyo3::types::PyDict;
 use rf_model::{CageInertia, DesignModel, Discretization, Params, RawParams, PARAM_NAMES};
 
@@ -207,11 +207,7 @@ impl PyParams {
 
     /// The parameters as a dict {name: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        PARAM_NAMES
-            .iter()
-            .copied()
-            .zip(self.inner.to_array())
-            .into_py_dict(py)
+        named_dict(py, &PARAM_NAMES, self.inner.to_array())
     }
 
     /// The field names in order.

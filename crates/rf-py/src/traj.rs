@@ -5,12 +5,11 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use crate::convert::{shape_str, AnyArray, Arr1, Arr2};
+use crate::convert::{named_dict, shape_str, AnyArray, Arr1, Arr2};
 use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::IntoPyDict;
 use pyo3::types::{PyDict, PyTuple};
 use rf_traj::{Dwell, Limits, Move, Trajectory, LIMIT_FIELDS};
 
@@ -84,11 +83,7 @@ impl PyLimits {
 
     /// The limits as a dict {field: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        LIMIT_FIELDS
-            .iter()
-            .copied()
-            .zip(self.inner.as_array())
-            .into_py_dict(py)
+        named_dict(py, &LIMIT_FIELDS, self.inner.as_array())
     }
 
     fn __repr__(&self) -> String {
@@ -149,11 +144,7 @@ impl PyMove {
     }
     /// Analytic peaks {"v_y", "a_y", "j_y", "v_x", "a_x", "j_x"} over the move.
     fn peaks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        LIMIT_FIELDS
-            .iter()
-            .copied()
-            .zip(self.inner.peaks())
-            .into_py_dict(py)
+        named_dict(py, &LIMIT_FIELDS, self.inner.peaks())
     }
     fn __len__(&self) -> usize {
         2
