@@ -174,6 +174,7 @@ impl ModalKalmanObserver {
 }
 
 impl ModalFilter {
+    #[inline]
     fn model(&self, x_K: f64) -> GridModel {
         let s = (x_K / self.l).clamp(0.0, 1.0) * (KAPPA_GRID - 1) as f64;
         let j = (s.floor() as usize).min(KAPPA_GRID - 2);
@@ -188,11 +189,13 @@ impl ModalFilter {
 }
 
 impl HorizontalFilter<NZ> for ModalFilter {
+    #[inline]
     fn transition(&self, x_K: f64) -> Result<(PZ, Z), ControlError> {
         let m = self.model(x_K);
         Ok((m.f, m.g))
     }
 
+    #[inline]
     fn process_noise(&self, t: &KalmanTuning, ts: f64) -> Z {
         let n = OBS_MODES;
         let mut q = Z::zeros();
@@ -205,6 +208,7 @@ impl HorizontalFilter<NZ> for ModalFilter {
         q
     }
 
+    #[inline]
     fn start(&self, meas: &Measurement, t: &KalmanTuning) -> (Z, PZ) {
         let mut z = Z::zeros();
         z[0] = meas.y_S;
@@ -218,6 +222,7 @@ impl HorizontalFilter<NZ> for ModalFilter {
         (z, PZ::from_diagonal(&d))
     }
 
+    #[inline]
     fn measurement_rows(&self) -> SMatrix<f64, 2, NZ> {
         let mut h = SMatrix::<f64, 2, NZ>::zeros();
         h[(0, 0)] = 1.0;
@@ -227,6 +232,7 @@ impl HorizontalFilter<NZ> for ModalFilter {
         h
     }
 
+    #[inline]
     /// The present state with the first mode only.
     fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
         let n = OBS_MODES;

@@ -259,6 +259,7 @@ pub struct DesignFilter {
 }
 
 impl HorizontalFilter<5> for DesignFilter {
+    #[inline]
     fn transition(&self, x_K: f64) -> Result<(P5, Z), ControlError> {
         let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
         let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
@@ -270,11 +271,13 @@ impl HorizontalFilter<5> for DesignFilter {
         Ok((f, g))
     }
 
+    #[inline]
     fn process_noise(&self, t: &KalmanTuning, ts: f64) -> Z {
         let (q_y, q_v) = ((t.q_y_S_ddot * ts).powi(2), (t.q_v_1_ddot * ts).powi(2));
         Z::new(0.0, 0.0, q_y, q_v, t.q_d.powi(2) * ts)
     }
 
+    #[inline]
     fn start(&self, meas: &Measurement, t: &KalmanTuning) -> (Z, P5) {
         // At rest at the first measurement, with the measurement uncertainty
         // on the positions and a generous one elsewhere.
@@ -283,10 +286,12 @@ impl HorizontalFilter<5> for DesignFilter {
         (z, cov)
     }
 
+    #[inline]
     fn measurement_rows(&self) -> SMatrix<f64, 2, 5> {
         SMatrix::<f64, 2, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
     }
 
+    #[inline]
     fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
         StateMeasurement {
             y_S: z[0],
