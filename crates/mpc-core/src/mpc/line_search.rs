@@ -3,9 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // fixed-size index loops over N, as in the kernels
 
-use nalgebra::SVector;
-
-use super::{cost, Direction, Iterate, Penalty, StepInfo, TerminalMpc};
+use super::{cost, Direction, Iterate, Penalty, Problem, StepInfo, TerminalMpc};
 use crate::kernels::{col, vector};
 use crate::{MpcError, PredictionModel};
 
@@ -17,9 +15,7 @@ impl<const N: usize> TerminalMpc<N> {
     #[allow(clippy::too_many_arguments)]
     pub(super) fn line_search<P: PredictionModel<N> + ?Sized>(
         &mut self,
-        model: &P,
-        x0: &SVector<f64, N>,
-        x_d: &SVector<f64, N>,
+        pb: &Problem<'_, P, N>,
         v: &[f64],
         it: &Iterate<N>,
         dir: &Direction<N>,
@@ -29,7 +25,7 @@ impl<const N: usize> TerminalMpc<N> {
     ) -> Result<Option<(f64, Iterate<N>)>, MpcError> {
         let mut eta = self.config.eta;
         let Some(arm) = self.config.armijo else {
-            let next = self.trial(model, x0, x_d, v, eta, it, dir, linear, pen);
+            let next = self.trial(pb, v, eta, it, dir, linear, pen);
             if !next.cost.is_finite() {
                 return Err(MpcError::NonFinite {
                     what: "cost after the step",
@@ -42,7 +38,7 @@ impl<const N: usize> TerminalMpc<N> {
         loop {
             k += 1;
             info.trials += 1;
-            let next = self.trial(model, x0, x_d, v, eta, it, dir, linear, pen);
+            let next = self.trial(pb, v, eta, it, dir, linear, pen);
             if next.cost <= it.cost + arm.c1 * eta * dir.slope {
                 return Ok(Some((eta, next)));
             }
@@ -66,9 +62,7 @@ impl<const N: usize> TerminalMpc<N> {
     #[allow(clippy::too_many_arguments)]
     fn trial<P: PredictionModel<N> + ?Sized>(
         &mut self,
-        model: &P,
-        x0: &SVector<f64, N>,
-        x_d: &SVector<f64, N>,
+        pb: &Problem<'_, P, N>,
         v: &[f64],
         eta: f64,
         it: &Iterate<N>,
@@ -90,8 +84,8 @@ impl<const N: usize> TerminalMpc<N> {
             }
             (vector(y), z)
         } else {
-            let (x_m, z) = self.forward_nonlinear(model, x0, v, eta, true, pen);
-            (x_m - x_d, z)
+            let (x_m, z) = self.forward_nonlinear(pb.model, pb.x0, v, eta, true, pen);
+            (x_m - pb.x_d, z)
         };
         Iterate {
             e,

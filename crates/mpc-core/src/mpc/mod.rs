@@ -144,6 +144,14 @@ fn check_finite(what: &'static str, x: &[f64]) -> Result<(), MpcError> {
     Err(MpcError::NonFinite { what, index })
 }
 
+/// What a step solves for: the prediction model, the present state x_0 and
+/// the terminal target x_d, borrowed for the step.
+struct Problem<'a, P: ?Sized, const N: usize> {
+    model: &'a P,
+    x0: &'a SVector<f64, N>,
+    x_d: &'a SVector<f64, N>,
+}
+
 /// The bounds and weight of the penalty (40).
 #[derive(Clone, Copy)]
 struct Penalty {
@@ -369,13 +377,14 @@ impl<const N: usize> TerminalMpc<N> {
         x_d: &SVector<f64, N>,
         v: &mut [f64],
     ) -> Result<StepInfo, MpcError> {
+        let pb = Problem { model, x0, x_d };
         let linear = model.structure() != Structure::Nonlinear;
         let pen = self.penalty();
         let hard = self.config.uses_active_set();
         if hard {
             self.project(v);
         }
-        let mut it = self.rollout(model, x0, x_d, v, pen)?;
+        let mut it = self.rollout(&pb, v, pen)?;
         let mut info = StepInfo::at(it.cost, it.z);
         for _ in 0..self.config.iterations {
             if !linear {
@@ -387,8 +396,7 @@ impl<const N: usize> TerminalMpc<N> {
             } else {
                 self.penalty_direction(&it, v, pen, &mut info)?
             };
-            let Some((eta, next)) =
-                self.line_search(model, x0, x_d, v, &it, &dir, linear, pen, &mut info)?
+            let Some((eta, next)) = self.line_search(&pb, v, &it, &dir, linear, pen, &mut info)?
             else {
                 break;
             };

@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::{check_finite, cost, Iterate, Penalty, TerminalMpc};
+use super::{check_finite, cost, Iterate, Penalty, Problem, TerminalMpc};
 use crate::kernels::{add_outer, axpy, matmul, matvec, matvec_seq, vector};
 use crate::{MpcError, PredictionModel, Structure};
 
@@ -13,12 +13,11 @@ impl<const N: usize> TerminalMpc<N> {
     #[inline(always)]
     pub(super) fn rollout<P: PredictionModel<N> + ?Sized>(
         &mut self,
-        model: &P,
-        x0: &SVector<f64, N>,
-        x_d: &SVector<f64, N>,
+        pb: &Problem<'_, P, N>,
         v: &[f64],
         pen: Penalty,
     ) -> Result<Iterate<N>, MpcError> {
+        let Problem { model, x0, x_d } = *pb;
         let (x_m, mut z) = match model.structure() {
             Structure::TimeInvariant => (self.pass_time_invariant(model, x0, v), 0.0),
             Structure::Linear => (self.pass_linear(model, x0, v), 0.0),
