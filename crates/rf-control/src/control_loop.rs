@@ -98,14 +98,9 @@ impl ControlLoop {
             ObserverKind::FiniteDifference => {
                 Estimator::FiniteDifference(FiniteDifference::new(cfg.ts))
             }
-            ObserverKind::Kalman => Estimator::Kalman(Box::new(KalmanObserver::new(
-                params,
-                cfg.ts,
-                cfg.discretization,
-                cfg.cage_inertia,
-                cfg.kalman,
-                delay_steps,
-            )?)),
+            ObserverKind::Kalman => {
+                Estimator::Kalman(Box::new(KalmanObserver::new(params, &cfg, delay_steps)?))
+            }
             ObserverKind::KalmanModal => Estimator::Modal(Box::new(ModalKalmanObserver::new(
                 params,
                 cfg.ts,
@@ -211,7 +206,7 @@ impl ControlLoop {
                 kf.record_input(applied.0, applied.1);
             }
             Estimator::Modal(kf) => {
-                kf.coast();
+                kf.coast()?;
                 kf.record_input(applied.0, applied.1);
             }
             Estimator::State => {}

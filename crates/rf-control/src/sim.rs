@@ -66,16 +66,7 @@ pub fn simulate(
 ) -> Result<SimResult, ControlError> {
     let traj = &*shape_trajectory(traj, params, ctrl_cfg)?;
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        &mut plant,
-        SimModel::gauge,
-        adapter,
-    )
+    run(traj, params, ctrl_cfg, sim, &mut plant, SimModel::gauge)
 }
 
 /// With `ctrl_cfg.adaptation.enabled`: a [`MoveAdapter`] fed by the
@@ -111,16 +102,7 @@ pub fn simulate_with_plant<P: Plant>(
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
     let traj = &*shape_trajectory(traj, params, ctrl_cfg)?;
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        plant,
-        |p| p.state().v_1,
-        adapter,
-    )
+    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1)
 }
 
 fn run<P: Plant>(
@@ -130,8 +112,8 @@ fn run<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
     gauge: fn(&P) -> f64,
-    mut adapter: Option<MoveAdapter>,
 ) -> Result<SimResult, ControlError> {
+    let mut adapter = adapter(traj, params, ctrl_cfg)?;
     let mut ctrl = ControlLoop::new(
         *params,
         *ctrl_cfg,

@@ -2,8 +2,12 @@
 //! allocation-free cycles.
 #![allow(non_snake_case)] // the paper's symbols (v_S, v_K)
 
+mod common;
+
 use alloc_counter::{count_allocations, CountingAlloc};
+use common::config;
 use rf_control::modal_observer::ModalKalmanObserver;
+use rf_control::settings::Choices;
 use rf_control::{
     ControlLoop, ControllerConfig, Discretization, Input, KalmanObserver, KalmanTuning,
     Measurement, ObserverKind,
@@ -31,15 +35,11 @@ fn kalman_tracks_the_present_state_through_a_delay() {
     let p = Params::lab_rig();
     for delay in [0usize, 1, 3] {
         let mut plant = DesignPlant::new(p, 0.0, 0.8, 4).unwrap();
-        let mut kf = KalmanObserver::new(
-            p,
-            TS,
-            Discretization::Zoh,
-            CageInertia::AsPrinted,
-            KalmanTuning::default(),
-            delay,
-        )
-        .unwrap();
+        let cfg = config(|c| {
+            (c.ts, c.discretization, c.cage_inertia) =
+                (TS, Discretization::Zoh, CageInertia::AsPrinted)
+        });
+        let mut kf = KalmanObserver::new(p, &cfg, delay).unwrap();
         let mut line: VecDeque<Measurement> = VecDeque::new();
         let mut worst = [0.0f64; 4];
         for k in 0..2000 {
@@ -123,16 +123,8 @@ fn modal_kalman_separates_the_first_mode_on_the_truth_plant() {
 fn control_loop_cycles_allocate_nothing_with_every_observer() {
     let p = Params::lab_rig();
     let traj = rf_traj::paper_scenario(p.l, TS).unwrap();
-    for observer in [
-        ObserverKind::State,
-        ObserverKind::FiniteDifference,
-        ObserverKind::Kalman,
-        ObserverKind::KalmanModal,
-    ] {
-        let cfg = ControllerConfig {
-            observer,
-            ..ControllerConfig::default()
-        };
+    for &observer in ObserverKind::ALL {
+        let cfg = config(|c| c.observer = observer);
         let mut lp = ControlLoop::new(p, cfg, &traj, 1).unwrap();
         let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).unwrap();
         let (_, n) = count_allocations(|| {
@@ -159,38 +151,32 @@ fn control_loop_cycles_allocate_nothing_with_every_observer() {
 #[test]
 fn observer_rejects_bad_input() {
     let p = Params::lab_rig();
-    let e = KalmanObserver::new(
-        p,
-        TS,
-        Discretization::Euler,
-        CageInertia::AsPrinted,
-        KalmanTuning::default(),
-        17,
-    )
-    .unwrap_err();
+    let euler = config(|c| {
+        (c.ts, c.discretization, c.cage_inertia) =
+            (TS, Discretization::Euler, CageInertia::AsPrinted)
+    });
+    let e = KalmanObserver::new(p, &euler, 17).unwrap_err();
     assert!(e.to_string().contains("delay_steps"));
     let bad = KalmanTuning {
         r_v_1: 0.0,
         ..KalmanTuning::default()
     };
-    assert!(
-        KalmanObserver::new(p, TS, Discretization::Euler, CageInertia::AsPrinted, bad, 0).is_err()
-    );
+    assert!(KalmanObserver::new(
+        p,
+        &ControllerConfig {
+            kalman: bad,
+            ..euler
+        },
+        0
+    )
+    .is_err());
     let bad_modal = KalmanTuning {
         q_higher_modes: f64::NAN,
         ..KalmanTuning::default()
     };
     let e = ModalKalmanObserver::new(p, TS, bad_modal, 0).unwrap_err();
     assert!(e.to_string().contains("kalman.q_higher_modes"), "{e}");
-    let mut kf = KalmanObserver::new(
-        p,
-        TS,
-        Discretization::Euler,
-        CageInertia::AsPrinted,
-        KalmanTuning::default(),
-        0,
-    )
-    .unwrap();
+    let mut kf = KalmanObserver::new(p, &euler, 0).unwrap();
     let e = kf
         .update(&Measurement {
             y_S: f64::NAN,

@@ -1,14 +1,14 @@
 //! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
 
 use crate::convert::{
-    finite, matrix_to_py, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
+    finite, matrix_to_py, named_dict, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
+    Arr1, Arr2,
 };
 use crate::errors::{model_err, value_error, ParameterError};
-use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use numpy::PyUntypedArrayMethods;
 use pyo3::prelude::*;
-use pyo3::types::IntoPyDict;
 use pyo3::types::PyDict;
-use rf_model::{discretize as disc, CageInertia, DesignModel, Params, RawParams, PARAM_NAMES};
+use rf_model::{CageInertia, DesignModel, Discretization, Params, RawParams, PARAM_NAMES};
 
 /// Physical parameters of the rack feeder (SI units, the paper's symbols).
 /// Immutable: use `replace(**changes)` for a validated copy.
@@ -207,11 +207,7 @@ impl PyParams {
 
     /// The parameters as a dict {name: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        PARAM_NAMES
-            .iter()
-            .copied()
-            .zip(self.inner.to_array())
-            .into_py_dict(py)
+        named_dict(py, &PARAM_NAMES, self.inner.to_array())
     }
 
     /// The field names in order.
@@ -234,9 +230,6 @@ impl PyParams {
         Ok((f, (slf.get().inner.to_toml_string(),)))
     }
 }
-
-type Arr2<'py> = Bound<'py, PyArray2<f64>>;
-type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 
 /// The design model of `p` with the cage term called `cage_inertia`.
 fn design(p: &PyParams, cage_inertia: &str) -> PyResult<DesignModel> {
@@ -324,16 +317,16 @@ fn discretize_n<'py, const N: usize>(
 ) -> PyResult<(Arr2<'py>, Arr1<'py>)> {
     let a = read_matrix::<N, N>("A", a)?;
     let b = read_vector::<N>("b", b)?;
-    let (ad, bd) = match method {
-        "euler" => disc::euler(&a, &b, ts),
-        "zoh" => disc::zoh(&a, &b, ts),
+    let method = match method {
+        "euler" => Discretization::Euler,
+        "zoh" => Discretization::Zoh,
         other => {
             return Err(value_error(format!(
                 "unknown method {other:?}: expected \"euler\" or \"zoh\""
             )))
         }
-    }
-    .map_err(model_err)?;
+    };
+    let (ad, bd) = method.apply(&a, &b, ts).map_err(model_err)?;
     Ok((matrix_to_py(py, &ad), slice_to_py(py, bd.as_slice())))
 }
 

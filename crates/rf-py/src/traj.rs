@@ -5,12 +5,11 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use crate::convert::{shape_str, AnyArray};
+use crate::convert::{named_dict, shape_str, AnyArray, Arr1, Arr2};
 use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::IntoPyDict;
 use pyo3::types::{PyDict, PyTuple};
 use rf_traj::{Dwell, Limits, Move, Trajectory, LIMIT_FIELDS};
 
@@ -84,11 +83,7 @@ impl PyLimits {
 
     /// The limits as a dict {field: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        LIMIT_FIELDS
-            .iter()
-            .copied()
-            .zip(self.inner.as_array())
-            .into_py_dict(py)
+        named_dict(py, &LIMIT_FIELDS, self.inner.as_array())
     }
 
     fn __repr__(&self) -> String {
@@ -160,11 +155,7 @@ impl PyMove {
     }
     /// Analytic peaks {"v_y", "a_y", "j_y", "v_x", "a_x", "j_x"} over the move.
     fn peaks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        LIMIT_FIELDS
-            .iter()
-            .copied()
-            .zip(self.inner.peaks())
-            .into_py_dict(py)
+        named_dict(py, &LIMIT_FIELDS, self.inner.peaks())
     }
     fn __len__(&self) -> usize {
         2
@@ -229,10 +220,7 @@ fn readonly<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
     Ok(a)
 }
 
-fn rows_to_py<'py, const N: usize>(
-    py: Python<'py>,
-    rows: &[[f64; N]],
-) -> Bound<'py, PyArray2<f64>> {
+fn rows_to_py<'py, const N: usize>(py: Python<'py>, rows: &[[f64; N]]) -> Arr2<'py> {
     Array2::from_shape_fn((rows.len(), N), |(i, j)| rows[i][j]).into_pyarray(py)
 }
 
@@ -324,7 +312,7 @@ impl PyTrajectory {
 
     /// Sample times (N,), s.
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
         if let Some(a) = self.t.get() {
             return Ok(a.bind(py).clone());
         }
@@ -334,7 +322,7 @@ impl PyTrajectory {
 
     /// y_K and derivatives 1..5 (N, 6): m, m/s, m/s², m/s³, m/s⁴, m/s⁵.
     #[getter]
-    fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn y<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         if let Some(a) = self.y.get() {
             return Ok(a.bind(py).clone());
         }
@@ -344,7 +332,7 @@ impl PyTrajectory {
 
     /// x_K and derivatives 1..2 (N, 3): m, m/s, m/s².
     #[getter]
-    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         if let Some(a) = self.x.get() {
             return Ok(a.bind(py).clone());
         }
