@@ -324,6 +324,30 @@ pub mod closed_loop {
         (ctrl, plant, traj)
     }
 
+    /// Criterion row `name` of `g`: one `Controller::cycle` at sample `k`
+    /// of the closed loop of `cfg` (the controller cloned outside the timing).
+    pub fn bench_cycle(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        name: &str,
+        cfg: ControllerConfig,
+        k: usize,
+    ) {
+        let (ctrl, plant, _) = at_sample(cfg, k);
+        let m = measure(&plant);
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || ctrl.clone(),
+                |ctrl| {
+                    std::hint::black_box(
+                        ctrl.cycle(std::hint::black_box(k), std::hint::black_box(&m))
+                            .expect("cycle"),
+                    )
+                },
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
+
     /// The controller of the truth-plant runs: the modal Kalman observer
     /// and the energy-consistent cage inertia.
     pub fn modal_kalman() -> ControllerConfig {

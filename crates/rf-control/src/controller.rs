@@ -14,21 +14,25 @@
 //!   reference and vertical channel: an LQR with preview
 //!   ([`crate::lqr_preview`]), the flatness-based 2-DOF law (u_d plus a PI
 //!   on the carriage position and optional gauge damping) and the
-//!   feedforward u_d alone.
+//!   feedforward u_d alone, and a QP-MPC with hard input bounds
+//!   ([`crate::qp_mpc`]).
 //!
 //! # Memory
 //! [`Controller::new`] allocates the reference (trajectory length plus one
 //! horizon), the MPC's workspace, two input vectors of length M and, for
-//! the LQR with preview, its κ grid and a horizon of reference states.
+//! the LQR with preview and the QP-MPC, its κ grid and a horizon of
+//! reference states, for the QP-MPC also its QP and solver.
 //! [`Controller::cycle`] allocates nothing (a test proves it with a counting
-//! allocator) and is deterministic.
+//! allocator) and is deterministic, except that with `law = "qp_mpc"` the
+//! solver (Clarabel) allocates once per solve.
 
 use crate::error::ControlError;
 use crate::lqr_preview::LqrPreview;
+use crate::qp_mpc::QpMpcLaw;
 use crate::reference::{discrete_model, Reference};
 use crate::settings::{ControllerConfig, HorizontalLaw, ReferenceMethod, Scheduling, WarmStart};
 use mpc_core::{LtvModel, StepInfo, TerminalMpc};
-use nalgebra::Vector4;
+use nalgebra::{Matrix4, Vector4};
 use rf_model::Params;
 use rf_traj::Trajectory;
 
@@ -127,6 +131,8 @@ pub struct Command {
     pub saturated: bool,
     /// The MPC step's diagnostics (`None` with another law).
     pub mpc: Option<StepInfo>,
+    /// The QP solve's diagnostics (`law = "qp_mpc"` only).
+    pub qp: Option<qp_mpc::QpInfo>,
 }
 
 /// The decentralised rack-feeder controller for one planned trajectory.
@@ -144,6 +150,8 @@ pub struct Controller {
     started: bool,
     /// The LQR with preview (with `law = lqr_preview` only).
     lqr: Option<LqrPreview>,
+    /// The QP-MPC (with `law = qp_mpc` only).
+    qp: Option<QpMpcLaw>,
     /// The flatness law's integral of the carriage position error \[m s\].
     integral: f64,
 }
@@ -168,6 +176,10 @@ impl Controller {
             started: false,
             lqr: match cfg.law {
                 HorizontalLaw::LqrPreview => Some(LqrPreview::new(&params, &cfg)?),
+                _ => None,
+            },
+            qp: match cfg.law {
+                HorizontalLaw::QpMpc => Some(QpMpcLaw::new(&params, &cfg)?),
                 _ => None,
             },
             integral: 0.0,
@@ -212,6 +224,13 @@ impl Controller {
         if let Some(lqr) = &mut self.lqr {
             if let Err(e) = lqr.recompute(&params, &self.cfg) {
                 lqr.recompute(&self.params, &self.cfg)?;
+                self.reference.recompute(&self.params, &self.cfg)?;
+                return Err(e);
+            }
+        }
+        if let Some(qp) = &mut self.qp {
+            if let Err(e) = qp.recompute(&params, &self.cfg) {
+                qp.recompute(&self.params, &self.cfg)?;
                 self.reference.recompute(&self.params, &self.cfg)?;
                 return Err(e);
             }
@@ -274,6 +293,7 @@ impl Controller {
         // Horizontal axis: only the law differs between the rows of a comparison.
         let u_d = r.u_d[k];
         let mut info = None;
+        let mut qp_info = None;
         let v_S_raw = match cfg.law {
             HorizontalLaw::Mpc => {
                 let kappa = measured_kappa(meas, p)?;
@@ -324,21 +344,7 @@ impl Controller {
                     value: f64::NAN,
                     rule: "lqr_preview prepared at construction",
                 })?;
-                // The reference state over the window: x_d, or with the
-                // blended target the same blend of x_d and the model's own
-                // response to u^(d) from x_d(t_k) as the MPC's target.
-                let w = match cfg.reference {
-                    ReferenceMethod::Blended => r.anchor_weight[k],
-                    ReferenceMethod::Paper => 0.0,
-                };
-                let x_r = lqr.reference_mut();
-                let mut x_a = r.x_d[k];
-                for (i, xr) in x_r.iter_mut().enumerate() {
-                    *xr = r.x_d[k + i] + (x_a - r.x_d[k + i]) * w;
-                    if i < m {
-                        x_a = a * x_a + b * r.u_d[k + i];
-                    }
-                }
+                reference_window(lqr.reference_mut(), r, cfg, k, |_| (a, b));
                 let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
                 lqr.input(kappa, &a, &b, &x0, &r.u_d[k..k + m])
             }
@@ -355,6 +361,36 @@ impl Controller {
                 v
             }
             HorizontalLaw::FeedforwardOnly => u_d,
+            HorizontalLaw::QpMpc => {
+                let kappa = measured_kappa(meas, p)?;
+                let qp = self.qp.as_mut().ok_or(ControlError::InvalidConfig {
+                    field: "law",
+                    value: f64::NAN,
+                    rule: "qp_mpc prepared at construction",
+                })?;
+                let kappa_end = match cfg.scheduling {
+                    Scheduling::Frozen => {
+                        let (a, b) =
+                            discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+                        qp.set_all(&a, &b)?;
+                        reference_window(qp.reference_mut(), r, cfg, k, |_| (a, b));
+                        kappa
+                    }
+                    Scheduling::Planned => {
+                        for i in 0..m {
+                            qp.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
+                        }
+                        reference_window(qp.reference_mut(), r, cfg, k, |i| {
+                            (r.a_d[k + i], r.b_d[k + i])
+                        });
+                        r.kappa[k + m]
+                    }
+                };
+                let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
+                let (v, step) = qp.input(kappa_end, &x0, &r.u_d[k..k + m], cfg.v_S_max)?;
+                qp_info = Some(step);
+                v
+            }
         };
 
         let v_S = v_S_raw.clamp(-cfg.v_S_max, cfg.v_S_max);
@@ -365,6 +401,33 @@ impl Controller {
             u_d,
             saturated: v_S != v_S_raw || v_K != v_K_raw,
             mpc: info,
+            qp: qp_info,
         })
+    }
+}
+
+/// The reference state x_r,0 … x_r,M over the window from sample `k`: x_d,
+/// or with the blended target the same blend of x_d and the model's own
+/// response to u^(d) from x_d(t_k) as the MPC's target, the response
+/// through `model(i)` = (A_i, b_i) of stage i.
+fn reference_window(
+    x_r: &mut [Vector4<f64>],
+    r: &Reference,
+    cfg: &ControllerConfig,
+    k: usize,
+    model: impl Fn(usize) -> (Matrix4<f64>, Vector4<f64>),
+) {
+    let m = cfg.horizon;
+    let w = match cfg.reference {
+        ReferenceMethod::Blended => r.anchor_weight[k],
+        ReferenceMethod::Paper => 0.0,
+    };
+    let mut x_a = r.x_d[k];
+    for (i, xr) in x_r.iter_mut().enumerate() {
+        *xr = r.x_d[k + i] + (x_a - r.x_d[k + i]) * w;
+        if i < m {
+            let (a, b) = model(i);
+            x_a = a * x_a + b * r.u_d[k + i];
+        }
     }
 }

@@ -18,6 +18,9 @@ pub enum ControlError {
     /// The MPC step failed.
     #[error("MPC step: {0}")]
     Mpc(#[from] mpc_core::MpcError),
+    /// The QP-MPC's problem or solve failed (`law = "qp_mpc"`).
+    #[error("QP-MPC: {0}")]
+    Qp(#[from] qp_mpc::QpError),
     /// The trajectory is unusable.
     #[error("trajectory: {0}")]
     Trajectory(#[from] rf_traj::TrajError),

@@ -29,6 +29,7 @@ pub mod lqr_preview;
 pub mod metrics;
 pub mod modal_observer;
 pub mod observer;
+pub mod qp_mpc;
 pub mod reference;
 pub mod settings;
 pub mod sim;

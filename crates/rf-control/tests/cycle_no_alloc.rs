@@ -74,6 +74,31 @@ fn control_cycles_allocate_nothing() {
     }
 }
 
+/// The QP-MPC law is the exception: Clarabel's interior-point solve
+/// allocates once per call (its timers rebuild a map of sub-timers), and
+/// once more on its first call; everything else of the cycle allocates
+/// nothing, so the count is exactly one per cycle plus one.
+#[test]
+fn qp_mpc_cycles_allocate_once_each_inside_the_solver() {
+    let p = Params::lab_rig();
+    let cycles = rf_traj::paper_scenario(p.l, 0.003).unwrap().len() as u64;
+    for scheduling in [Scheduling::Frozen, Scheduling::Planned] {
+        let cfg = ControllerConfig {
+            law: HorizontalLaw::QpMpc,
+            scheduling,
+            reference: ReferenceMethod::Blended,
+            horizon: 20, // the count does not depend on it; the solves do
+            ..ControllerConfig::default()
+        };
+        let (_, n) = closed_loop_cycles(cfg);
+        assert_eq!(
+            n,
+            cycles + 1,
+            "{scheduling:?}: {n} allocations in {cycles} cycles"
+        );
+    }
+}
+
 #[test]
 fn payload_update_between_moves_allocates_nothing() {
     let p = Params::lab_rig();

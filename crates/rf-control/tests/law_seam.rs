@@ -100,6 +100,7 @@ fn the_vertical_channel_is_the_same_for_every_law() {
         HorizontalLaw::LqrPreview,
         HorizontalLaw::Flatness2Dof,
         HorizontalLaw::FeedforwardOnly,
+        HorizontalLaw::QpMpc,
     ] {
         let r = on_design(ControllerConfig {
             law,
@@ -221,7 +222,11 @@ fn peer_laws_track_the_paper_scenario_on_the_design_plant() {
         law: HorizontalLaw::FeedforwardOnly,
         ..ControllerConfig::paper()
     });
-    for law in [HorizontalLaw::LqrPreview, HorizontalLaw::Flatness2Dof] {
+    for law in [
+        HorizontalLaw::LqrPreview,
+        HorizontalLaw::Flatness2Dof,
+        HorizontalLaw::QpMpc,
+    ] {
         let r = on_design(ControllerConfig {
             law,
             ..ControllerConfig::paper()

@@ -23,7 +23,13 @@ fn every_choice_is_spelled_snake_case_and_reads_back() {
     assert_eq!(PlantModel::names(), ["design", "truth"]);
     assert_eq!(
         HorizontalLaw::names(),
-        ["mpc", "lqr_preview", "flatness", "feedforward_only"]
+        [
+            "mpc",
+            "lqr_preview",
+            "flatness",
+            "feedforward_only",
+            "qp_mpc"
+        ]
     );
     for (field, names) in choice_names() {
         let key = field.rsplit('.').next().unwrap();

@@ -125,6 +125,9 @@ pub struct ControllerConfig {
     pub lqr: LqrTuning,
     /// Gains of the flatness-based 2-DOF law (`law = "flatness"`).
     pub flatness: FlatnessTuning,
+    /// The QP solver's tolerances and iteration cap (`law = "qp_mpc"`,
+    /// whose cost weights are `lqr`'s and horizon is `horizon`).
+    pub qp_mpc: qp_mpc::QpSettings,
     /// Scheduling of the prediction model.
     pub scheduling: Scheduling,
     /// Discretisation of the prediction model.
@@ -171,6 +174,7 @@ impl Default for ControllerConfig {
             law: HorizontalLaw::Mpc,
             lqr: LqrTuning::default(),
             flatness: FlatnessTuning::default(),
+            qp_mpc: qp_mpc::QpSettings::default(),
             scheduling: Scheduling::Frozen,
             discretization: Discretization::Euler,
             warm_start: WarmStart::Reference,
@@ -264,6 +268,10 @@ impl ControllerConfig {
         self.kalman.validate()?;
         self.lqr.validate()?;
         self.flatness.validate()?;
+        self.qp_mpc.validate().map_err(|e| match e {
+            qp_mpc::QpError::InvalidSetting { field, value, rule } => bad(field, value, rule),
+            other => other.into(),
+        })?;
         self.adaptation.validate()?;
         self.mpc_config().validate()?;
         Ok(())

@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// into the carriage command v_S. `scheduling`, `warm_start`, `bounds` and the
 /// MPC's numerical settings (`mu` … `active_set_passes`) act on the MPC only;
 /// the LQR uses the model at the measured κ with `discretization` and
-/// `cage_inertia`; every law is limited to `v_S_max`.
+/// `cage_inertia`; the QP-MPC the same model, at the measured κ or (with
+/// `scheduling = "planned"`) at the planned κ of each stage; every law is
+/// limited to `v_S_max`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HorizontalLaw {
@@ -26,9 +28,14 @@ pub enum HorizontalLaw {
     Flatness2Dof,
     /// The feedforward u_d alone (no horizontal feedback).
     FeedforwardOnly,
+    /// QP-MPC: the LQR with preview's tracking cost over the whole horizon
+    /// (weights [`LqrTuning`], DARE terminal weight) with the hard bounds
+    /// |v_S| ≤ v_S_max on every input of the horizon, solved by Clarabel
+    /// ([`qp_mpc::QpSettings`] in `qp_mpc`; [`crate::qp_mpc`]).
+    QpMpc,
 }
 
-super::choices!(HorizontalLaw: Mpc, LqrPreview, Flatness2Dof, FeedforwardOnly);
+super::choices!(HorizontalLaw: Mpc, LqrPreview, Flatness2Dof, FeedforwardOnly, QpMpc);
 
 /// An error naming the first of `fields` that is not finite and ≥ 0.
 fn nonnegative(fields: &[(&'static str, f64)]) -> Result<(), ControlError> {
