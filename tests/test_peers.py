@@ -133,3 +133,33 @@ def test_the_hard_bounded_mpc_row_keeps_its_bounds_at_the_limit() -> None:
         assert (c.u_min, c.u_max, c.v_S_max) == (-1.8, 1.8, 1.8)
     c = peers.base_config("mpc_active_set")
     assert (c.u_min, c.u_max) == (-c.v_S_max, c.v_S_max)
+
+
+def test_the_qp_mpc_row_tunes_its_own_knobs_and_keeps_the_limit(short: rf.Trajectory) -> None:
+    """The QP-MPC row: tuned over the horizon and the LQR weights only, on the shared
+    path; at a lowered limit that binds it never commands beyond it and removes the
+    rest error the feedforward leaves."""
+    robust = rf.ControllerConfig.robust()
+    knobs = {"horizon", "lqr"}
+    for c in peers.candidates("qp_mpc", 4):
+        assert c.law == "qp_mpc"
+        changed = {
+            f.name for f in dataclasses.fields(c) if getattr(c, f.name) != getattr(robust, f.name)
+        }
+        assert changed <= knobs | {"law"}, changed
+    # A corner of the box, held out, both laws at the lowered limit.
+    case = peers.samples(rf.Params.lab_rig(), 1, 0, short)[1][0]
+    res = {
+        law: rf.simulate(
+            short,
+            params=case.design_params(),
+            plant_params=case.resolved_plant_params(),
+            controller=peers.base_config(law, v_S_max=1.8),
+            plant=peers.PLANT,
+            seed=case.seed,
+        ).metrics
+        for law in ("qp_mpc", "feedforward_only")
+    }
+    qp, ff = res["qp_mpc"], res["feedforward_only"]
+    assert qp["max_abs_u_y"] <= 1.8 and ff["max_abs_u_y"] <= 1.8
+    assert qp["max_abs_e_y_rest"] < 0.2 * ff["max_abs_e_y_rest"], (qp, ff)

@@ -23,6 +23,7 @@ SURFACES = [
     ("kalman", rf.KalmanTuning),
     ("lqr", rf.LqrTuning),
     ("flatness", rf.FlatnessTuning),
+    ("qp_mpc", rf.QpMpcTuning),
     ("plant", rf.PlantConfig),
     ("sensors", rf.SensorConfig),
 ]
@@ -128,6 +129,7 @@ def test_every_field_reaches_the_daemon_toml_and_back(tmp_path: Path) -> None:
         v_K_max=2.4, kalman=dataclasses.replace(rf.KalmanTuning(), q_d=0.07, r_v_1=3e-5),
         lqr=rf.LqrTuning(q_v_1=2e6, r=50.0, kappa_points=21),
         flatness=rf.FlatnessTuning(k_p=7.0, k_i=3.0, k_v1=0.2),
+        qp_mpc=rf.QpMpcTuning(tol_feas=1e-7, max_iter=30),
     )  # fmt: skip
     plant = rf.PlantConfig(
         kind="truth", modes=2, substeps=12, noise=True, sigma=(1e-6,) * 6, quantum=(2e-6,) * 6,

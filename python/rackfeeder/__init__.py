@@ -59,6 +59,7 @@ from rackfeeder.simulation import (  # noqa: E402
     KalmanTuning,
     LqrTuning,
     PlantConfig,
+    QpMpcTuning,
     SimResult,
     simulate,
 )
@@ -70,6 +71,7 @@ __all__ += [
     "KalmanTuning",
     "LqrTuning",
     "PlantConfig",
+    "QpMpcTuning",
     "SimResult",
     "simulate",
 ]

@@ -39,7 +39,7 @@ BOX: dict[str, tuple[float, float]] = {"m_K": (0.75, 1.25), "E": (0.95, 1.05), "
 #: The simulated plant: truth model, rig sensor noise, one sample of delay.
 PLANT = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
 
-Law = Literal["mpc", "lqr_preview", "flatness", "feedforward_only"]
+Law = Literal["mpc", "lqr_preview", "flatness", "feedforward_only", "qp_mpc"]
 
 #: A knob: (section or "" for a top-level key, field, low, high, log-uniform?, integer?).
 Knob = tuple[str, str, float, float, bool, bool]
@@ -68,6 +68,9 @@ SPACES: dict[str, list[Knob]] = {
 #: Our MPC with hard bounds (active-set passes in the N x N system) at the
 #: carriage limit: a row of its own, tuned over the MPC's knobs.
 SPACES["mpc_active_set"] = SPACES["mpc"]
+#: QP-MPC (hard bounds |v_S| <= v_S_max over the horizon, Clarabel): the LQR's
+#: weights and the horizon.
+SPACES["qp_mpc"] = [("", "horizon", 25, 60, False, True), *SPACES["lqr_preview"]]
 
 
 @dataclass(frozen=True)
@@ -290,7 +293,7 @@ def run_peers(
     n_train: int = 4,
     n_test: int = 4,
     scenario: str | rf.Trajectory = "paper",
-    laws: Sequence[str] = ("mpc", "lqr_preview", "flatness", "feedforward_only"),
+    laws: Sequence[str] = ("mpc", "lqr_preview", "qp_mpc", "flatness", "feedforward_only"),
     backend: str = "serial",
     progress: Callable[[str], None] | None = None,
     v_S_max: float | None = None,
@@ -394,7 +397,7 @@ def cmd_peers(args: Any) -> int:
     p = rf.Params.from_toml(args.params) if getattr(args, "params", None) else rf.Params.lab_rig()
     scenario: str | rf.Trajectory = first_move(rf.scenarios.paper(p)) if args.quick else "paper"
     t0 = time.perf_counter()
-    laws = ["mpc", "lqr_preview", "flatness", "feedforward_only"]
+    laws = ["mpc", "lqr_preview", "qp_mpc", "flatness", "feedforward_only"]
     if args.v_S_max is not None:
         laws.insert(1, "mpc_active_set")
     tuned, rows = run_peers(

@@ -39,6 +39,7 @@ _C: dict[str, Any] = _SCHEMA["controller"]
 _K: dict[str, Any] = _SCHEMA["kalman"]
 _L: dict[str, Any] = _SCHEMA["lqr"]
 _F: dict[str, Any] = _SCHEMA["flatness"]
+_Q: dict[str, Any] = _SCHEMA["qp_mpc"]
 _A: dict[str, Any] = _SCHEMA["adaptation"]
 _P: dict[str, Any] = _SCHEMA["plant"]
 
@@ -98,6 +99,21 @@ class FlatnessTuning:
 
 
 @dataclass(frozen=True)
+class QpMpcTuning:
+    """The QP solver of the QP-MPC (``law="qp_mpc"``; Clarabel, interior point):
+    ``tol_gap_abs``, ``tol_gap_rel`` duality-gap and ``tol_feas`` feasibility
+    tolerances, ``max_iter`` the iteration cap (a solve that stops there uses its
+    last iterate). The QP's cost weights are ``lqr``'s, its horizon ``horizon``
+    (Rust ``qp_mpc::QpSettings``).
+    """
+
+    tol_gap_abs: float = _Q["tol_gap_abs"]
+    tol_gap_rel: float = _Q["tol_gap_rel"]
+    tol_feas: float = _Q["tol_feas"]
+    max_iter: int = _Q["max_iter"]
+
+
+@dataclass(frozen=True)
 class AdaptationSettings:
     """Online adaptation of the controller's cage mass m_K (Rust
     ``rf_control::AdaptationSettings``; off by default).
@@ -144,8 +160,12 @@ class ControllerConfig:
     active-set passes per step; needs mu > 0); ``law`` the horizontal
     law, "mpc" (the paper's MPC), "lqr_preview" (LQR gain plus preview of the
     reference, tuned by ``lqr``), "flatness" (feedforward u_d plus PI on the
-    carriage and optional gauge damping, tuned by ``flatness``) or
-    "feedforward_only" (u_d alone), every law on the same estimate, model,
+    carriage and optional gauge damping, tuned by ``flatness``),
+    "feedforward_only" (u_d alone) or "qp_mpc" (the tracking cost of ``lqr``
+    over the whole horizon with the DARE terminal weight and the hard bounds
+    ``|v_S| <= v_S_max`` on every input of the horizon, solved by Clarabel with
+    ``qp_mpc``'s settings; ``scheduling`` picks measured or planned kappa),
+    every law on the same estimate, model,
     reference and vertical channel; ``scheduling`` "frozen" (measured kappa over the horizon,
     the paper) or "planned"; ``discretization`` "euler" (42) or "zoh";
     ``warm_start`` "reference" (35) or "shift" (32); ``reference`` "paper"
@@ -176,9 +196,10 @@ class ControllerConfig:
     penalty_weight: float = _C["penalty_weight"]
     bounds: Literal["penalty", "active_set"] = _C["bounds"]
     active_set_passes: int = _C["active_set_passes"]
-    law: Literal["mpc", "lqr_preview", "flatness", "feedforward_only"] = _C["law"]
+    law: Literal["mpc", "lqr_preview", "flatness", "feedforward_only", "qp_mpc"] = _C["law"]
     lqr: LqrTuning = field(default_factory=LqrTuning)
     flatness: FlatnessTuning = field(default_factory=FlatnessTuning)
+    qp_mpc: QpMpcTuning = field(default_factory=QpMpcTuning)
     scheduling: Literal["frozen", "planned"] = _C["scheduling"]
     discretization: Literal["euler", "zoh"] = _C["discretization"]
     warm_start: Literal["reference", "shift"] = _C["warm_start"]
@@ -194,13 +215,14 @@ class ControllerConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ControllerConfig:
-        """From a dict of fields (``kalman``, ``lqr``, ``flatness``, ``adaptation``
-        dicts too), e.g. a preset's."""
+        """From a dict of fields (``kalman``, ``lqr``, ``flatness``, ``qp_mpc``,
+        ``adaptation`` dicts too), e.g. a preset's."""
         d = dict(d)
         subs = (
             ("kalman", KalmanTuning),
             ("lqr", LqrTuning),
             ("flatness", FlatnessTuning),
+            ("qp_mpc", QpMpcTuning),
             ("adaptation", AdaptationSettings),
         )
         for key, sub in subs:

@@ -102,6 +102,14 @@ pub enum QpError {
     },
 }
 
+impl QpError {
+    /// Whether the solver failed on valid input (a numerical failure, not
+    /// a configuration or argument error).
+    pub fn is_solver_failure(&self) -> bool {
+        matches!(self, QpError::SolverFailed { .. })
+    }
+}
+
 /// The solver's settings (serialised as the `[controller.qp_mpc]` table of
 /// a configuration).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

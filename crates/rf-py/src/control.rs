@@ -20,6 +20,9 @@ pub fn control_err(e: ControlError) -> PyErr {
         ControlError::Model(m) => crate::errors::model_err(m),
         ControlError::Mpc(m) => crate::errors::mpc_err(m),
         ControlError::Trajectory(t) => value_error(t.to_string()),
+        ControlError::Qp(q) if q.is_solver_failure() => {
+            SolverError::new_err(format!("QP-MPC: {q}"))
+        }
         other @ (ControlError::NonFiniteMeasurement { .. }
         | ControlError::MeasuredKappaOutOfRange { .. }) => SolverError::new_err(other.to_string()),
         other => value_error(other.to_string()),
