@@ -20,6 +20,7 @@ fn law_cycle(c: &mut Criterion) {
         HorizontalLaw::LqrPreview,
         HorizontalLaw::Flatness2Dof,
         HorizontalLaw::FeedforwardOnly,
+        HorizontalLaw::QpMpc,
     ] {
         let cfg = ControllerConfig {
             law,

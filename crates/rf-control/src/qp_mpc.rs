@@ -127,6 +127,8 @@ impl QpMpcLaw {
         let info = self
             .qp
             .solve(&e0, &self.w, &self.lo, &self.hi, &mut self.du)?;
-        Ok((u_d[0] + self.du[0], info))
+        // δu_0 lies in [−v_max − u_d, v_max − u_d]; the clamp only removes the
+        // rounding of the sum, so a limited command means the QP asked for it.
+        Ok(((u_d[0] + self.du[0]).clamp(-v_max, v_max), info))
     }
 }

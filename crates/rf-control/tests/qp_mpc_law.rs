@@ -38,12 +38,12 @@ fn law(law: HorizontalLaw, base: ControllerConfig) -> ControllerConfig {
 }
 
 /// Drives the design plant with `lead` and feeds the same measurement to
-/// every controller of `others`; returns the commands (v_S) of each, and
-/// the QP diagnostics of the QP-MPC controllers.
+/// every controller of `others`; returns the commands (v_S) of each, the
+/// QP diagnostics of the QP-MPC controllers and the lead's limited cycles.
 fn same_measurements(
     lead: ControllerConfig,
     others: &[ControllerConfig],
-) -> (Vec<Vec<f64>>, Vec<qp_mpc::QpInfo>) {
+) -> (Vec<Vec<f64>>, Vec<qp_mpc::QpInfo>, usize) {
     let p = Params::lab_rig();
     let traj = first_move(lead.ts);
     let mut ctrls: Vec<Controller> = std::iter::once(lead)
@@ -53,6 +53,7 @@ fn same_measurements(
     let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).unwrap();
     let mut out = vec![vec![]; ctrls.len()];
     let mut infos = vec![];
+    let mut limited = 0;
     for k in 0..traj.len() {
         let m = StateMeasurement::from_plant(&plant.state());
         let mut lead_cmd = None;
@@ -63,9 +64,10 @@ fn same_measurements(
             lead_cmd.get_or_insert(cmd);
         }
         let c = lead_cmd.unwrap();
+        limited += usize::from(c.saturated);
         plant.step(c.v_S, c.v_K, lead.ts).unwrap();
     }
-    (out, infos)
+    (out, infos, limited)
 }
 
 #[test]
@@ -114,11 +116,16 @@ fn binding_bounds_are_respected_and_change_the_plan_not_only_the_first_input() {
     let v_max = 1.5;
     let base = ControllerConfig {
         v_S_max: v_max,
+        // The state measured: with a Kalman observer the loop subtracts the
+        // estimated input disturbance after the law, and clamps that sum.
+        observer: rf_control::ObserverKind::State,
         ..ControllerConfig::robust()
     };
     let qp = law(HorizontalLaw::QpMpc, base);
-    let (u, infos) = same_measurements(qp, &[law(HorizontalLaw::LqrPreview, base)]);
+    let (u, infos, limited) = same_measurements(qp, &[law(HorizontalLaw::LqrPreview, base)]);
     assert!(u[0].iter().all(|v| v.abs() <= v_max));
+    // The QP never asks for more than the limit: no command of it is limited.
+    assert_eq!(limited, 0);
     let bound_cycles = infos.iter().filter(|i| i.active > 0).count();
     assert!(bound_cycles > 100, "bounds bind in {bound_cycles} cycles");
     // The clipped LQR and the QP differ where bounds bind: the QP plans
@@ -129,10 +136,12 @@ fn binding_bounds_are_respected_and_change_the_plan_not_only_the_first_input() {
         .filter(|(a, b)| (*a - *b).abs() > 1e-3)
         .count();
     assert!(differ > 10, "{differ} cycles differ by > 1 mm/s");
-    // The QP's commands stay at or inside the bound without the clamp:
-    // every first input of a solved plan is within it.
     let r = on_design(qp);
-    assert!(r.metrics.max_abs_u_y <= v_max);
+    assert!(
+        r.metrics.max_abs_u_y <= v_max && r.saturated == 0,
+        "{}",
+        r.saturated
+    );
 }
 
 #[test]
