@@ -135,7 +135,7 @@ def main() -> None:
         f"{args.seconds} s, TinyMPC rho = {args.rho}, max_iter = {args.max_iter}, "
         f"tolerances {args.tol}; Python-timed"
     )
-    print(
+    out(
         "| row | M | median [us] | p99 [us] | worst [us] | x ours (active set) | settled | solved |"
     )
     out("|---|---|---|---|---|---|---|---|")
