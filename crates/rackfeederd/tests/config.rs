@@ -39,6 +39,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     ctrl.law = rf_control::HorizontalLaw::LqrPreview;
     ctrl.lqr.r = 50.0;
     ctrl.flatness.k_v1 = 0.2;
+    ctrl.qp_mpc.max_iter = 30;
     ctrl.adaptation.min_samples = 50;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
@@ -62,6 +63,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
             .replace("[kalman]", "[controller.kalman]")
             .replace("[lqr]", "[controller.lqr]")
             .replace("[flatness]", "[controller.flatness]")
+            .replace("[qp_mpc]", "[controller.qp_mpc]")
             .replace("[adaptation]", "[controller.adaptation]"),
         toml::to_string(&plant).unwrap()
     );
