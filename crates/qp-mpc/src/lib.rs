@@ -33,9 +33,10 @@
 //! the KKT system and its symbolic factorisation). [`TrackingQp::set_stage`],
 //! [`TrackingQp::set_all`] and [`TrackingQp::set_terminal_weight`] write
 //! into preallocated value arrays. [`TrackingQp::solve`] allocates nothing in
-//! this crate; whether Clarabel's `solve` allocates is measured by the
-//! crate's counting-allocator test (`tests/alloc.rs`), which states the
-//! result.
+//! this crate; Clarabel's `solve` allocates once per call (its timers
+//! rebuild a map of sub-timers), whatever the horizon, and once more on the
+//! first call (`tests/alloc.rs` pins the count). [`Clone`] builds a new
+//! solver (allocates).
 //!
 //! # Determinism
 //! Single-threaded, no time limit: the same data give the same bits.
