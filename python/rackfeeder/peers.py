@@ -53,7 +53,7 @@ BOX: dict[str, tuple[float, float]] = {"m_K": (0.75, 1.25), "E": (0.95, 1.05), "
 #: The simulated plant: truth model, rig sensor noise, one sample of delay.
 PLANT = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
 
-Law = Literal["mpc", "lqr_preview", "flatness", "feedforward_only"]
+Law = Literal["mpc", "lqr_preview", "flatness", "feedforward_only", "qp_mpc"]
 
 #: A knob: (section or "" for a top-level key, field, low, high, log-uniform?, integer?).
 Knob = tuple[str, str, float, float, bool, bool]
@@ -82,6 +82,9 @@ SPACES: dict[str, list[Knob]] = {
 #: Our MPC with hard bounds (active-set passes in the N x N system) at the
 #: carriage limit: a row of its own, tuned over the MPC's knobs.
 SPACES["mpc_active_set"] = SPACES["mpc"]
+#: QP-MPC (hard bounds |v_S| <= v_S_max over the horizon, Clarabel): the LQR's
+#: weights and the horizon.
+SPACES["qp_mpc"] = [("", "horizon", 25, 60, False, True), *SPACES["lqr_preview"]]
 #: Input shaping as industry does it: the plan ZVD-shaped on the design
 #: model's first mode at the move's end height, taken as the carriage's
 #: reference with the drive-lag feedforward (v = y' + T_1y y''), and a PI
@@ -90,7 +93,7 @@ SPACES["zvd"] = SPACES["flatness"][:2]
 
 
 #: The rows of the default comparison, in table order.
-LAWS: tuple[str, ...] = ("mpc", "lqr_preview", "flatness", "zvd", "feedforward_only")
+LAWS: tuple[str, ...] = ("mpc", "lqr_preview", "qp_mpc", "flatness", "zvd", "feedforward_only")
 
 
 @dataclass(frozen=True)
