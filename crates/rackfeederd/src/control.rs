@@ -13,7 +13,7 @@
 
 use crate::orders::OrderBook;
 use crate::shared::{Request, Retired, Shared};
-use crate::state::{RunState, StopReason};
+use crate::state::{AdaptState, RunState, StopReason};
 use rf_control::{ControlLoop, ControllerConfig};
 use rf_traj::Trajectory;
 use serde_json::{json, Value};
@@ -224,6 +224,13 @@ pub fn status(s: &Shared) -> Value {
             "udp_burst_superseded": s.udp_superseded.load(Relaxed),
             "udp_foreign": s.udp_foreign.load(Relaxed),
         },
+        "adaptation": {
+            "m_K_model": f64::from_bits(s.m_K_model.load(Relaxed)),
+            "m_K_raw": f64::from_bits(s.m_K_raw.load(Relaxed)),
+            "last": AdaptState::from_u8(s.adapt.load(Relaxed)).name(),
+            "accepted": s.adapt_accepted.load(Relaxed),
+            "fallbacks": s.adapt_fallbacks.load(Relaxed),
+        },
         "telemetry_dropped": s.telemetry_dropped.load(Relaxed),
         "param_swaps": s.param_swaps.load(Relaxed),
         "params_pending": s.params_pending.load(Relaxed) != 0,
@@ -262,6 +269,7 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
     match cmd {
         "status" => {
             let mut s = status(&ctx.shared);
+            s["adaptation"]["enabled"] = json!(ctx.ctrl_cfg.adaptation.enabled);
             if let Some(book) = &ctx.orders {
                 s["orders"] = book.status(&ctx.shared);
             }

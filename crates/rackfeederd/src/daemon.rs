@@ -7,6 +7,7 @@ use crate::orders::{Event, OrderRunner, Segment};
 use crate::rt;
 pub use crate::shared::{Request, Retired, Shared};
 use crate::sim::SimPlant;
+use crate::state::AdaptState;
 use crate::telemetry::{self, Record};
 use crate::udp::{UdpBackend, UdpCounters};
 use rf_control::ControlLoop;
@@ -233,6 +234,10 @@ impl Daemon {
             }
         }
         let reading = self.backend.read();
+        // The model this cycle's command is computed with (an estimate
+        // applied by this cycle shows from the next one, as in rf_control's
+        // SimResult.m_K_model).
+        let m_K_model = self.engine.control_loop().controller().params().m_K;
         let mut out = self.engine.step(&reading, missed);
         if swapped {
             out.flags |= crate::engine::flags::PARAMS_SWAPPED;
@@ -281,6 +286,9 @@ impl Daemon {
             v_1_hat: out.est[1],
             y_S_dot_hat: out.est[2],
             v_1_dot_hat: out.est[3],
+            m_K_model,
+            m_K_raw: self.m_K_raw(),
+            adapt: AdaptState::of(self.engine.control_loop()) as u8,
         };
         if self.telemetry.push(rec).is_err() {
             self.dropped += 1;
@@ -290,9 +298,24 @@ impl Daemon {
         out
     }
 
+    /// The adaptation's last raw estimate \[kg\] (NaN before any, or off).
+    fn m_K_raw(&self) -> f64 {
+        let a = self.engine.control_loop().adapter();
+        a.and_then(|a| a.last_estimate())
+            .map_or(f64::NAN, |e| e.raw)
+    }
+
     fn publish(&self) {
         let s = &*self.shared;
         let c = self.engine.counters();
+        let ctrl = self.engine.control_loop();
+        s.m_K_model
+            .store(ctrl.controller().params().m_K.to_bits(), Relaxed);
+        s.m_K_raw.store(self.m_K_raw().to_bits(), Relaxed);
+        s.adapt.store(AdaptState::of(ctrl) as u8, Relaxed);
+        let (accepted, fallbacks) = ctrl.adapter().map_or((0, 0), |a| a.counts());
+        s.adapt_accepted.store(accepted, Relaxed);
+        s.adapt_fallbacks.store(fallbacks, Relaxed);
         s.state.store(self.engine.state() as u8, Relaxed);
         s.reason.store(self.engine.stop_reason() as u8, Relaxed);
         s.cycles.store(self.cycle_no, Relaxed);

@@ -57,6 +57,14 @@ pub struct Shared {
     /// estimated), the start of the next order after a controlled stop.
     pub pos_y: AtomicU64,
     pub pos_x: AtomicU64,
+    /// The online adaptation: the model's m_K and the last raw estimate
+    /// \[kg\] (f64 bits), what became of it (`AdaptState`), windows closed
+    /// with an accepted estimate and with the prior kept.
+    pub m_K_model: AtomicU64,
+    pub m_K_raw: AtomicU64,
+    pub adapt: AtomicU8,
+    pub adapt_accepted: AtomicU64,
+    pub adapt_fallbacks: AtomicU64,
     pub lateness: Histogram,
     pub compute: Histogram,
 }
@@ -91,6 +99,11 @@ impl Shared {
             events_dropped: z(),
             pos_y: z(),
             pos_x: z(),
+            m_K_model: AtomicU64::new(f64::NAN.to_bits()),
+            m_K_raw: AtomicU64::new(f64::NAN.to_bits()),
+            adapt: AtomicU8::new(0),
+            adapt_accepted: z(),
+            adapt_fallbacks: z(),
             lateness: Histogram::new(),
             compute: Histogram::new(),
         }

@@ -70,6 +70,30 @@ coded_enum! {
     }
 }
 
+coded_enum! {
+    /// What became of the online adaptation's last estimate (the telemetry's
+    /// `adapt` column, the status's `adaptation.last`).
+    pub enum AdaptState {
+        /// Adaptation off, or no move's window has closed yet.
+        None = 0 => "none",
+        /// The estimate was valid and is the model's m_K.
+        Accepted = 1 => "accepted",
+        /// Unexcited or implausible: the prior stayed.
+        Fallback = 2 => "fallback",
+    }
+}
+
+impl AdaptState {
+    /// The state of the control loop's adaptation now.
+    pub fn of(ctrl: &rf_control::ControlLoop) -> AdaptState {
+        match ctrl.adapter().and_then(|a| a.last_estimate()) {
+            None => AdaptState::None,
+            Some(e) if e.valid => AdaptState::Accepted,
+            Some(_) => AdaptState::Fallback,
+        }
+    }
+}
+
 impl StopReason {
     /// Whether this stop ends in `Faulted` (else `Done`/`Idle`).
     pub fn is_fault(self) -> bool {
@@ -94,6 +118,10 @@ mod tests {
         }
         assert_eq!(RunState::from_u8(5), RunState::Idle);
         assert_eq!(StopReason::from_u8(200), StopReason::None);
+        for v in 0..=2u8 {
+            assert_eq!(AdaptState::from_u8(v) as u8, v);
+        }
+        assert_eq!(AdaptState::Fallback.name(), "fallback");
         assert_eq!(RunState::Faulted.name(), "faulted");
         assert_eq!(StopReason::Command.name(), "stop command");
         assert!(StopReason::Backend.is_fault() && !StopReason::Limit.is_fault());

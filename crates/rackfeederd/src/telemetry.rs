@@ -77,6 +77,15 @@ record! {
         pub v_1_hat: f64,
         pub y_S_dot_hat: f64,
         pub v_1_dot_hat: f64,
+        /// The cage mass of the controller's design model in this cycle \[kg\].
+        pub m_K_model: f64,
+        /// The online adaptation's last estimate of m_K (the raw least-squares
+        /// value at the end of the last move's window) \[kg\]; NaN before any
+        /// or with adaptation off.
+        pub m_K_raw: f64,
+        /// What became of it ([`AdaptState`](crate::state::AdaptState) code):
+        /// 0 none yet / off, 1 accepted, 2 fallback (prior kept).
+        pub adapt: u8,
     }
 }
 
@@ -179,6 +188,9 @@ mod tests {
             v_1_hat: f64::INFINITY,
             y_S_dot_hat: f64::NEG_INFINITY,
             v_1_dot_hat: 1e21,
+            m_K_model: 12.5,
+            m_K_raw: f64::NAN,
+            adapt: 2,
         };
         let mut line = String::new();
         r.csv_line(&mut line);
@@ -186,12 +198,12 @@ mod tests {
             line,
             "7,0.021,-1,3,0.30000000000000004,-1e-300,5e-324,1.0,-0.0,\
              1.7976931348623157e308,2.5,-2.5,0.3333333333333333,-12,34,5,6,8,\
-             18446744073709551615,NaN,inf,-inf,1e21\n"
+             18446744073709551615,NaN,inf,-inf,1e21,12.5,NaN,2\n"
         );
         let back = read_csv(&format!("{}\n{line}", COLUMNS.join(","))).unwrap();
         let bits = |r: &Record| {
             [
-                r.t, r.y_Kd, r.x_Kd, r.y_K, r.x_K, r.y_S, r.v_1, r.y_S_hat, r.v_1_hat,
+                r.t, r.y_Kd, r.x_Kd, r.y_K, r.x_K, r.y_S, r.v_1, r.y_S_hat, r.v_1_hat, r.m_K_raw,
             ]
             .map(f64::to_bits)
         };
@@ -200,9 +212,14 @@ mod tests {
         assert_eq!(
             Record {
                 y_S_hat: 0.0,
+                m_K_raw: 0.0,
                 ..back[0]
             },
-            Record { y_S_hat: 0.0, ..r }
+            Record {
+                y_S_hat: 0.0,
+                m_K_raw: 0.0,
+                ..r
+            }
         );
         let bad = format!("{}\n{}", COLUMNS.join(","), line.replace("-12", "x"));
         assert_eq!(

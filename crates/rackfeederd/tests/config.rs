@@ -178,12 +178,19 @@ fn a_params_file_that_does_not_parse_is_named_by_path_and_position_only() {
 }
 
 #[test]
-fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
+fn online_adaptation_is_read_and_run_by_the_daemon_and_bad_settings_name_the_key() {
     let body = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n";
     let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
-    assert!(cfg.controller_config().unwrap().adaptation.enabled);
+    let p = cfg.prepare().unwrap();
+    assert!(p.ctrl.adaptation.enabled);
+    let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, p.observer_delay).unwrap();
+    assert!(ctrl.adapter().is_some());
+    let bad = format!("{body}min_factor = 1.5\n");
+    let cfg = DaemonConfig::from_toml_str(&bad, Path::new(".")).unwrap();
     match cfg.prepare() {
-        Err(ConfigError::Invalid { key, .. }) => assert_eq!(key, "controller.adaptation.enabled"),
+        Err(e @ ConfigError::Invalid { .. }) => {
+            assert!(e.to_string().contains("adaptation.min_factor"), "{e}")
+        }
         other => panic!("{:?}", other.err()),
     }
 }

@@ -198,6 +198,14 @@ fn order_cycles_with_the_modal_kalman_observer_and_truth_plant_allocate_nothing(
     order_cycles_allocate_nothing_with("noalloc-orders-modal", MODAL_TRUTH);
 }
 
+/// The same with the online adaptation on: each order's payload is the
+/// prior of its move, each move's window closes within its segment.
+#[test]
+fn order_cycles_with_online_adaptation_allocate_nothing() {
+    let sections = format!("{MODAL_TRUTH}[controller.adaptation]\nenabled = true\n");
+    order_cycles_allocate_nothing_with("noalloc-orders-adaptive", &sections);
+}
+
 fn order_cycles_allocate_nothing_with(name: &str, sections: &str) {
     use rackfeederd::orders::{plan, Event, MoveRequest};
     let dir = tmpdir(name);
@@ -295,7 +303,46 @@ fn order_cycles_allocate_nothing_with(name: &str, sections: &str) {
         back += 1;
     }
     assert_eq!(back, 5);
-    // The last order's payload is in the controller's model.
+    // The last order's payload is in the controller's model (with
+    // adaptation: as the prior, plus the correction learned since).
     let m = d.engine.control_loop().controller().params().m_K;
-    assert_eq!(m, p.params.m_K + 6.0);
+    match d.engine.control_loop().adapter() {
+        None => assert_eq!(m, p.params.m_K + 6.0),
+        Some(a) => {
+            let (accepted, fallbacks) = a.counts();
+            assert_eq!(accepted + fallbacks, 3, "one window per order run");
+            assert_eq!(m, a.applied_m_K());
+        }
+    }
+}
+
+/// The online adaptation on (row 3d on the truth plant with a heavier
+/// cage), two paper moves run to the end: the first move's window closes
+/// and its estimate updates the model inside the counted cycles.
+#[test]
+fn sim_cycles_with_online_adaptation_allocate_nothing() {
+    let dir = tmpdir("noalloc-adaptive");
+    let extra = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n\
+                 [plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
+                 [plant_params]\nm_K = 9.0\n";
+    let cfg = config(
+        &first_move_toml(extra).replace("moves = 1", "moves = 2"),
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    let (mut d, _consumer) = Daemon::new(&cfg, &p, Arc::new(Shared::new())).unwrap();
+    let n = p.traj.len() as u64;
+    let (_, allocs) = count_allocations(|| {
+        let mut t = 0u64;
+        for _ in 0..(n + 100) {
+            t += 3_000_000;
+            d.cycle(t, 1000, 0);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in {} cycles", n + 100);
+    assert_eq!(d.engine.state(), RunState::Done);
+    let a = d.engine.control_loop().adapter().unwrap();
+    assert_eq!(a.counts().0, 2, "both moves' estimates accepted");
+    let m = d.engine.control_loop().controller().params().m_K;
+    assert!(m > p.params.m_K && m == a.applied_m_K(), "model m_K {m}");
 }

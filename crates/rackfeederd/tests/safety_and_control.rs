@@ -77,13 +77,6 @@ fn rig_sensors(plant: &TruthPlant) -> rf_control::Input {
     })
 }
 
-fn ask(s: &mut UnixStream, r: &mut BufReader<UnixStream>, line: &str) -> serde_json::Value {
-    writeln!(s, "{line}").unwrap();
-    let mut out = String::new();
-    r.read_line(&mut out).unwrap();
-    serde_json::from_str(&out).unwrap()
-}
-
 #[test]
 fn control_socket_status_start_params_stop() {
     let dir = tmpdir("socket");

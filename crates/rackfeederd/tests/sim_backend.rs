@@ -200,3 +200,50 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     assert_eq!(s.stop_reason, StopReason::TrajectoryEnd);
     compare_with_simulate(&dir, &cfg);
 }
+
+/// Row 3d (the `robust` preset) with the online adaptation on the truth
+/// plant with a heavier cage: two paper moves, so that the estimate of the
+/// first updates the model for the second.
+const ADAPTIVE: &str =
+    "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n\
+[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\nseed = 11\n\
+[plant_params]\nm_K = 9.0\n";
+
+#[test]
+#[allow(non_snake_case)]
+fn fast_with_online_adaptation_matches_simulate_bit_identically() {
+    let dir = tmpdir("fast-adaptive");
+    let cfg = config(
+        &first_move_toml(ADAPTIVE).replace("moves = 1", "moves = 2"),
+        &dir,
+    );
+    let p = cfg.prepare().unwrap();
+    assert!(p.ctrl.adaptation.enabled);
+    assert_eq!(p.traj.moves().len(), 2);
+    let s = run(&cfg, &fast()).unwrap();
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
+    let n = compare_with_simulate(&dir, &cfg);
+    let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
+    let recs = read_telemetry(&dir);
+    for (k, r) in recs.iter().enumerate().take(n) {
+        assert_eq!(
+            r.m_K_model.to_bits(),
+            sim.m_K_model[k].to_bits(),
+            "m_K_model at k = {k}"
+        );
+    }
+    // The model starts nominal and is updated once the first move's window
+    // closes (0.5 s after arrival) with an accepted estimate, towards the
+    // plant's heavier cage.
+    let nominal = p.params.m_K;
+    assert_eq!(recs[0].m_K_model, nominal);
+    assert!(recs[0].m_K_raw.is_nan() && recs[0].adapt == 0);
+    let close = ((p.traj.moves()[0].t_end + 0.5) / 0.003).ceil() as usize;
+    assert!(recs[..close - 1]
+        .iter()
+        .all(|r| r.m_K_model == nominal && r.adapt == 0));
+    let after = &recs[close + 1];
+    assert_eq!(after.adapt, 1, "{after:?}");
+    assert!(after.m_K_raw > nominal, "{after:?}");
+    assert_eq!(after.m_K_model.to_bits(), after.m_K_raw.to_bits());
+}

@@ -293,14 +293,28 @@ impl CageMassEstimator {
 /// start until `settle` seconds after its arrival (or the next move's start),
 /// give an estimate that updates the controller's model at the end of that
 /// window; the estimator then restarts with the applied value as its prior.
-/// Holds the plan's move times (allocated at construction).
+///
+/// An m_K *told* to the controller (the payload announced with a move, see
+/// [`MoveAdapter::announce`]) becomes the prior plus the correction learned
+/// so far (applied − told: what the estimate absorbs of the cage's own mass
+/// and of the E and T_1y mismatch carries over from move to move, the
+/// payload is the announced one).
+///
+/// Holds the plan's move times (allocated at construction; exchanged, not
+/// reallocated, by [`MoveAdapter::swap_moves`]).
 #[derive(Debug, Clone)]
 pub struct MoveAdapter {
     est: CageMassEstimator,
     /// `(t_start, t_window_end)` of each move.
     windows: Vec<(f64, f64)>,
     next: usize,
+    /// The m_K the controller was last told (the nominal one at first) \[kg\].
+    told: f64,
     applied: f64,
+    /// The estimate at the end of the last window (None before any).
+    last: Option<CageMassEstimate>,
+    accepted: u64,
+    fallbacks: u64,
 }
 
 impl MoveAdapter {
@@ -318,19 +332,66 @@ impl MoveAdapter {
                 rule: "finite and >= 0 s",
             });
         }
-        let moves: Vec<(f64, f64)> = moves.into_iter().collect();
-        let mut windows = Vec::with_capacity(moves.len());
-        for (i, &(t0, t1)) in moves.iter().enumerate() {
-            let next_start = moves.get(i + 1).map_or(f64::INFINITY, |m| m.0);
-            windows.push((t0, (t1 + settle).min(next_start)));
-        }
+        let windows = MoveAdapter::windows(moves, settle);
         let applied = est.estimate().m_K;
         Ok(MoveAdapter {
             est,
             windows,
             next: 0,
+            told: applied,
             applied,
+            last: None,
+            accepted: 0,
+            fallbacks: 0,
         })
+    }
+
+    /// The adaptation windows of the moves `(t_start, t_end)` with `settle`
+    /// \[s\] after each arrival, for [`MoveAdapter::swap_moves`] (allocates:
+    /// call it off the real-time thread).
+    pub fn windows(moves: impl IntoIterator<Item = (f64, f64)>, settle: f64) -> Vec<(f64, f64)> {
+        let moves: Vec<(f64, f64)> = moves.into_iter().collect();
+        let next_start = |i: usize| moves.get(i + 1).map_or(f64::INFINITY, |m| m.0);
+        moves
+            .iter()
+            .enumerate()
+            .map(|(i, &(t0, t1))| (t0, (t1 + settle).min(next_start(i))))
+            .collect()
+    }
+
+    /// Takes the windows of a new plan (from [`MoveAdapter::windows`]) and
+    /// starts at its first move; `windows` then holds the old ones (to be
+    /// dropped off the real-time thread). The data of the unfinished window
+    /// are forgotten. Allocation-free.
+    pub fn swap_moves(&mut self, windows: &mut Vec<(f64, f64)>) {
+        std::mem::swap(&mut self.windows, windows);
+        self.rewind();
+    }
+
+    /// Back to the first move of the plan (the plan is run again from its
+    /// start); the applied value stays the prior. Allocation-free.
+    pub fn rewind(&mut self) {
+        self.next = 0;
+        self.est.reset(Some(self.applied));
+    }
+
+    /// The controller is told the cage mass `m_told` \[kg\] (e.g. the payload
+    /// announced with the next move, cage included): the data so far are
+    /// forgotten and the prior becomes `m_told` plus the correction learned
+    /// so far (applied − told), or `m_told` alone if that sum lies outside
+    /// the plausible range. Returns the cage mass the controller's model
+    /// should use now. Allocation-free.
+    pub fn announce(&mut self, m_told: f64) -> f64 {
+        let (lo, hi) = self.est.range();
+        let corrected = m_told + (self.applied - self.told);
+        self.told = m_told;
+        self.applied = if corrected.is_finite() && corrected >= lo && corrected <= hi {
+            corrected
+        } else {
+            m_told
+        };
+        self.est.reset(Some(self.applied));
+        self.applied
     }
 
     /// One sample at time `t` with the measured carriage position `y_S`, the
@@ -345,6 +406,12 @@ impl MoveAdapter {
         }
         self.next += 1;
         let e = self.est.estimate();
+        self.last = Some(e);
+        if e.valid {
+            self.accepted += 1;
+        } else {
+            self.fallbacks += 1;
+        }
         let out = if e.valid && e.m_K != self.applied {
             self.applied = e.m_K;
             Some(self.est.params())
@@ -360,6 +427,18 @@ impl MoveAdapter {
     /// The cage mass the controller's model uses now \[kg\].
     pub fn applied_m_K(&self) -> f64 {
         self.applied
+    }
+
+    /// The estimate at the end of the last closed window: its `raw` value and
+    /// whether it was accepted (`valid`) or the prior kept (None before the
+    /// first window closed).
+    pub fn last_estimate(&self) -> Option<CageMassEstimate> {
+        self.last
+    }
+
+    /// Windows closed so far with an accepted estimate and with the prior kept.
+    pub fn counts(&self) -> (u64, u64) {
+        (self.accepted, self.fallbacks)
     }
 
     /// The estimator (its present estimate and state).

@@ -1,7 +1,11 @@
 //! The control cycle as it runs on the machine: estimator → controller →
-//! disturbance compensation → command limits. Used by the closed-loop
-//! simulation and by the daemon. Allocation-free after construction.
+//! disturbance compensation → command limits → (with
+//! `cfg.adaptation.enabled`) the online cage-mass adaptation, which updates
+//! the design model at the end of each move's window. Used by the
+//! closed-loop simulation and by the daemon. Allocation-free after
+//! construction.
 
+use crate::adaptation::{CageMassEstimator, MoveAdapter};
 use crate::controller::{Command, Controller, StateMeasurement};
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
@@ -22,6 +26,42 @@ pub struct LoopUpdate {
     pub params: Params,
     /// The modal observer's models for `params` (that observer only).
     modal: Option<Box<ModalKalmanObserver>>,
+    /// The adaptation windows of the new trajectory's moves (adaptation on only).
+    windows: Option<Vec<(f64, f64)>>,
+}
+
+/// Seconds after a move's arrival at which its adaptation window closes
+/// and its estimate is applied.
+pub const ADAPTATION_SETTLE: f64 = 0.5;
+
+/// The adaptation windows of the moves of `traj`'s plan, each closed at
+/// the trajectory's last sample at the latest (a plan that ends less than
+/// [`ADAPTATION_SETTLE`] after its last arrival, e.g. an order's segment
+/// with a short dwell, still applies its estimate).
+fn windows(traj: &Trajectory) -> Vec<(f64, f64)> {
+    let t_last = traj.t.last().copied().unwrap_or(f64::INFINITY);
+    let moves = traj.moves().iter().map(|m| (m.t_start, m.t_end));
+    let mut w = MoveAdapter::windows(moves, ADAPTATION_SETTLE);
+    for (_, end) in &mut w {
+        *end = end.min(t_last);
+    }
+    w
+}
+
+/// With `cfg.adaptation.enabled`: the adapter of the design parameters
+/// `params` fed by the moves of `traj`.
+fn adapter(
+    params: Params,
+    cfg: &ControllerConfig,
+    traj: &Trajectory,
+) -> Result<Option<MoveAdapter>, ControlError> {
+    if !cfg.adaptation.enabled {
+        return Ok(None);
+    }
+    let est = CageMassEstimator::new(params, cfg.cage_inertia, cfg.ts, cfg.adaptation)?;
+    let mut a = MoveAdapter::new(est, [], ADAPTATION_SETTLE)?;
+    a.swap_moves(&mut windows(traj));
+    Ok(Some(a))
 }
 
 impl LoopUpdate {
@@ -44,10 +84,12 @@ impl LoopUpdate {
             )?)),
             _ => None,
         };
+        let windows = cfg.adaptation.enabled.then(|| windows(traj));
         Ok(LoopUpdate {
             reference,
             params,
             modal,
+            windows,
         })
     }
 
@@ -74,12 +116,14 @@ pub enum Input {
     Sensors(Measurement),
 }
 
-/// Controller plus estimator for one trajectory.
+/// Controller plus estimator for one trajectory, and the online
+/// adaptation if configured.
 #[derive(Debug, Clone)]
 pub struct ControlLoop {
     ctrl: Controller,
     est: Estimator,
     last_estimate: StateMeasurement,
+    adapter: Option<MoveAdapter>,
 }
 
 impl ControlLoop {
@@ -92,6 +136,7 @@ impl ControlLoop {
         delay_steps: usize,
     ) -> Result<Self, ControlError> {
         let ctrl = Controller::new(params, cfg, traj)?;
+        let adapter = adapter(params, &cfg, traj)?;
         let est = match cfg.observer {
             ObserverKind::State => Estimator::State,
             ObserverKind::FiniteDifference => {
@@ -116,6 +161,7 @@ impl ControlLoop {
             ctrl,
             est,
             last_estimate: StateMeasurement::default(),
+            adapter,
         })
     }
 
@@ -129,8 +175,29 @@ impl ControlLoop {
         &self.last_estimate
     }
 
+    /// The online adaptation (None when `cfg.adaptation.enabled` is false).
+    pub fn adapter(&self) -> Option<&MoveAdapter> {
+        self.adapter.as_ref()
+    }
+
     /// Swaps in new design parameters (between moves); allocation-free.
+    /// With adaptation, their m_K is what the controller is told (e.g. an
+    /// announced payload): it becomes the estimator's prior, with the
+    /// correction learned so far (see [`MoveAdapter::announce`]), and the
+    /// model takes that corrected value.
     pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
+        let params = match &mut self.adapter {
+            Some(a) => {
+                let m = a.announce(params.m_K);
+                params.with("m_K", m)?
+            }
+            None => params,
+        };
+        self.set_model(params)
+    }
+
+    /// The design parameters of the controller and the one-mode observer.
+    fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
         if let Estimator::Kalman(k) = &mut self.est {
             k.set_params(params);
@@ -152,6 +219,13 @@ impl ControlLoop {
                 rule: "an update prepared for this loop's observer",
             });
         }
+        if self.adapter.is_some() != u.windows.is_some() {
+            return Err(ControlError::InvalidConfig {
+                field: "adaptation.enabled",
+                value: f64::NAN,
+                rule: "an update prepared for this loop's adaptation",
+            });
+        }
         let old = *self.ctrl.params();
         self.ctrl.swap_reference(&mut u.reference, u.params)?;
         match (&mut self.est, &mut u.modal) {
@@ -159,7 +233,17 @@ impl ControlLoop {
             (Estimator::Modal(k), Some(m)) => k.swap_models(m),
             _ => {}
         }
+        let told = u.params;
         u.params = old;
+        if let (Some(a), Some(w)) = (&mut self.adapter, &mut u.windows) {
+            // The new plan's moves; its m_K (the announced payload) is the
+            // prior, corrected by what was learned so far.
+            a.swap_moves(w);
+            let m = a.announce(told.m_K);
+            if m != told.m_K {
+                self.set_model(told.with("m_K", m)?)?;
+            }
+        }
         Ok(())
     }
 
@@ -168,6 +252,9 @@ impl ControlLoop {
     /// a stop. Allocation-free.
     pub fn reset(&mut self) {
         self.ctrl.reset();
+        if let Some(a) = &mut self.adapter {
+            a.rewind();
+        }
         match &mut self.est {
             Estimator::State => {}
             Estimator::FiniteDifference(fd) => fd.reset(),
@@ -178,8 +265,13 @@ impl ControlLoop {
 
     /// Restarts only the MPC's warm start and keeps the estimate, for an
     /// estimator that has been fed every cycle by [`ControlLoop::observe`].
+    /// The adaptation starts again at the trajectory's first move (keeping
+    /// its applied value).
     pub fn restart_controller(&mut self) {
         self.ctrl.reset();
+        if let Some(a) = &mut self.adapter {
+            a.rewind();
+        }
     }
 
     /// The estimator alone, for cycles in which the controller does not run
@@ -257,6 +349,24 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(cmd.v_S, cmd.v_K),
             _ => {}
         }
+        self.adapt(k, &state)?;
         Ok(cmd)
+    }
+
+    /// Feeds the adaptation with the state this cycle used (the observer's
+    /// estimate of the first Ritz coordinate, not the raw gauge: the foot
+    /// strain also sees the higher modes and the quasi-static shape, which
+    /// bias a one-mode regression); a window that closes with a new valid
+    /// estimate updates the model for the next cycle.
+    fn adapt(&mut self, k: usize, state: &StateMeasurement) -> Result<(), ControlError> {
+        let Some(a) = &mut self.adapter else {
+            return Ok(());
+        };
+        let p = *self.ctrl.params();
+        let t = self.ctrl.reference().time(k);
+        if let Some(est) = a.sample(t, state.y_S, state.v_1, state.x_K / p.l) {
+            self.set_model(p.with("m_K", est.m_K)?)?;
+        }
+        Ok(())
     }
 }

@@ -7,7 +7,6 @@
 //! over t_s while the plant integrates (RK4 sub-steps). The plant side is
 //! [`SimIo`], which the daemon's sim backend runs too.
 
-use crate::adaptation::{CageMassEstimator, MoveAdapter};
 use crate::control_loop::ControlLoop;
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics, MoveMetrics};
@@ -58,39 +57,7 @@ pub fn simulate(
     sim: &SimConfig,
 ) -> Result<SimResult, ControlError> {
     let mut plant = SimModel::new(params, sim, traj.y_at_index(0)[0], traj.x_at_index(0)[0])?;
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        &mut plant,
-        SimModel::gauge,
-        adapter,
-    )
-}
-
-/// With `ctrl_cfg.adaptation.enabled`: a [`MoveAdapter`] fed by the
-/// measurements of each move of the plan, applied 0.5 s after arrival.
-fn adapter(
-    traj: &Trajectory,
-    params: &Params,
-    ctrl_cfg: &ControllerConfig,
-) -> Result<Option<MoveAdapter>, ControlError> {
-    if !ctrl_cfg.adaptation.enabled {
-        return Ok(None);
-    }
-    let est = CageMassEstimator::new(
-        *params,
-        ctrl_cfg.cage_inertia,
-        ctrl_cfg.ts,
-        ctrl_cfg.adaptation,
-    )?;
-    let moves = traj
-        .plan
-        .iter()
-        .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
-    Ok(Some(MoveAdapter::new(est, moves, 0.5)?))
+    run(traj, params, ctrl_cfg, sim, &mut plant, SimModel::gauge)
 }
 
 /// [`simulate`] against any [`Plant`] (the caller sets its initial state);
@@ -102,16 +69,7 @@ pub fn simulate_with_plant<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
 ) -> Result<SimResult, ControlError> {
-    let adapter = adapter(traj, params, ctrl_cfg)?;
-    run(
-        traj,
-        params,
-        ctrl_cfg,
-        sim,
-        plant,
-        |p| p.state().v_1,
-        adapter,
-    )
+    run(traj, params, ctrl_cfg, sim, plant, |p| p.state().v_1)
 }
 
 fn run<P: Plant>(
@@ -121,7 +79,6 @@ fn run<P: Plant>(
     sim: &SimConfig,
     plant: &mut P,
     gauge: fn(&P) -> f64,
-    mut adapter: Option<MoveAdapter>,
 ) -> Result<SimResult, ControlError> {
     let mut ctrl = ControlLoop::new(
         *params,
@@ -164,16 +121,15 @@ fn run<P: Plant>(
     }
     r.cycle_ns.reserve_exact(n);
     r.m_K_model.reserve_exact(n);
-    let mut m_K_model = params.m_K;
 
     for k in 0..n {
         let t = traj.t[k];
         let sample = io.read(plant, t)?;
         if let Some(p) = sample.rescheduled {
+            // The payload told to the controller (with adaptation: its prior).
             ctrl.set_params(p)?;
-            m_K_model = p.m_K;
         }
-        r.m_K_model.push(m_K_model);
+        r.m_K_model.push(ctrl.controller().params().m_K);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));
@@ -197,16 +153,6 @@ fn run<P: Plant>(
         } else {
             (0.0, 0.0, 0.0, 0)
         };
-        if let Some(a) = adapter.as_mut() {
-            // The observer's estimate of the first Ritz coordinate, not the raw
-            // gauge: the foot strain also sees the higher modes and the
-            // quasi-static shape, which bias a one-mode regression.
-            let e = ctrl.last_estimate();
-            if let Some(p) = a.sample(t, e.y_S, e.v_1, e.x_K / params.l) {
-                ctrl.set_params(p)?;
-                m_K_model = p.m_K;
-            }
-        }
         r.u_y.push(v_S);
         r.u_x.push(v_K);
         r.u_d.push(u_d);

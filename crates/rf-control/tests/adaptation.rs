@@ -260,4 +260,52 @@ fn the_move_adapter_applies_an_estimate_per_move_without_allocating() {
     }
     assert_eq!(ad.applied_m_K(), applied[1].1);
     assert!(MoveAdapter::new(ad.estimator().clone(), [], f64::NAN).is_err());
+    // Both windows closed with an accepted estimate; the last is the applied one.
+    assert_eq!(ad.counts(), (2, 0));
+    let last = ad.last_estimate().unwrap();
+    assert!(last.valid && last.raw == applied[1].1, "{last:?}");
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn an_announced_cage_mass_is_the_prior_with_the_learned_correction() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let est =
+        CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, Default::default()).unwrap();
+    let mut ad = MoveAdapter::new(est, [(0.0, 2.0)], 0.5).unwrap();
+    // Nothing learned yet: the announced value itself.
+    assert_eq!(ad.announce(nominal.m_K + 2.0), nominal.m_K + 2.0);
+    assert_eq!(ad.estimator().estimate().m_K, nominal.m_K + 2.0);
+    // One move on a plant 1 kg heavier than announced: the estimate is
+    // applied at the window's end; the next announcement (3 kg more) keeps
+    // the learned correction of about +1 kg.
+    let plant_p = nominal.with("m_K", nominal.m_K + 3.0).unwrap();
+    let mut plant = DesignPlant::new(plant_p, 0.0, 0.5 * nominal.l, 4).unwrap();
+    for k in 0..(3.0 / TS) as usize {
+        let t = k as f64 * TS;
+        plant.step(command(t, 1.5), 0.0, TS).unwrap();
+        let s = plant.state();
+        ad.sample(t, s.y_S, s.v_1, s.x_K / nominal.l);
+    }
+    let learned = ad.applied_m_K();
+    assert!(
+        (learned - plant_p.m_K).abs() < 0.02 * plant_p.m_K,
+        "{learned}"
+    );
+    let told = nominal.m_K + 5.0;
+    let m = ad.announce(told);
+    assert_eq!(m, told + (learned - (nominal.m_K + 2.0)));
+    assert_eq!((ad.applied_m_K(), ad.estimator().estimate().m_K), (m, m));
+    assert_eq!(
+        ad.estimator().estimate().samples,
+        0,
+        "the data are forgotten"
+    );
+    // A corrected value outside the plausible range: the announced one alone.
+    let (_, hi) = ad.estimator().range();
+    assert_eq!(ad.announce(hi - 0.1), hi - 0.1);
+    // Rewinding keeps the applied value as the prior.
+    ad.rewind();
+    assert_eq!(ad.estimator().estimate().m_K, hi - 0.1);
 }

@@ -2,7 +2,9 @@
 //! rig noise, one-sample delay, T_1x + 10 %, the controller given the nominal
 //! lab rig and not told the payload (row 3d's tuning).
 
-use rf_control::{simulate, AdaptationSettings, ControllerConfig, PlantKind, SimConfig};
+use rf_control::{
+    simulate, AdaptationSettings, ControllerConfig, PayloadChange, PlantKind, SimConfig,
+};
 use rf_model::{Params, TruthConfig};
 
 /// Row 3d: the `robust` preset (M = 50, η = 0.5, μ = 1e-5, modal Kalman).
@@ -93,5 +95,59 @@ fn adaptive_runs_are_bit_identical() {
     assert!(
         a.m_K_model.iter().any(|m| *m != p.m_K),
         "the model was updated"
+    );
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn a_scheduled_payload_is_the_adaptations_prior_for_the_next_moves() {
+    // The plant's cage is 1.5 kg heavier than the nominal one (learned in
+    // the first move); at the end of the second move it takes 4 kg of
+    // payload, announced to the controller.
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let plant = p.with("m_K", p.m_K + 1.5).unwrap();
+    let cfg = ControllerConfig {
+        adaptation: AdaptationSettings {
+            enabled: true,
+            ..AdaptationSettings::default()
+        },
+        ..controller()
+    };
+    let announced = p.m_K + 4.0;
+    let sim = SimConfig {
+        payload: Some(PayloadChange {
+            waypoint: 2,
+            m_K: plant.m_K + 4.0,
+            scheduled: false,
+        }),
+        ..sim(plant, 3)
+    };
+    let told = SimConfig {
+        payload: Some(PayloadChange {
+            m_K: announced,
+            scheduled: true,
+            ..sim.payload.unwrap()
+        }),
+        ..sim.clone()
+    };
+    // The plant takes plant.m_K + 4 at the waypoint; the controller is told
+    // the nominal cage plus the payload.
+    let r = simulate(&traj, &p, &cfg, &told).unwrap();
+    let k_change =
+        r.t.iter()
+            .position(|t| *t >= traj.moves()[1].t_end)
+            .unwrap();
+    let before = r.m_K_model[k_change - 1];
+    let after = r.m_K_model[k_change];
+    assert!(before > p.m_K, "learned in the first move: {before}");
+    // The prior: the announced m_K plus the correction learned so far.
+    assert_eq!(after, announced + (before - p.m_K), "{before} -> {after}");
+    // Later moves start from it and stay near the plant's new cage mass.
+    let m_final = *r.m_K_model.last().unwrap();
+    assert!(
+        (m_final - (plant.m_K + 4.0)).abs() < (announced - (plant.m_K + 4.0)).abs(),
+        "final model {m_final}, plant {}",
+        plant.m_K + 4.0
     );
 }

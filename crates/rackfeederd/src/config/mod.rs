@@ -227,13 +227,6 @@ impl DaemonConfig {
         self.orders.validate()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
-        if ctrl.adaptation.enabled {
-            return Err(ConfigError::invalid(
-                "controller.adaptation.enabled",
-                true,
-                "false: the daemon does not run the online adaptation yet (rf.simulate does)",
-            ));
-        }
         let plant_params = self.plant_params()?;
         let sim = self
             .plant

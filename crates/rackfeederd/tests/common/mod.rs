@@ -74,3 +74,16 @@ pub const MODAL_TRUTH: &str =
     "[controller]\nobserver = \"kalman_modal\"\ncage_inertia = \"energy\"\nhorizon = 50\n\
      eta = 0.2\n[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
      seed = 7\n";
+
+/// One JSON-lines request on the control socket and its reply.
+pub fn ask(
+    s: &mut std::os::unix::net::UnixStream,
+    r: &mut std::io::BufReader<std::os::unix::net::UnixStream>,
+    line: &str,
+) -> serde_json::Value {
+    use std::io::{BufRead, Write};
+    writeln!(s, "{line}").unwrap();
+    let mut out = String::new();
+    r.read_line(&mut out).unwrap();
+    serde_json::from_str(&out).unwrap()
+}
