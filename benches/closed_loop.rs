@@ -5,12 +5,19 @@
 //! divided by the time per run), and the truth plant N = 1, 3, 6 in closed
 //! loop, the default plant and the original integrator side by side.
 //!
+//! The control loop (estimator, controller, online adaptation) of row 3d
+//! with and without adaptation, including the cycle that applies an estimate.
+//!
 //! `cargo bench -p rf-benches --bench closed_loop`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use rf_benches::closed_loop::{at_sample, measure, modal_kalman, paper, truth_plant, truth_sim};
+use rf_benches::closed_loop::{
+    at_sample, loop_at_sample, measure, modal_kalman, paper, truth_plant, truth_sim,
+};
+use rf_control::control_loop::ADAPTATION_SETTLE;
 use rf_control::{
-    simulate, simulate_with_plant, ControllerConfig, HorizontalLaw, Scheduling, SimConfig,
+    simulate, simulate_with_plant, AdaptationSettings, ControllerConfig, HorizontalLaw, Scheduling,
+    SimConfig,
 };
 use rf_model::truth::Integrator;
 use std::hint::black_box;
@@ -46,6 +53,49 @@ fn cycle(c: &mut Criterion) {
             )
         });
     }
+    g.finish();
+}
+
+/// The control loop of row 3d (the `robust` preset: modal Kalman observer,
+/// M = 50) with and without the online adaptation, on a plant with a 1.5 x
+/// cage: a cycle in the middle of the first move (the estimator's update
+/// only) and the cycle that closes the first move's window and applies its
+/// estimate (`set_params`: the reference recomputed in place).
+fn adaptive_loop(c: &mut Criterion) {
+    let mut g = c.benchmark_group("control_loop");
+    let robust = ControllerConfig::robust();
+    let adaptive = ControllerConfig {
+        adaptation: AdaptationSettings {
+            enabled: true,
+            ..AdaptationSettings::default()
+        },
+        ..robust
+    };
+    let (p, traj) = paper();
+    let m_k = 1.5 * p.m_K;
+    let close =
+        ((traj.moves()[0].t_end + ADAPTATION_SETTLE) / rf_model::TS_DEFAULT).ceil() as usize;
+    for (name, cfg, k) in [
+        ("robust_k500", robust, 500),
+        ("robust_adaptive_k500", adaptive, 500),
+        ("robust_adaptive_window_close", adaptive, close),
+    ] {
+        let (ctrl, m) = loop_at_sample(cfg, m_k, k);
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || ctrl.clone(),
+                |ctrl| black_box(ctrl.cycle(black_box(k), black_box(&m)).expect("cycle")),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    // The window-close cycle does apply a new model.
+    let (mut ctrl, m) = loop_at_sample(adaptive, m_k, close);
+    ctrl.cycle(close, &m).expect("cycle");
+    assert!(
+        ctrl.controller().params().m_K > p.m_K,
+        "the estimate is applied"
+    );
     g.finish();
 }
 
@@ -110,5 +160,5 @@ fn truth_plants(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, cycle, simulation, truth_plants);
+criterion_group!(benches, cycle, adaptive_loop, simulation, truth_plants);
 criterion_main!(benches);

@@ -324,6 +324,39 @@ pub mod closed_loop {
         (ctrl, plant, traj)
     }
 
+    /// The control loop `cfg` (rig sensors: y_S, x_K, the gauge = v_1) on
+    /// the paper scenario with `lab_rig`, in closed loop with a design plant
+    /// whose cage is `m_K_plant` \[kg\], up to sample `k`; the loop and the
+    /// sensor input of sample `k`.
+    #[allow(non_snake_case)]
+    pub fn loop_at_sample(
+        cfg: ControllerConfig,
+        m_K_plant: f64,
+        k: usize,
+    ) -> (rf_control::ControlLoop, rf_control::Input) {
+        let (p, traj) = paper();
+        let mut ctrl = rf_control::ControlLoop::new(p, cfg, &traj, 0).expect("control loop");
+        let pp = p.with("m_K", m_K_plant).expect("plant params");
+        let mut plant = DesignPlant::new(pp, 0.0, traj.x[0][0], 4).expect("plant");
+        let input = |plant: &DesignPlant, i: usize| {
+            let s = plant.state();
+            rf_control::Input::Sensors(rf_control::Measurement {
+                y_S: s.y_S,
+                x_K: s.x_K,
+                v_1_gauge: s.v_1,
+                t: traj.t[i],
+            })
+        };
+        for i in 0..k {
+            let c = ctrl.cycle(i, &input(&plant, i)).expect("cycle");
+            plant
+                .step(c.v_S, c.v_K, rf_model::TS_DEFAULT)
+                .expect("step");
+        }
+        let m = input(&plant, k);
+        (ctrl, m)
+    }
+
     /// The controller of the truth-plant runs: the modal Kalman observer
     /// and the energy-consistent cage inertia.
     pub fn modal_kalman() -> ControllerConfig {

@@ -9,6 +9,11 @@
 2. ``rf.tune`` for the lab rig and for the industrial mast over the box of the
    acceptance criteria (m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2],
    T_1x x [0.9, 1.1]), two scenarios each; held-out figures only.
+3. The tuned configurations on the held-out points and seeds under the
+   issue's further acceptance cases: the truth plant with N = 6 Ritz
+   functions, the payload announced per move (the adaptation's prior), and
+   Fig. 8 (10 mm deflection at kappa = 0.5, damped to 5 % within 0.5 s) with
+   N = 3 and N = 6.
 """
 
 from __future__ import annotations
@@ -20,7 +25,21 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import rackfeeder as rf
-from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios, summary, tune
+from rackfeeder.tuning import (
+    RIG_PLANT,
+    Bounds,
+    DisturbanceRun,
+    Run,
+    TuneResult,
+    disturbance_settling,
+    evaluate,
+    held_out_points,
+    machine_controller,
+    machine_scenarios,
+    static_deflection,
+    summary,
+    tune,
+)
 
 ISSUE_GRID = [
     {"m_K": a, "E": b, "T_1y": c, "T_1x": 1.1}
@@ -85,6 +104,11 @@ def issue_table(workers: int | None) -> list[str]:
         ("row 3d (M 50, eta 0.5, mu 1e-5)", ROW_3D, None),
         ("row 3d, payload told", ROW_3D, lambda pp: p.replace(m_K=pp.m_K)),
         ("row 3d + online m_K adaptation", ADAPTIVE, None),
+        (
+            "row 3d + adaptation, payload announced (prior)",
+            ADAPTIVE,
+            lambda pp: p.replace(m_K=pp.m_K),
+        ),
         ("row 3d, plant's exact parameters", ROW_3D, lambda pp: pp),
     ]
     out = [
@@ -136,7 +160,7 @@ def tuned_section(
     budget: int,
     workers: int | None,
     toml_path: Path,
-) -> list[str]:
+) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
     res = tune(p, rf.tuning.ISSUE_BOX, limits=limits, budget=budget, workers=workers, adaptive=True)
     dt = time.perf_counter() - t0
@@ -184,7 +208,100 @@ def tuned_section(
             f"| {cc.horizon} | {cc.eta:.3g} | {cc.mu:.2g} | {cand.worst_score:.2f} "
             f"| {cand.median_score:.2f} |"
         )
-    return out + [""]
+    return out + [""], res
+
+
+def _box_row(what: str, runs: Sequence[Run], bound: str) -> str:
+    s = summary(runs)
+    worst: Run = s["worst_score"]  # type: ignore[assignment]
+    v = worst.verdict
+    return (
+        f"| {what} | {bound} | {s['passes']} / {s['n']} | {s['bounded']} / {s['n']} "
+        f"| {_mm(s['median_motion'])} | {v.score:.2f}: {_mm(v.first_move)} / "  # type: ignore[arg-type]
+        f"{_mm(v.later_moves)} / {1e3 * v.rest:.3f} / {_mm(v.e_x)} at {_where(worst)} |"
+    )
+
+
+def _fig8_row(what: str, runs: Sequence[DisturbanceRun], bound: float) -> str:
+    ok = sum(r.settling_time <= bound for r in runs)
+    worst = max(runs, key=lambda r: r.settling_time)
+    f = ", ".join(f"{k} x {v:.3g}" for k, v in worst.factors.items())
+    t = (
+        "not within the run"
+        if worst.settling_time == float("inf")
+        else f"{worst.settling_time:.3f} s"
+    )
+    times = sorted(r.settling_time for r in runs)
+    return (
+        f"| {what} | 5 % within {bound:.3g} s | {ok} / {len(runs)} | | "
+        f"median {times[len(times) // 2]:.3f} s | {t} at {f} (seed {worst.seed}) |"
+    )
+
+
+def acceptance_section(
+    p: rf.Params, limits: rf.Limits, res: TuneResult, workers: int | None
+) -> list[str]:
+    """The tuned configuration on the held-out points and seeds of ``tune``
+    under N = 6, the payload announced, and Fig. 8."""
+    t0 = time.perf_counter()
+    held = held_out_points(rf.tuning.ISSUE_BOX)
+    seeds = [1, 2]
+    scen = machine_scenarios(p, limits)
+    b = res.bounds
+    six = dataclasses.replace(RIG_PLANT, modes=6)
+    # The payload announced: 1.5 mm on the lab rig, the same share (3/4) of
+    # the later-move bound on another machine.
+    told = dataclasses.replace(b, first_move=0.75 * b.later_moves, later_moves=0.75 * b.later_moves)
+    n6 = evaluate(p, res.controller, held, scen, seeds, b, plant=six, workers=workers)
+    ann = evaluate(
+        p,
+        res.controller,
+        held,
+        scen,
+        seeds,
+        told,
+        workers=workers,
+        design=lambda pp: p.replace(m_K=pp.m_K),
+    )
+    # Fig. 8 scaled to the machine: the deflection by the first-mode static
+    # deflection, the time by the first-mode period (both 1 on the lab rig).
+    lab = rf.Params.lab_rig()
+    s_defl = static_deflection(p, limits) / static_deflection(lab, rf.Limits.paper())
+    s_time = rf.model.first_mode(lab, 0.5)[0] / rf.model.first_mode(p, 0.5)[0]
+    v0, t_bound = 0.010 * max(1.0, s_defl), 0.5 * max(1.0, s_time)
+    dur = max(3.0, 6.0 * t_bound)
+    f3 = disturbance_settling(p, res.controller, held, seeds, v0=v0, duration=dur, workers=workers)
+    f6 = disturbance_settling(
+        p, res.controller, held, seeds, v0=v0, duration=dur, plant=six, workers=workers
+    )
+    # For comparison: row 3d (the robust preset, scaled to the machine).
+    r3d = machine_controller(p, limits)
+    g3 = disturbance_settling(p, r3d, held, seeds, v0=v0, duration=dur, workers=workers)
+    g6 = disturbance_settling(p, r3d, held, seeds, v0=v0, duration=dur, plant=six, workers=workers)
+    mm = f"{1e3 * b.first_move:.2f} / {1e3 * b.later_moves:.2f}"
+    return [
+        "Held-out points and seeds of the tuning (corners, centre and face centres, 8 random "
+        f"points of seed 1; noise seeds 1 and 2), the chosen configuration unchanged. Fig. 8: "
+        f"v_1(0) = {1e3 * v0:.3g} mm at kappa = 0.5, control on at 1 s, the first Ritz "
+        f"coordinate within 5 % from {t_bound:.3g} s after switch-on "
+        f"({time.perf_counter() - t0:.0f} s wall clock):",
+        "",
+        "| case | bound first / later [mm] | meets every bound | bounded | median max\\|e_y\\| "
+        "motion | worst score: first / later / rest / e_x [mm] |",
+        "|---|---|---|---|---|---|",
+        _box_row("N = 3 (the tuning's held-out set)", res.held_out, mm),
+        _box_row("N = 6", n6, mm),
+        _box_row(
+            "N = 3, payload announced per move (prior of the adaptation)",
+            ann,
+            f"{1e3 * told.first_move:.2f} / {1e3 * told.later_moves:.2f}",
+        ),
+        _fig8_row("Fig. 8, N = 3", f3, t_bound),
+        _fig8_row("Fig. 8, N = 6", f6, t_bound),
+        _fig8_row("Fig. 8, N = 3, row 3d (`machine_controller`) for comparison", g3, t_bound),
+        _fig8_row("Fig. 8, N = 6, row 3d (`machine_controller`) for comparison", g6, t_bound),
+        "",
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -217,22 +334,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         "Bounds: see `rackfeeder.tuning.criteria` (the industrial machine's y bounds are "
         "scaled by 1.5 x its first-mode static deflection over the lab rig's).",
         "",
-        *tuned_section(
-            "Lab rig (`Params.lab_rig()`)",
-            rf.Params.lab_rig(),
-            rf.Limits.paper(),
-            args.budget,
-            args.workers,
-            tomls / "lab_rig.toml",
-        ),
-        *tuned_section(
+    ]
+    machines = [
+        ("Lab rig (`Params.lab_rig()`)", rf.Params.lab_rig(), rf.Limits.paper(), "lab_rig"),
+        (
             "Industrial mast (`Params.industrial_mast()`, `Limits.industrial()`)",
             rf.Params.industrial_mast(),
             rf.Limits.industrial(),
-            args.budget,
-            args.workers,
-            tomls / "industrial_mast.toml",
+            "industrial_mast",
         ),
+    ]
+    for name, p, limits, stem in machines:
+        sec, res = tuned_section(name, p, limits, args.budget, args.workers, tomls / f"{stem}.toml")
+        lines += sec
+        lines += [
+            "#### Further acceptance cases",
+            "",
+            *acceptance_section(p, limits, res, args.workers),
+        ]
+    lines += [
         f"Total wall clock {time.perf_counter() - t0:.0f} s (2 processes, shared machine).",
         "",
         *NOTES,

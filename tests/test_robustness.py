@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -185,3 +186,43 @@ def test_pinned_corners(machine: str, limits: str, factors: dict[str, float], pa
     runs = evaluate(p, c, [factors], machine_scenarios(p, lim), [3], b, backend="serial")
     assert all(r.verdict.bounded for r in runs)
     assert all(r.verdict.passes for r in runs) == passes, [r.verdict for r in runs]
+
+
+# ---- Fig. 8 over the box ----
+
+
+def test_settling_time_of_an_exponential_decay() -> None:
+    from rackfeeder.tuning.study import _settled_after
+
+    t = np.arange(0.0, 3.0, 0.003)
+    tau, v0, t_from = 0.2, 0.01, 0.5
+    v = np.where(t < t_from, v0, v0 * np.exp(-(t - t_from) / tau))
+    # |v| = 5 % of v0 at tau * ln(20) after t_from, to within a sample.
+    assert _settled_after(t, v, t_from, 0.05 * v0) == pytest.approx(tau * math.log(20.0), abs=0.003)
+    assert _settled_after(t, -v, t_from, 0.05 * v0) == pytest.approx(
+        tau * math.log(20.0), abs=0.003
+    )
+    assert _settled_after(t, 0.0 * v, 0.0, 1e-3) == 0.0
+    assert _settled_after(t, np.full_like(t, v0), t_from, 0.05 * v0) == math.inf
+
+
+def test_disturbance_settling_is_the_fig8_run_of_each_point() -> None:
+    from rackfeeder.tuning import RIG_PLANT, disturbance_settling
+
+    p = rf.Params.lab_rig()
+    c = rf.ControllerConfig.robust()
+    pts = [_NOMINAL, _WORST]
+    runs = disturbance_settling(p, c, pts, [4], duration=2.0, workers=1)
+    assert [(r.factors, r.seed) for r in runs] == [(_NOMINAL, 4), (_WORST, 4)]
+    # The nominal machine: row 3d damps the 10 mm deflection to 5 % within 0.5 s.
+    assert runs[0].settling_time <= 0.5
+    # The same run by hand.
+    pp = p.replace(**{k: f * p.to_dict()[k] for k, f in _WORST.items()})
+    rest = rf.plan_moves([(0.5, 0.5 * p.l)], dwell=3.0)
+    plant = rf.PlantConfig(
+        kind="truth", modes=3, noise=True, delay_steps=1, disturbance_v_1=0.01, disturbance_t_on=1.0
+    )
+    assert plant == dataclasses.replace(RIG_PLANT, disturbance_v_1=0.01, disturbance_t_on=1.0)
+    r = rf.simulate(rest, params=p, plant_params=pp, controller=c, plant=plant, seed=4)
+    late = np.nonzero((r.t >= 1.0) & (np.abs(r.v_1) >= 0.05 * 0.01))[0]
+    assert runs[1].settling_time == pytest.approx(r.t[late[-1] + 1] - 1.0)

@@ -32,6 +32,7 @@ from rackfeeder.tuning.study import (
     RIG_PLANT,
     Run,
     evaluate,
+    held_out_points,
     machine_controller,
     machine_scenarios,
     points,
@@ -212,11 +213,7 @@ def tune(
         scores = [r.verdict.score for r in runs]
         scored.append(Candidate(c, max(scores), statistics.median(scores)))
     best = min(scored, key=lambda c: (c.worst_score, c.median_score))
-    held_pts = (
-        points(box, "corners")
-        + points(box, "midpoints")
-        + points(box, "random", samples=test_samples, seed=test_seed)
-    )
+    held_pts = held_out_points(box, samples=test_samples, seed=test_seed)
     held = evaluate(
         nominal,
         best.controller,

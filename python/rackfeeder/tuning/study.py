@@ -9,8 +9,10 @@ issue's table row.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import itertools
+import math
 import statistics
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -19,16 +21,19 @@ from typing import Literal
 import numpy as np
 
 from rackfeeder import scenarios, sweep
-from rackfeeder._rackfeeder import Limits, Params, Trajectory
-from rackfeeder.simulation import ControllerConfig, PlantConfig
+from rackfeeder._rackfeeder import Limits, Params, Trajectory, plan_moves
+from rackfeeder.simulation import ControllerConfig, PlantConfig, simulate
 from rackfeeder.sweep.cases import Case, scaled_params
 from rackfeeder.tuning.criteria import Bounds, Verdict, verdict
 
 __all__ = [
     "ISSUE_BOX",
     "RIG_PLANT",
+    "DisturbanceRun",
     "Run",
+    "disturbance_settling",
     "evaluate",
+    "held_out_points",
     "machine_controller",
     "machine_scenarios",
     "points",
@@ -91,6 +96,18 @@ def points(
     else:
         raise ValueError(f"points: unknown kind {kind!r}")
     return [{n: float(v) for n, v in zip(names, r, strict=True)} for r in rows]
+
+
+def held_out_points(
+    box: Mapping[str, tuple[float, float]], samples: int = 8, seed: int = 1
+) -> list[dict[str, float]]:
+    """The held-out points of ``box``: its corners, its centre and face centres,
+    and ``samples`` random interior points of ``seed``."""
+    return (
+        points(box, "corners")
+        + points(box, "midpoints")
+        + points(box, "random", samples=samples, seed=seed)
+    )
 
 
 def machine_controller(p: Params, limits: Limits, ts: float = 0.003) -> ControllerConfig:
@@ -205,3 +222,60 @@ def summary(runs: Sequence[Run]) -> dict[str, object]:
 def with_factor(run_pts: Sequence[Mapping[str, float]], **fixed: float) -> list[dict[str, float]]:
     """The points with some factors fixed (e.g. ``T_1x=1.1``)."""
     return [{**p, **fixed} for p in run_pts]
+
+
+@dataclass(frozen=True)
+class DisturbanceRun:
+    """One Fig. 8 run: where, the seed, and the time after switch-on from which
+    |v_1| stays below the level [s] (``inf``: not within the run)."""
+
+    factors: dict[str, float]
+    seed: int
+    settling_time: float
+
+
+def _settled_after(t: np.ndarray, v_1: np.ndarray, t_from: float, level: float) -> float:
+    """The time after ``t_from`` from which |v_1| stays below ``level`` (inf if never)."""
+    late = np.nonzero((t >= t_from) & ~(np.abs(v_1) < level))[0]
+    if late.size == 0:
+        return 0.0
+    if late[-1] + 1 >= t.size:
+        return math.inf
+    return float(t[late[-1] + 1] - t_from)
+
+
+def _disturbance_run(
+    args: tuple[Params, Params, ControllerConfig, PlantConfig, float, float, float, int],
+) -> float:
+    design, pp, controller, plant, v0, t_on, duration, seed = args
+    rest = plan_moves([(0.5, 0.5 * design.l)], dwell=t_on + duration)
+    dist = dataclasses.replace(plant, disturbance_v_1=v0, disturbance_t_on=t_on)
+    r = simulate(rest, params=design, plant_params=pp, controller=controller, plant=dist, seed=seed)
+    return _settled_after(np.asarray(r.t), np.asarray(r.v_1), t_on, 0.05 * v0)
+
+
+def disturbance_settling(
+    nominal: Params,
+    controller: ControllerConfig,
+    pts: Sequence[Mapping[str, float]],
+    seeds: Sequence[int],
+    *,
+    v0: float = 0.010,
+    t_on: float = 1.0,
+    duration: float = 3.0,
+    plant: PlantConfig = RIG_PLANT,
+    workers: int | None = None,
+) -> list[DisturbanceRun]:
+    """Fig. 8 over a box: the beam deflected by ``v0`` [m] at rest at kappa = 0.5,
+    the controller (designed on ``nominal``) switched on at ``t_on`` [s], run for
+    ``duration`` s more on the plant of each point; the time until the first Ritz
+    coordinate stays within 5 % of ``v0``. Local processes (``workers``)."""
+    jobs = [
+        (nominal, scaled_params(nominal, "point", pt), controller, plant, v0, t_on, duration, s)
+        for pt in pts
+        for s in seeds
+    ]
+    with cf.ProcessPoolExecutor(max_workers=workers) as ex:
+        settle = list(ex.map(_disturbance_run, jobs, chunksize=4))
+    meta = [(dict(pt), s) for pt in pts for s in seeds]
+    return [DisturbanceRun(f, s, t) for (f, s), t in zip(meta, settle, strict=True)]
