@@ -1,6 +1,7 @@
 """The robustness study: writes docs/robustness.md (and the tuned run files).
 
-    python benches/robustness.py [--budget 16] [--workers 2] [--out docs/robustness.md]
+    python benches/robustness.py [--budget 32] [--industrial-budget 12] [--workers 2]
+                                 [--out docs/robustness.md]
 
 1. The issue's table on the 36-machine box (m_K x {0.75, 1, 1.5, 2}, E x {0.9,
    1, 1.1}, T_1y x {0.8, 1, 1.2}, T_1x x 1.1; paper scenario, truth plant N = 3,
@@ -8,12 +9,13 @@
    row 3d with the payload told and with the plant's exact parameters.
 2. ``rf.tune`` for the lab rig and for the industrial mast over the box of the
    acceptance criteria (m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2],
-   T_1x x [0.9, 1.1]), two scenarios each; held-out figures only.
-3. The tuned configurations on the held-out points and seeds under the
-   issue's further acceptance cases: the truth plant with N = 6 Ritz
-   functions, the payload announced per move (the adaptation's prior), and
-   Fig. 8 (10 mm deflection at kappa = 0.5, damped to 5 % within 0.5 s) with
-   N = 3 and N = 6.
+   T_1x x [0.9, 1.1]), two scenarios each, searching M, eta, mu and the
+   observer noise with adaptation on, trained on the truth plants N = 3 and
+   N = 6 and on Fig. 8; held-out figures only.
+3. The tuned configurations on the held-out points and seeds per plant, with
+   the payload announced per move (the adaptation's prior), and Fig. 8 (10
+   mm deflection at kappa = 0.5, damped to 5 % within 0.5 s); row 3d on the
+   same points.
 """
 
 from __future__ import annotations
@@ -23,20 +25,21 @@ import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TypeVar
 
 import rackfeeder as rf
 from rackfeeder.tuning import (
+    OBSERVER_NOISE,
     RIG_PLANT,
     Bounds,
     DisturbanceRun,
     Run,
     TuneResult,
-    disturbance_settling,
     evaluate,
+    fig8,
     held_out_points,
     machine_controller,
     machine_scenarios,
-    static_deflection,
     summary,
     tune,
 )
@@ -47,6 +50,7 @@ ISSUE_GRID = [
     for b in (0.9, 1.0, 1.1)
     for c in (0.8, 1.0, 1.2)
 ]
+R = TypeVar("R", Run, DisturbanceRun)
 ROW_3D = rf.ControllerConfig.robust()
 CONTROLLER_3 = dataclasses.replace(ROW_3D, horizon=36, eta=0.15, mu=1e-7)
 ADAPTIVE = dataclasses.replace(ROW_3D, adaptation=rf.AdaptationSettings(enabled=True))
@@ -61,27 +65,46 @@ NOTES = [
     "are the observer's carriage position and first-Ritz-coordinate estimate (the raw "
     "gauge biased the estimate by about +30 %: the foot strain also sees the higher "
     "modes), low-passed and differentiated by central differences. Each move's data "
-    "give one estimate, applied (`set_params`) 0.5 s after arrival if valid (enough "
-    "samples and carriage acceleration, standard error < 5 % of the prior, within "
-    "0.5-3 x nominal), else the prior stays; the next move starts from it as prior. "
-    "Allocation-free and deterministic (tests in crates/rf-control/tests/adaptation.rs "
-    "and adaptive_loop.rs).",
+    "give one estimate, applied (`set_params`) 0.5 s after arrival (or at the end of the "
+    "plan) if valid (enough samples and carriage acceleration, standard error < 5 % of "
+    "the prior, within 0.5-3 x nominal), else the prior stays; the next move starts from "
+    "it as prior. It runs inside `rf_control::ControlLoop`, so `rf.simulate` and the "
+    "daemon run the same code (bit-identical, crates/rackfeederd/tests/sim_backend.rs); "
+    "the daemon's telemetry (`m_K_model`, `m_K_raw`, `adapt`) and its `status` "
+    "(`adaptation`) show the estimate. Allocation-free and deterministic (tests in "
+    "crates/rf-control/tests/adaptation.rs, adaptive_loop.rs and "
+    "crates/rackfeederd/tests/no_alloc.rs).",
+    "- **Announced payload**: an m_K told to the controller (a scheduled payload change "
+    "in simulation, an order's `payload_kg` in the daemon) becomes the prior plus the "
+    "correction learned so far (applied - told). In the tables, 'payload announced' "
+    "gives the controller the plant's m_K from the start (the same load on every move), "
+    "with adaptation on; the bound is 1.5 mm in every move (the issue's), scaled on the "
+    "industrial mast like the others.",
     "- The estimate is an *effective* m_K: it absorbs the E and T_1y mismatch (at m_K x 2, "
     "E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). Estimating E jointly "
-    "(the row is linear in E too) is not done yet.",
-    "- The **first move** is run on the nominal model: adaptation cannot help it, and no "
-    "tuning of M, eta, mu found keeps it within 4 mm at m_K x 2 (the worst held-out "
-    "first-move error is in the tables above). A design that is robust in the first "
-    "move (two-mode prediction model, observer noise matched to the uncertainty, an "
-    "announced payload as prior) is not done.",
-    "- `rf.tune` searches M, eta and mu only (the Kalman noise levels are not searched "
-    "yet); the budget is stated per machine above. The held-out points and seeds are "
-    "never used in the search.",
-    "- Not measured here: truth plant N = 6, Fig. 8 damping over the box, the payload "
-    "announced per move, the Criterion cycle bench with adaptation on. The daemon "
-    "(`rackfeederd`) does not run the estimator yet and refuses "
-    "`controller.adaptation.enabled = true`; the tuned run files here are for "
-    "`rackfeeder simulate --config`.",
+    "(the row is linear in E too) is not done.",
+    "- The **first move** is run on the nominal (or announced) model: adaptation cannot "
+    "help it, and no tuning of M, eta, mu and the observer noise found keeps it within "
+    "4 mm at m_K x 2 (the worst held-out first-move errors are in the tables above). "
+    "With the payload announced the first move's error is smaller but still above "
+    "1.5 mm where E and T_1y are off. A two-mode prediction model is not done.",
+    "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
+    "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), trained on both truth plants "
+    "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
+    "training points; the held-out points and seeds are never used in the search. "
+    "The score is the worst bound ratio, which the first move dominates, so Fig. 8 "
+    "hardly steers the choice.",
+    "- **`ControllerConfig.robust()` is unchanged**: the lab rig's tune result tracks "
+    "better than row 3d on the held-out points (tables above) but damps Fig. 8 more "
+    "slowly, so it is not better on every held-out figure; the tuned run file "
+    "`docs/robustness/lab_rig.toml` is the configuration to use where tracking matters "
+    "more than disturbance rejection.",
+    "- **N = 6 on the industrial mast** diverges at the heavy, soft, slow corner (m_K x 2, "
+    "E x 0.9, T_1y x 1.2, T_1x x 1.1: 8 of 132 held-out runs) with the tuned configuration "
+    "and with row 3d alike; with the payload announced it stays bounded there. Not solved.",
+    "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
+    "`rackfeeder demo`); the daemon's observer runs before (idle), which the simulation "
+    "does not model.",
     "",
 ]
 
@@ -153,6 +176,14 @@ def heat_map(runs: Sequence[Run], nm: int = 4, nt: int = 3) -> list[str]:
     return out
 
 
+#: The plants every candidate is trained and held out on.
+PLANTS = [RIG_PLANT, dataclasses.replace(RIG_PLANT, modes=6)]
+
+
+def _with_modes(runs: Sequence[R], modes: int) -> list[R]:
+    return [r for r in runs if r.plant.modes == modes]
+
+
 def tuned_section(
     name: str,
     p: rf.Params,
@@ -162,12 +193,23 @@ def tuned_section(
     toml_path: Path,
 ) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
-    res = tune(p, rf.tuning.ISSUE_BOX, limits=limits, budget=budget, workers=workers, adaptive=True)
+    res = tune(
+        p,
+        rf.tuning.ISSUE_BOX,
+        limits=limits,
+        budget=budget,
+        workers=workers,
+        adaptive=True,
+        plants=PLANTS,
+        observer_noise=True,
+        disturbance=True,
+    )
     dt = time.perf_counter() - t0
     res.write_toml(toml_path)
     s = res.held_out_summary()
     worst: Run = s["worst_score"]  # type: ignore[assignment]
     c = res.controller
+    k = c.kalman
     b = res.bounds
     scen = ", ".join(machine_scenarios(p, limits))
     out = [
@@ -175,37 +217,44 @@ def tuned_section(
         "",
         f"Bounds (mm): first move {1e3 * b.first_move:.2f}, later moves "
         f"{1e3 * b.later_moves:.2f}, rest {1e3 * b.rest:.3f}, e_x {1e3 * b.e_x:.2f}, "
-        f"bounded {1e3 * b.bounded:.1f}. Scenarios: {scen}.",
+        f"bounded {1e3 * b.bounded:.1f}; Fig. 8: {1e3 * b.fig8_v_1:.3g} mm damped to 5 % "
+        f"within {b.fig8_settle:.3g} s. Scenarios: {scen}.",
         "",
         f"Search: {len(res.candidates)} candidates x {res.train_runs // len(res.candidates)} "
-        f"training runs = {res.train_runs} runs; held-out {s['n']} runs; {dt:.0f} s wall "
-        f"clock. Chosen: M = {c.horizon}, eta = {c.eta:.3g}, mu = {c.mu:.3g} "
-        f"(written to `{toml_path}`).",
+        f"training runs = {res.train_runs} runs (N = 3 and N = 6), plus the Fig. 8 runs on the "
+        f"same points; held-out {s['n']} runs; {dt:.0f} s wall clock. Chosen: M = "
+        f"{c.horizon}, eta = {c.eta:.3g}, mu = {c.mu:.3g}; Kalman q_y_S_ddot "
+        f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
+        f"q_higher_modes {k.q_higher_modes:.3g} (written to `{toml_path}`).",
         "",
-        "| held-out | value |",
+        "| held-out (N = 3 and N = 6) | value |",
         "|---|---|",
         f"| meets every bound | {s['passes']} / {s['n']} |",
         f"| bounded | {s['bounded']} / {s['n']} |",
         f"| median max\\|e_y\\| motion | {_mm(s['median_motion'])} mm |",  # type: ignore[arg-type]
-        f"| worst score (1 = at a bound) | {worst.verdict.score:.2f} at {_where(worst)} |",
+        f"| worst score (1 = at a bound) | {worst.verdict.score:.2f} at {_where(worst)}, "
+        f"N = {worst.plant.modes} |",
         f"| worst: first / later / rest / e_x [mm] | {_mm(worst.verdict.first_move)} / "
         f"{_mm(worst.verdict.later_moves)} / {1e3 * worst.verdict.rest:.3f} / "
         f"{_mm(worst.verdict.e_x)} |",
         "",
         "Heat map: the worst held-out score (1 = at a bound) per cell of m_K and T_1y "
-        "factors, over E, T_1x, the scenarios and the seeds:",
+        "factors, over E, T_1x, the scenarios, the seeds and both plants:",
         "",
         *heat_map(res.held_out),
         "",
-        "Training figures of the candidates (worst / median score):",
+        "Training figures of the candidates (worst / median score over the scenario and "
+        "Fig. 8 runs; q factors of the preset's q_y_S_ddot, q_v_1_ddot, q_d, q_higher_modes):",
         "",
-        "| M | eta | mu | worst | median |",
-        "|---|---|---|---|---|",
+        "| M | eta | mu | q factors | worst | median |",
+        "|---|---|---|---|---|---|",
     ]
+    k0 = res.candidates[0].controller.kalman
     for cand in sorted(res.candidates, key=lambda k: (k.worst_score, k.median_score)):
         cc = cand.controller
+        q = " / ".join(f"{getattr(cc.kalman, n) / getattr(k0, n):.2g}" for n in OBSERVER_NOISE)
         out.append(
-            f"| {cc.horizon} | {cc.eta:.3g} | {cc.mu:.2g} | {cand.worst_score:.2f} "
+            f"| {cc.horizon} | {cc.eta:.3g} | {cc.mu:.2g} | {q} | {cand.worst_score:.2f} "
             f"| {cand.median_score:.2f} |"
         )
     return out + [""], res
@@ -242,71 +291,74 @@ def acceptance_section(
     p: rf.Params, limits: rf.Limits, res: TuneResult, workers: int | None
 ) -> list[str]:
     """The tuned configuration on the held-out points and seeds of ``tune``
-    under N = 6, the payload announced, and Fig. 8."""
+    per plant, with the payload announced, and Fig. 8; row 3d on the same."""
     t0 = time.perf_counter()
     held = held_out_points(rf.tuning.ISSUE_BOX)
     seeds = [1, 2]
     scen = machine_scenarios(p, limits)
     b = res.bounds
-    six = dataclasses.replace(RIG_PLANT, modes=6)
     # The payload announced: 1.5 mm on the lab rig, the same share (3/4) of
     # the later-move bound on another machine.
     told = dataclasses.replace(b, first_move=0.75 * b.later_moves, later_moves=0.75 * b.later_moves)
-    n6 = evaluate(p, res.controller, held, scen, seeds, b, plant=six, workers=workers)
-    ann = evaluate(
-        p,
-        res.controller,
-        held,
-        scen,
-        seeds,
-        told,
-        workers=workers,
-        design=lambda pp: p.replace(m_K=pp.m_K),
-    )
-    # Fig. 8 scaled to the machine: the deflection by the first-mode static
-    # deflection, the time by the first-mode period (both 1 on the lab rig).
-    lab = rf.Params.lab_rig()
-    s_defl = static_deflection(p, limits) / static_deflection(lab, rf.Limits.paper())
-    s_time = rf.model.first_mode(lab, 0.5)[0] / rf.model.first_mode(p, 0.5)[0]
-    v0, t_bound = 0.010 * max(1.0, s_defl), 0.5 * max(1.0, s_time)
-    dur = max(3.0, 6.0 * t_bound)
-    f3 = disturbance_settling(p, res.controller, held, seeds, v0=v0, duration=dur, workers=workers)
-    f6 = disturbance_settling(
-        p, res.controller, held, seeds, v0=v0, duration=dur, plant=six, workers=workers
-    )
-    # For comparison: row 3d (the robust preset, scaled to the machine).
+    ann = {
+        pl.modes: evaluate(
+            p,
+            res.controller,
+            held,
+            scen,
+            seeds,
+            told,
+            plant=pl,
+            workers=workers,
+            design=lambda pp: p.replace(m_K=pp.m_K),
+        )
+        for pl in PLANTS
+    }
+    # Row 3d (the robust preset, scaled to the machine) on the same points.
     r3d = machine_controller(p, limits)
-    g3 = disturbance_settling(p, r3d, held, seeds, v0=v0, duration=dur, workers=workers)
-    g6 = disturbance_settling(p, r3d, held, seeds, v0=v0, duration=dur, plant=six, workers=workers)
+    ref = {
+        pl.modes: evaluate(p, r3d, held, scen, seeds, b, plant=pl, workers=workers) for pl in PLANTS
+    }
+    ref8 = {pl.modes: fig8(p, r3d, held, seeds, b, plant=pl, workers=workers) for pl in PLANTS}
     mm = f"{1e3 * b.first_move:.2f} / {1e3 * b.later_moves:.2f}"
+    mm_told = f"{1e3 * told.first_move:.2f} / {1e3 * told.later_moves:.2f}"
+    rows = []
+    for n in (3, 6):
+        rows += [
+            _box_row(f"N = {n}", _with_modes(res.held_out, n), mm),
+            _box_row(
+                f"N = {n}, payload announced per move (the adaptation's prior)", ann[n], mm_told
+            ),
+            _fig8_row(f"Fig. 8, N = {n}", _with_modes(res.held_out_fig8, n), b.fig8_settle),
+        ]
+    for n in (3, 6):
+        rows += [
+            _box_row(f"row 3d, N = {n}", ref[n], mm),
+            _fig8_row(f"row 3d, Fig. 8, N = {n}", ref8[n], b.fig8_settle),
+        ]
     return [
-        "Held-out points and seeds of the tuning (corners, centre and face centres, 8 random "
-        f"points of seed 1; noise seeds 1 and 2), the chosen configuration unchanged. Fig. 8: "
-        f"v_1(0) = {1e3 * v0:.3g} mm at kappa = 0.5, control on at 1 s, the first Ritz "
-        f"coordinate within 5 % from {t_bound:.3g} s after switch-on "
-        f"({time.perf_counter() - t0:.0f} s wall clock):",
+        "The chosen configuration on the held-out points and seeds of the tuning (corners, "
+        "centre and face centres, 8 random points of seed 1; noise seeds 1 and 2), per truth "
+        "plant; row 3d (`machine_controller`: the robust preset scaled to the machine, no "
+        f"adaptation) on the same points. Fig. 8: v_1(0) = {1e3 * b.fig8_v_1:.3g} mm at "
+        "kappa = 0.5, control on at 1 s, the first Ritz coordinate within 5 % from "
+        f"{b.fig8_settle:.3g} s after switch-on ({time.perf_counter() - t0:.0f} s wall clock "
+        "for the runs not in the tuning):",
         "",
         "| case | bound first / later [mm] | meets every bound | bounded | median max\\|e_y\\| "
         "motion | worst score: first / later / rest / e_x [mm] |",
         "|---|---|---|---|---|---|",
-        _box_row("N = 3 (the tuning's held-out set)", res.held_out, mm),
-        _box_row("N = 6", n6, mm),
-        _box_row(
-            "N = 3, payload announced per move (prior of the adaptation)",
-            ann,
-            f"{1e3 * told.first_move:.2f} / {1e3 * told.later_moves:.2f}",
-        ),
-        _fig8_row("Fig. 8, N = 3", f3, t_bound),
-        _fig8_row("Fig. 8, N = 6", f6, t_bound),
-        _fig8_row("Fig. 8, N = 3, row 3d (`machine_controller`) for comparison", g3, t_bound),
-        _fig8_row("Fig. 8, N = 6, row 3d (`machine_controller`) for comparison", g6, t_bound),
+        *rows,
         "",
     ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--budget", type=int, default=16, help="candidates per machine")
+    ap.add_argument("--budget", type=int, default=32, help="candidates for the lab rig")
+    ap.add_argument(
+        "--industrial-budget", type=int, default=12, help="candidates for the industrial mast"
+    )
     ap.add_argument("--workers", type=int, default=None, help="local processes")
     ap.add_argument("--out", default="docs/robustness.md")
     args = ap.parse_args(argv)
@@ -317,11 +369,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines = [
         "# Robustness: one configuration over an uncertainty box",
         "",
-        f"Made by `python benches/robustness.py --budget {args.budget}`. "
-        "Truth plant N = 3, rig noise, one-sample measurement delay; the controller "
-        "is given the nominal parameters and is not told the payload.",
+        f"Made by `python benches/robustness.py --budget {args.budget} "
+        f"--industrial-budget {args.industrial_budget} --workers {args.workers}`. "
+        "Rig noise, one-sample measurement delay; the controller "
+        "is given the nominal parameters and is not told the payload (except where a row "
+        "says so).",
         "",
-        "## The issue's table (36-machine box, paper scenario, T_1x x 1.1, seed 0)",
+        "## The issue's table (36-machine box, paper scenario, T_1x x 1.1, seed 0, N = 3)",
         "",
         *issue_table(args.workers),
         "",
@@ -329,8 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "",
         "Box m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2], T_1x x [0.9, 1.1]. "
         "Training: the box's corners shrunk to 80 % towards the centre and 4 random "
-        "points (seed 0), noise seed 0. Held out: the 16 corners, the centre and 8 face "
-        "centres, 8 random points (seed 1), noise seeds 1 and 2. "
+        "points (seed 0), noise seed 0, truth plants N = 3 and N = 6. Held out: the 16 "
+        "corners, the centre and 8 face centres, 8 random points (seed 1), noise seeds 1 "
+        "and 2, both plants. "
         "Bounds: see `rackfeeder.tuning.criteria` (the industrial machine's y bounds are "
         "scaled by 1.5 x its first-mode static deflection over the lab rig's).",
         "",
@@ -345,7 +400,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         ),
     ]
     for name, p, limits, stem in machines:
-        sec, res = tuned_section(name, p, limits, args.budget, args.workers, tomls / f"{stem}.toml")
+        budget = args.budget if stem == "lab_rig" else args.industrial_budget
+        sec, res = tuned_section(name, p, limits, budget, args.workers, tomls / f"{stem}.toml")
         lines += sec
         lines += [
             "#### Further acceptance cases",
@@ -353,7 +409,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             *acceptance_section(p, limits, res, args.workers),
         ]
     lines += [
-        f"Total wall clock {time.perf_counter() - t0:.0f} s (2 processes, shared machine).",
+        f"Total wall clock {time.perf_counter() - t0:.0f} s ({args.workers or 'all'} "
+        "worker processes, shared machine).",
         "",
         *NOTES,
     ]

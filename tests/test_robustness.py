@@ -88,6 +88,10 @@ def test_bounds_scale_with_the_static_deflection() -> None:
     assert b.first_move == pytest.approx(s * 4e-3) and b.later_moves == pytest.approx(s * 2e-3)
     assert b.e_x == Bounds().e_x
     assert 3.0 < s < 6.0
+    # Fig. 8: the deflection by the static deflection, the time by the first-mode period.
+    f_lab, f = rf.model.first_mode(rf.Params.lab_rig(), 0.5)[0], rf.model.first_mode(p, 0.5)[0]
+    assert b.fig8_v_1 == pytest.approx(s / 1.5 * 10e-3) and Bounds().fig8_v_1 == 10e-3
+    assert b.fig8_settle == pytest.approx(0.5 * f_lab / f) and Bounds().fig8_settle == 0.5
 
 
 def _row(first: float, later: float, rest: float, e_x: float) -> dict[str, object]:
@@ -153,6 +157,43 @@ def test_tune_reports_held_out_runs_and_writes_a_run_file(tmp_path: object) -> N
         rf.tune(p, {"m_K": (0.9, 1.1)}, traj, budget=1, test_seeds=(0,), backend="serial")
 
 
+def test_tune_searches_the_observer_noise_on_every_plant(tmp_path: object) -> None:
+    from pathlib import Path
+
+    from rackfeeder.runconfig import load_run
+    from rackfeeder.tuning import OBSERVER_NOISE
+
+    p = rf.Params.lab_rig()
+    traj = {"first": rf.plan_moves([[0.0, 0.45], [1.5, 1.53]], dwell=1.0)}
+    n3 = rf.PlantConfig(kind="truth", modes=3, noise=True, delay_steps=1)
+    n6 = dataclasses.replace(n3, modes=6)
+    kw = dict(budget=3, train_samples=1, test_samples=1, test_seeds=(1,), backend="serial")
+    res = rf.tune(
+        p, {"m_K": (0.9, 1.1)}, traj, plants=[n3, n6], observer_noise=True, disturbance=True, **kw
+    )
+    # Training and held-out runs on both plants, Fig. 8 held out on each too.
+    assert res.train_runs == 3 * 2 * 3 and len(res.held_out) == 2 * 6
+    assert len(res.held_out_fig8) == 2 * 6
+    assert all(d.score == d.settling_time / 0.5 for d in res.held_out_fig8)
+    base = res.candidates[0].controller.kalman
+    for cand in res.candidates[1:]:
+        k = cand.controller.kalman
+        for name in OBSERVER_NOISE:
+            ratio = getattr(k, name) / getattr(base, name)
+            assert 0.1 <= ratio <= 10.0 and ratio != 1.0, (name, ratio)
+        # The measurement noise levels are the sensors' and stay.
+        assert (k.r_y_S, k.r_v_1, k.r_x_K) == (base.r_y_S, base.r_v_1, base.r_x_K)
+    # Without observer_noise only M, eta, mu vary; the run file keeps the noise levels.
+    plain = rf.tune(p, {"m_K": (0.9, 1.1)}, traj, plant=n3, **kw)
+    assert all(c.controller.kalman == base for c in plain.candidates)
+    assert plain.held_out_fig8 == []
+    path = Path(str(tmp_path)) / "tuned.toml"
+    res.write_toml(path)
+    assert load_run(path)["controller"] == res.controller
+    with pytest.raises(ValueError, match="plants"):
+        rf.tune(p, {"m_K": (0.9, 1.1)}, traj, plants=[], **kw)
+
+
 # ---- pinned box corners for both machines: the run files `benches/robustness.py` wrote ----
 
 _DOCS = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs" / "robustness"
@@ -167,12 +208,12 @@ _LIGHT = {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}
         ("lab_rig", "paper", _NOMINAL, True),
         ("lab_rig", "paper", _LIGHT, True),
         ("lab_rig", "paper", _WORST, False),
-        # The held-out worst of docs/robustness.md for each machine.
+        # The held-out worst (N = 3) of docs/robustness.md for each machine.
         ("lab_rig", "paper", {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}, False),
-        ("industrial_mast", "industrial", {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 0.9}, True),
+        ("industrial_mast", "industrial", {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 0.9}, False),
         ("industrial_mast", "industrial", _NOMINAL, True),
         ("industrial_mast", "industrial", _LIGHT, True),
-        ("industrial_mast", "industrial", _WORST, True),
+        ("industrial_mast", "industrial", _WORST, False),
     ],
 )
 def test_pinned_corners(machine: str, limits: str, factors: dict[str, float], passes: bool) -> None:
@@ -226,3 +267,43 @@ def test_disturbance_settling_is_the_fig8_run_of_each_point() -> None:
     r = rf.simulate(rest, params=p, plant_params=pp, controller=c, plant=plant, seed=4)
     late = np.nonzero((r.t >= 1.0) & (np.abs(r.v_1) >= 0.05 * 0.01))[0]
     assert runs[1].settling_time == pytest.approx(r.t[late[-1] + 1] - 1.0)
+
+
+_ANNOUNCED_WORST = {"m_K": 2.0, "E": 1.1, "T_1y": 0.8, "T_1x": 0.9}
+
+
+@pytest.mark.parametrize(
+    ("machine", "limits", "factors", "modes", "announced", "passes"),
+    [
+        # N = 6 on the lab rig: bounded at the worst corners, the nominal machine passes.
+        ("lab_rig", "paper", _NOMINAL, 6, False, True),
+        ("lab_rig", "paper", _WORST, 6, False, False),
+        # The payload announced (the adaptation's prior): 1.5 mm in every move.
+        ("lab_rig", "paper", _NOMINAL, 3, True, True),
+        # Light, stiff, slow drive: the first move's 2.1 mm is over 1.5 mm.
+        ("lab_rig", "paper", _LIGHT, 3, True, False),
+        # The held-out worst of the announced case in docs/robustness.md.
+        ("lab_rig", "paper", _ANNOUNCED_WORST, 3, True, False),
+        ("industrial_mast", "industrial", _WORST, 3, True, True),
+    ],
+)
+def test_pinned_corners_n6_and_announced(
+    machine: str, limits: str, factors: dict[str, float], modes: int, announced: bool, passes: bool
+) -> None:
+    from rackfeeder.runconfig import load_run
+    from rackfeeder.tuning import RIG_PLANT, machine_scenarios
+
+    run = load_run(_DOCS / f"{machine}.toml")
+    p, c = run["params"], run["controller"]
+    lim = getattr(rf.Limits, limits)()
+    b = Bounds.for_machine(p, lim)
+    if announced:
+        b = dataclasses.replace(
+            b, first_move=0.75 * b.later_moves, later_moves=0.75 * b.later_moves
+        )
+    design = (lambda pp: p.replace(m_K=pp.m_K)) if announced else None
+    plant = dataclasses.replace(RIG_PLANT, modes=modes)
+    scen = machine_scenarios(p, lim)
+    runs = evaluate(p, c, [factors], scen, [3], b, plant=plant, backend="serial", design=design)
+    assert all(r.verdict.bounded for r in runs)
+    assert all(r.verdict.passes for r in runs) == passes, [r.verdict for r in runs]

@@ -6,15 +6,15 @@
 >>> res.held_out_summary()["passes"]                        # doctest: +SKIP
 >>> res.write_toml("tuned.toml")                            # doctest: +SKIP
 
-:func:`tune` searches M, eta and mu on a training sample of the box and
-reports the held-out figures (:mod:`rackfeeder.tuning.search`);
+:func:`tune` searches M, eta and mu (optionally the observer noise) on a
+training sample of the box and reports the held-out figures (:mod:`rackfeeder.tuning.search`);
 :mod:`rackfeeder.tuning.study` runs one configuration over a box;
 :mod:`rackfeeder.tuning.criteria` holds the acceptance bounds. See
 docs/robustness.md.
 """
 
 from rackfeeder.tuning.criteria import Bounds, Verdict, static_deflection, verdict
-from rackfeeder.tuning.search import Candidate, TuneResult, tune
+from rackfeeder.tuning.search import OBSERVER_NOISE, Candidate, TuneResult, tune
 from rackfeeder.tuning.study import (
     ISSUE_BOX,
     RIG_PLANT,
@@ -22,6 +22,7 @@ from rackfeeder.tuning.study import (
     Run,
     disturbance_settling,
     evaluate,
+    fig8,
     held_out_points,
     machine_controller,
     machine_scenarios,
@@ -31,6 +32,7 @@ from rackfeeder.tuning.study import (
 
 __all__ = [
     "ISSUE_BOX",
+    "OBSERVER_NOISE",
     "RIG_PLANT",
     "Bounds",
     "Candidate",
@@ -40,6 +42,7 @@ __all__ = [
     "Verdict",
     "disturbance_settling",
     "evaluate",
+    "fig8",
     "held_out_points",
     "machine_controller",
     "machine_scenarios",

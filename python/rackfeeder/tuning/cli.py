@@ -1,13 +1,15 @@
-"""``rackfeeder tune``: choose M, eta and mu for a machine over an uncertainty box."""
+"""``rackfeeder tune``: choose M, eta and mu (and the observer noise) for a machine
+over an uncertainty box."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from typing import Any
 
 from rackfeeder._rackfeeder import Limits, Params
 from rackfeeder.tuning.search import tune
-from rackfeeder.tuning.study import ISSUE_BOX
+from rackfeeder.tuning.study import ISSUE_BOX, RIG_PLANT
 
 _MACHINES = {
     "lab_rig": (Params.lab_rig, Limits.paper),
@@ -38,6 +40,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         f"rackfeeder tune: {args.params or args.machine}, box {box}, budget {args.budget} "
         "candidates (training runs on shrunk corners + random points, noise seed 0)"
     )
+    try:
+        modes = [int(m) for m in args.modes.split(",")]
+    except ValueError:
+        raise ValueError(f"--modes: {args.modes!r} is not a comma-separated list of ints") from None
     res = tune(
         p,
         box,
@@ -45,11 +51,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
         budget=args.budget,
         workers=args.workers,
         adaptive=args.adaptive,
+        plants=[dataclasses.replace(RIG_PLANT, modes=m) for m in modes],
+        observer_noise=args.observer_noise,
     )
     s = res.held_out_summary()
     c = res.controller
     worst: Any = s["worst_score"]
-    print(f"chosen: M = {c.horizon}, eta = {c.eta:.4g}, mu = {c.mu:.3g}")
+    k = c.kalman
+    print(
+        f"chosen: M = {c.horizon}, eta = {c.eta:.4g}, mu = {c.mu:.3g}; Kalman q_y_S_ddot "
+        f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
+        f"q_higher_modes {k.q_higher_modes:.3g}"
+    )
     print(
         f"held-out ({s['n']} runs, other points and seeds): {s['passes']} meet every bound, "
         f"{s['bounded']} bounded, median max|e_y| motion {1e3 * s['median_motion']:.2f} mm; "  # type: ignore[operator]
@@ -72,6 +85,16 @@ def add_parser(sub: Any) -> None:
     )
     t.add_argument(
         "--adaptive", action="store_true", help="online cage-mass adaptation on in every candidate"
+    )
+    t.add_argument(
+        "--observer-noise",
+        action="store_true",
+        help="also search the Kalman process noise levels (factors 0.1-10 of the preset's)",
+    )
+    t.add_argument(
+        "--modes",
+        default="3",
+        help="Ritz functions of the truth plants trained and held out on, e.g. 3,6 (default 3)",
     )
     t.add_argument("--budget", type=int, default=16, help="candidates to try (default 16)")
     t.add_argument("--workers", type=int, default=None, help="local processes")

@@ -12,6 +12,11 @@ deflection over the lab rig's (:func:`static_deflection`: the quasi-static
 deflection M21 / K22 * a_y at kappa = 0.5 under the scenario's acceleration
 limit; 16.8 mm for the lab rig at 6 m/s^2). The e_x bound is kept (the
 vertical axis has no elastic mode).
+
+Fig. 8 (the disturbance case): a 10 mm tip deflection at rest at kappa = 0.5
+is damped to 5 % within 0.5 s of switching the control on; another machine
+gets the deflection scaled by its static deflection and the time by its
+first-mode period (kappa = 0.5) over the lab rig's.
 """
 
 from __future__ import annotations
@@ -45,6 +50,10 @@ class Bounds:
     rest: float = 0.05e-3
     e_x: float = 1.0e-3
     bounded: float = 20.0e-3
+    #: Fig. 8: the initial deflection [m] and the time [s] within which the first
+    #: Ritz coordinate stays inside 5 % of it after switch-on.
+    fig8_v_1: float = 10.0e-3
+    fig8_settle: float = 0.5
 
     @staticmethod
     def for_machine(p: Params, limits: Limits) -> Bounds:
@@ -57,12 +66,15 @@ class Bounds:
         s = 1.5 * static_deflection(p, limits) / static_deflection(Params.lab_rig(), Limits.paper())
         if not s > 1.0:
             return lab
+        period = model.first_mode(Params.lab_rig(), 0.5)[0] / model.first_mode(p, 0.5)[0]
         return replace(
             lab,
             first_move=s * lab.first_move,
             later_moves=s * lab.later_moves,
             rest=s * lab.rest,
             bounded=s * lab.bounded,
+            fig8_v_1=s / 1.5 * lab.fig8_v_1,
+            fig8_settle=max(1.0, period) * lab.fig8_settle,
         )
 
 

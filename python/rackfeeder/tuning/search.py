@@ -1,15 +1,20 @@
 """``rf.tune``: one controller configuration for a machine and an uncertainty box.
 
 A budgeted quasi-random search (``scipy.stats.qmc.Sobol``, seeded) over the
-MPC horizon M, the step width eta and the regularisation mu; every candidate
-runs on a *training* sample of the box (:func:`rackfeeder.tuning.study.points`
-``"train"``: the box's corners shrunk towards the centre and random interior
-points, training noise seeds); the candidate with the smallest worst-case
-score (:func:`rackfeeder.tuning.criteria.verdict`; ties: the smaller median)
-wins and is then evaluated on *held-out* points (the box's own corners, its
+MPC horizon M, the step width eta and the regularisation mu (and, with
+``observer_noise``, the Kalman observers' process noise levels
+:data:`OBSERVER_NOISE`, as factors of the base's); every candidate runs on
+one or more truth plants (``plants``) and a *training* sample of the box,
+with ``disturbance`` the Fig. 8 case too
+(:func:`rackfeeder.tuning.study.points` ``"train"``: the box's corners
+shrunk towards the centre and random interior points, training noise
+seeds); the candidate with the smallest worst-case score
+(:func:`rackfeeder.tuning.criteria.verdict`; ties: the smaller median) wins
+and is then evaluated on *held-out* points (the box's own corners, its
 midpoints, random interior points of another seed) with other noise seeds.
 Only the held-out figures are reported as the result. The budget is
-``budget`` candidates x training points x scenarios x training seeds runs.
+``budget`` candidates x plants x training points x scenarios x training
+seeds runs.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import dataclasses
 import math
 import statistics
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +35,10 @@ from rackfeeder.sweep.runner import Backend
 from rackfeeder.tuning.criteria import Bounds
 from rackfeeder.tuning.study import (
     RIG_PLANT,
+    DisturbanceRun,
     Run,
     evaluate,
+    fig8,
     held_out_points,
     machine_controller,
     machine_scenarios,
@@ -39,7 +46,11 @@ from rackfeeder.tuning.study import (
     summary,
 )
 
-__all__ = ["Candidate", "TuneResult", "tune"]
+__all__ = ["OBSERVER_NOISE", "Candidate", "TuneResult", "tune"]
+
+#: The Kalman noise levels ``tune(observer_noise=True)`` searches (the
+#: measurement noise levels are the sensors' and stay).
+OBSERVER_NOISE = ("q_y_S_ddot", "q_v_1_ddot", "q_d", "q_higher_modes")
 
 
 @dataclass(frozen=True)
@@ -61,6 +72,8 @@ class TuneResult:
     train_runs: int
     held_out: list[Run]
     bounds: Bounds
+    #: The Fig. 8 runs on the held-out points and seeds (``disturbance`` only).
+    held_out_fig8: list[DisturbanceRun] = field(default_factory=list)
 
     def held_out_summary(self) -> dict[str, object]:
         """:func:`rackfeeder.tuning.study.summary` of the held-out runs."""
@@ -119,27 +132,41 @@ def _candidates(
     log10_mu: tuple[float, float],
     budget: int,
     seed: int,
+    log10_q: float | None = None,
 ) -> list[ControllerConfig]:
+    """``base`` and ``budget - 1`` Sobol points; with ``log10_q`` each noise level
+    of :data:`OBSERVER_NOISE` also varies by a factor 10^[-log10_q, log10_q]."""
     from scipy.stats import qmc  # type: ignore[import-untyped]
 
     out = [base]
     n = budget - 1
     if n <= 0:
         return out
-    sobol = qmc.Sobol(d=3, scramble=True, seed=seed)
+    q = OBSERVER_NOISE if log10_q is not None else ()
+    sobol = qmc.Sobol(d=3 + len(q), scramble=True, seed=seed)
     u = sobol.random(1 << max(0, math.ceil(math.log2(n))))[:n]
-    lo = np.array([horizon[0], eta[0], log10_mu[0]], dtype=float)
-    hi = np.array([horizon[1], eta[1], log10_mu[1]], dtype=float)
+    span = log10_q or 0.0
+    lo = np.array([horizon[0], eta[0], log10_mu[0]] + [-span] * len(q), dtype=float)
+    hi = np.array([horizon[1], eta[1], log10_mu[1]] + [span] * len(q), dtype=float)
     for row in qmc.scale(u, lo, hi):
+        noise = {
+            k: getattr(base.kalman, k) * 10.0 ** float(x) for k, x in zip(q, row[3:], strict=True)
+        }
         out.append(
             dataclasses.replace(
                 base,
                 horizon=round(float(row[0])),
                 eta=float(row[1]),
                 mu=float(10.0 ** row[2]),
+                kalman=dataclasses.replace(base.kalman, **noise),
             )
         )
     return out
+
+
+def _evaluate_plants(plants: Sequence[PlantConfig], *args: Any, **kwargs: Any) -> list[Run]:
+    """:func:`~rackfeeder.tuning.study.evaluate` on each plant, runs concatenated."""
+    return [r for pl in plants for r in evaluate(*args, plant=pl, **kwargs)]
 
 
 def tune(
@@ -161,6 +188,10 @@ def tune(
     test_seed: int = 1,
     test_seeds: Sequence[int] = (1, 2),
     plant: PlantConfig = RIG_PLANT,
+    plants: Sequence[PlantConfig] | None = None,
+    observer_noise: bool = False,
+    log10_q: float = 1.0,
+    disturbance: bool = False,
     bounds: Bounds | None = None,
     backend: Backend = "processes",
     workers: int | None = None,
@@ -173,7 +204,13 @@ def tune(
     gives every setting not searched; ``adaptive`` switches the online
     cage-mass adaptation on in every candidate; ``horizon`` defaults to 0.25-0.6 first-
     mode periods (kappa = 0.5) in samples; ``bounds`` to
-    ``Bounds.for_machine(nominal, limits)``. Deterministic for given seeds.
+    ``Bounds.for_machine(nominal, limits)``. ``plants`` (default ``[plant]``):
+    the plant settings every candidate is trained and held out on (e.g. the
+    truth plant with N = 3 and with N = 6 Ritz functions); ``observer_noise``
+    also searches the Kalman process noise levels (:data:`OBSERVER_NOISE`)
+    within a factor ``10**log10_q`` of the base's; ``disturbance`` scores the
+    Fig. 8 case (:func:`~rackfeeder.tuning.study.fig8`, ``bounds.fig8_*``) on
+    the same points, seeds and plants too. Deterministic for given seeds.
     """
     from rackfeeder import model
 
@@ -196,34 +233,53 @@ def tune(
     if horizon is None:
         period = 1.0 / model.first_mode(nominal, 0.5)[0]
         horizon = (round(0.25 * period / base.ts), round(0.6 * period / base.ts))
+    plant_list = list(plants) if plants is not None else [plant]
+    if not plant_list:
+        raise ValueError("tune: plants is empty: expected at least one PlantConfig")
+    if not (math.isfinite(log10_q) and log10_q > 0.0):
+        raise ValueError(f"tune: log10_q = {log10_q!r}: expected a finite value > 0")
     train = points(box, "train", samples=train_samples, seed=train_seed)
     scored: list[Candidate] = []
-    for c in _candidates(base, horizon, eta, log10_mu, budget, train_seed):
-        runs = evaluate(
+    q_span = log10_q if observer_noise else None
+    pool: dict[str, Any] = {"backend": backend, "workers": workers}
+    for c in _candidates(base, horizon, eta, log10_mu, budget, train_seed, q_span):
+        runs = _evaluate_plants(
+            plant_list,
             nominal,
             c,
             train,
             trajectories,
             train_seeds,
             bounds,
-            plant=plant,
             backend=backend,
             workers=workers,
         )
         scores = [r.verdict.score for r in runs]
+        if disturbance:
+            scores += [
+                d.score
+                for pl in plant_list
+                for d in fig8(nominal, c, train, train_seeds, bounds, plant=pl, **pool)
+            ]
         scored.append(Candidate(c, max(scores), statistics.median(scores)))
     best = min(scored, key=lambda c: (c.worst_score, c.median_score))
     held_pts = held_out_points(box, samples=test_samples, seed=test_seed)
-    held = evaluate(
+    held = _evaluate_plants(
+        plant_list,
         nominal,
         best.controller,
         held_pts,
         trajectories,
         test_seeds,
         bounds,
-        plant=plant,
         backend=backend,
         workers=workers,
     )
-    n_train = len(scored) * len(train) * len(trajectories) * len(train_seeds)
-    return TuneResult(nominal, best.controller, scored, n_train, held, bounds)
+    held_fig8 = [
+        d
+        for pl in plant_list
+        if disturbance
+        for d in fig8(nominal, best.controller, held_pts, test_seeds, bounds, plant=pl, **pool)
+    ]
+    n_train = len(scored) * len(plant_list) * len(train) * len(trajectories) * len(train_seeds)
+    return TuneResult(nominal, best.controller, scored, n_train, held, bounds, held_fig8)

@@ -33,6 +33,7 @@ __all__ = [
     "Run",
     "disturbance_settling",
     "evaluate",
+    "fig8",
     "held_out_points",
     "machine_controller",
     "machine_scenarios",
@@ -149,12 +150,14 @@ def machine_scenarios(p: Params, limits: Limits) -> dict[str, Trajectory]:
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a study: where, which scenario and seed, and its verdict."""
+    """One run of a study: where, which scenario and seed, its verdict, and the
+    plant settings it ran on."""
 
     factors: dict[str, float]
     scenario: str
     seed: int
     verdict: Verdict
+    plant: PlantConfig = RIG_PLANT
 
 
 def evaluate(
@@ -199,7 +202,8 @@ def evaluate(
     table = sweep.run(cases, backend=backend, workers=workers, progress=False)
     rows = table.to_pylist()
     return [
-        Run(f, name, s, verdict(row, bounds)) for (f, name, s), row in zip(meta, rows, strict=True)
+        Run(f, name, s, verdict(row, bounds), plant)
+        for (f, name, s), row in zip(meta, rows, strict=True)
     ]
 
 
@@ -227,11 +231,14 @@ def with_factor(run_pts: Sequence[Mapping[str, float]], **fixed: float) -> list[
 @dataclass(frozen=True)
 class DisturbanceRun:
     """One Fig. 8 run: where, the seed, and the time after switch-on from which
-    |v_1| stays below the level [s] (``inf``: not within the run)."""
+    |v_1| stays below the level [s] (``inf``: not within the run); ``score`` is
+    the settling time over its bound (<= 1 passes; ``nan`` without a bound)."""
 
     factors: dict[str, float]
     seed: int
     settling_time: float
+    score: float = math.nan
+    plant: PlantConfig = RIG_PLANT
 
 
 def _settled_after(t: np.ndarray, v_1: np.ndarray, t_from: float, level: float) -> float:
@@ -264,18 +271,50 @@ def disturbance_settling(
     t_on: float = 1.0,
     duration: float = 3.0,
     plant: PlantConfig = RIG_PLANT,
+    backend: sweep.runner.Backend = "processes",
     workers: int | None = None,
 ) -> list[DisturbanceRun]:
     """Fig. 8 over a box: the beam deflected by ``v0`` [m] at rest at kappa = 0.5,
     the controller (designed on ``nominal``) switched on at ``t_on`` [s], run for
     ``duration`` s more on the plant of each point; the time until the first Ritz
-    coordinate stays within 5 % of ``v0``. Local processes (``workers``)."""
+    coordinate stays within 5 % of ``v0``. Local processes (``workers``), or in
+    this process with ``backend="serial"``."""
     jobs = [
         (nominal, scaled_params(nominal, "point", pt), controller, plant, v0, t_on, duration, s)
         for pt in pts
         for s in seeds
     ]
-    with cf.ProcessPoolExecutor(max_workers=workers) as ex:
-        settle = list(ex.map(_disturbance_run, jobs, chunksize=4))
+    if backend == "serial":
+        settle = [_disturbance_run(j) for j in jobs]
+    else:
+        with cf.ProcessPoolExecutor(max_workers=workers) as ex:
+            settle = list(ex.map(_disturbance_run, jobs, chunksize=4))
     meta = [(dict(pt), s) for pt in pts for s in seeds]
-    return [DisturbanceRun(f, s, t) for (f, s), t in zip(meta, settle, strict=True)]
+    return [DisturbanceRun(f, s, t, plant=plant) for (f, s), t in zip(meta, settle, strict=True)]
+
+
+def fig8(
+    nominal: Params,
+    controller: ControllerConfig,
+    pts: Sequence[Mapping[str, float]],
+    seeds: Sequence[int],
+    bounds: Bounds,
+    *,
+    plant: PlantConfig = RIG_PLANT,
+    backend: sweep.runner.Backend = "processes",
+    workers: int | None = None,
+) -> list[DisturbanceRun]:
+    """:func:`disturbance_settling` with the deflection and the time bound of
+    ``bounds`` (``fig8_v_1``, ``fig8_settle``), each run scored against it."""
+    runs = disturbance_settling(
+        nominal,
+        controller,
+        pts,
+        seeds,
+        v0=bounds.fig8_v_1,
+        duration=max(3.0, 6.0 * bounds.fig8_settle),
+        plant=plant,
+        backend=backend,
+        workers=workers,
+    )
+    return [dataclasses.replace(r, score=r.settling_time / bounds.fig8_settle) for r in runs]
