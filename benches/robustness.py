@@ -25,7 +25,7 @@ import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import rackfeeder as rf
 from rackfeeder.tuning import (
@@ -178,6 +178,14 @@ def heat_map(runs: Sequence[Run], nm: int = 4, nt: int = 3) -> list[str]:
 
 #: The plants every candidate is trained and held out on.
 PLANTS = [RIG_PLANT, dataclasses.replace(RIG_PLANT, modes=6)]
+#: What ``rf.tune`` searches and scores here: adaptation on, the observer noise
+#: searched, both plants, the Fig. 8 runs in the score.
+TUNE: dict[str, Any] = {
+    "adaptive": True,
+    "plants": PLANTS,
+    "observer_noise": True,
+    "disturbance": True,
+}
 
 
 def _with_modes(runs: Sequence[R], modes: int) -> list[R]:
@@ -193,17 +201,7 @@ def tuned_section(
     toml_path: Path,
 ) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
-    res = tune(
-        p,
-        rf.tuning.ISSUE_BOX,
-        limits=limits,
-        budget=budget,
-        workers=workers,
-        adaptive=True,
-        plants=PLANTS,
-        observer_noise=True,
-        disturbance=True,
-    )
+    res = tune(p, rf.tuning.ISSUE_BOX, limits=limits, budget=budget, workers=workers, **TUNE)
     dt = time.perf_counter() - t0
     res.write_toml(toml_path)
     s = res.held_out_summary()
