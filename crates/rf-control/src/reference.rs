@@ -10,6 +10,7 @@ use crate::error::ControlError;
 use crate::settings::{ControllerConfig, Discretization, Scheduling};
 use nalgebra::{Matrix4, Vector4};
 use rf_model::discretize::{euler, zoh};
+use rf_model::feedforward::DesiredStateMap;
 use rf_model::{CageInertia, DesignModel, Params};
 use rf_traj::Trajectory;
 
@@ -40,6 +41,9 @@ pub struct Reference {
     t0: f64,
     ts: f64,
 }
+
+/// A discretised prediction model (A_d, b_d).
+type PlannedModel = (Matrix4<f64>, Vector4<f64>);
 
 /// The discretised prediction model at κ.
 pub fn discrete_model(
@@ -102,7 +106,11 @@ impl Reference {
 
     /// Recomputes κ, u_d, x_d (and the planned models) in place for new
     /// parameters, e.g. a payload change between moves. Allocates nothing.
+    /// The maps of κ are reused while κ stays the same (dwells, y-only moves:
+    /// the same values as computing them afresh, in a fraction of the time).
     pub fn recompute(&mut self, p: &Params, cfg: &ControllerConfig) -> Result<(), ControlError> {
+        let model = DesignModel::new(*p, cfg.cage_inertia);
+        let mut last: Option<(f64, DesiredStateMap, Option<PlannedModel>)> = None;
         for k in 0..self.y.len() {
             let x_K = self.x[k][0];
             let kappa = x_K / p.l;
@@ -113,14 +121,30 @@ impl Reference {
                     l: p.l,
                 });
             }
-            let map = DesignModel::new(*p, cfg.cage_inertia).desired_state_map(kappa)?;
+            let (map, ab) = match last {
+                Some((kl, map, ab)) if kl.to_bits() == kappa.to_bits() => (map, ab),
+                _ => {
+                    let map = model.desired_state_map(kappa)?;
+                    let ab = if self.a_d.is_empty() {
+                        None
+                    } else {
+                        Some(discrete_model(
+                            p,
+                            kappa,
+                            cfg.ts,
+                            cfg.discretization,
+                            cfg.cage_inertia,
+                        )?)
+                    };
+                    last = Some((kappa, map, ab));
+                    (map, ab)
+                }
+            };
             let d = map.eval(&self.y[k]);
             self.kappa[k] = kappa;
             self.u_d[k] = d.u_d;
             self.x_d[k] = d.x_d;
-            if !self.a_d.is_empty() {
-                let (a, b) =
-                    discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+            if let Some((a, b)) = ab {
                 self.a_d[k] = a;
                 self.b_d[k] = b;
             }
