@@ -102,6 +102,13 @@ NOTES = [
     "- **N = 6 on the industrial mast** diverges at the heavy, soft, slow corner (m_K x 2, "
     "E x 0.9, T_1y x 1.2, T_1x x 1.1: 8 of 132 held-out runs) with the tuned configuration "
     "and with row 3d alike; with the payload announced it stays bounded there. Not solved.",
+    "- **Cycle cost** (Criterion, `cargo bench -p rf-benches --bench closed_loop -- "
+    "control_loop --measurement-time 3 --warm-up-time 1`, shared machine): the control "
+    "loop of row 3d (modal Kalman observer, M = 50) 2.46 us per cycle mid-move, 2.54 us "
+    "with adaptation on; the cycle that applies an estimate (once per move: `set_params` "
+    "recomputes the reference in place) 333 us, 11 % of t_s. `rf.simulate`'s per-cycle "
+    "times on the N = 3 truth plant (paper scenario, m_K x 1.5): p50 1.4-1.5 us and p99 "
+    "1.8-2.1 us with and without adaptation.",
     "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
     "`rackfeeder demo`); the daemon's observer runs before (idle), which the simulation "
     "does not model.",
