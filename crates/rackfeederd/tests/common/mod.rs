@@ -81,3 +81,16 @@ pub const MODAL_TRUTH: &str =
 /// [`MODAL_TRUTH`].
 pub const ROBUST_TRUTH: &str = "[controller]\npreset = \"robust\"\n[plant]\nkind = \"truth\"\n\
      modes = 3\nnoise = true\ndelay_steps = 1\nseed = 7\n";
+
+/// One JSON-lines request on the control socket and its reply.
+pub fn ask(
+    s: &mut std::os::unix::net::UnixStream,
+    r: &mut std::io::BufReader<std::os::unix::net::UnixStream>,
+    line: &str,
+) -> serde_json::Value {
+    use std::io::{BufRead, Write};
+    writeln!(s, "{line}").unwrap();
+    let mut out = String::new();
+    r.read_line(&mut out).unwrap();
+    serde_json::from_str(&out).unwrap()
+}
