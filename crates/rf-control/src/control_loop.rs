@@ -3,6 +3,7 @@
 //! simulation and by the daemon. Allocation-free after construction.
 
 use crate::controller::{Command, Controller, StateMeasurement};
+use crate::drive_lag::DriveLagAdapter;
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
 use crate::observer::{FiniteDifference, KalmanObserver, Measurement};
@@ -81,6 +82,8 @@ pub struct ControlLoop {
     ctrl: Controller,
     est: Estimator,
     last_estimate: StateMeasurement,
+    /// The drive-lag estimate (with `cfg.drive_lag.enabled`).
+    lags: Option<DriveLagAdapter>,
 }
 
 impl ControlLoop {
@@ -113,10 +116,21 @@ impl ControlLoop {
                 delay_steps,
             )?)),
         };
+        let lags = if cfg.drive_lag.enabled {
+            Some(DriveLagAdapter::new(
+                &params,
+                cfg.ts,
+                delay_steps,
+                cfg.drive_lag,
+            )?)
+        } else {
+            None
+        };
         Ok(ControlLoop {
             ctrl,
             est,
             last_estimate: StateMeasurement::default(),
+            lags,
         })
     }
 
@@ -130,8 +144,26 @@ impl ControlLoop {
         &self.last_estimate
     }
 
+    /// The drive-lag estimate (None when `cfg.drive_lag.enabled` is false).
+    pub fn drive_lag(&self) -> Option<&DriveLagAdapter> {
+        self.lags.as_ref()
+    }
+
     /// Swaps in new design parameters (between moves); allocation-free.
+    /// With the drive-lag estimate, the lags in use replace theirs.
     pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
+        let params = match &self.lags {
+            Some(l) => {
+                let (t_y, t_x) = l.applied();
+                params.with("T_1y", t_y)?.with("T_1x", t_x)?
+            }
+            None => params,
+        };
+        self.set_model(params)
+    }
+
+    /// The design parameters of the controller and the one-mode observer.
+    fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
         if let Estimator::Kalman(k) = &mut self.est {
             k.set_params(params);
@@ -161,6 +193,13 @@ impl ControlLoop {
             _ => {}
         }
         u.params = old;
+        if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
+            // The new plan keeps the lags learned so far.
+            let p = *self.ctrl.params();
+            if (p.T_1y, p.T_1x) != (t_y, t_x) {
+                self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
+            }
+        }
         Ok(())
     }
 
@@ -169,6 +208,9 @@ impl ControlLoop {
     /// a stop. Allocation-free.
     pub fn reset(&mut self) {
         self.ctrl.reset();
+        if let Some(l) = &mut self.lags {
+            l.reset();
+        }
         match &mut self.est {
             Estimator::State => {}
             Estimator::FiniteDifference(fd) => fd.reset(),
@@ -195,6 +237,10 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(applied.0, applied.1),
             _ => {}
         }
+        if let Some(l) = &mut self.lags {
+            l.measure(Some(positions(input)));
+            l.record(applied);
+        }
         Ok(())
     }
 
@@ -205,6 +251,10 @@ impl ControlLoop {
     /// the finite-difference estimator, which cannot bridge a gap (it then
     /// differences over two samples once). Allocation-free.
     pub fn coast(&mut self, applied: (f64, f64)) -> Result<bool, ControlError> {
+        if let Some(l) = &mut self.lags {
+            l.measure(None);
+            l.record(applied);
+        }
         match &mut self.est {
             Estimator::Kalman(kf) => {
                 kf.coast()?;
@@ -292,7 +342,37 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(cmd.v_S, cmd.v_K),
             _ => {}
         }
+        self.estimate_lags(k, input, (cmd.v_S, cmd.v_K))?;
         Ok((cmd, [t0, t1, t2, mark()]))
+    }
+
+    /// Feeds the drive-lag estimate with this cycle's measured positions
+    /// (the raw ones: the observer's would carry its model's lag) and
+    /// commands; a new estimate updates the model for the next cycle.
+    fn estimate_lags(
+        &mut self,
+        k: usize,
+        input: &Input,
+        cmd: (f64, f64),
+    ) -> Result<(), ControlError> {
+        let Some(l) = &mut self.lags else {
+            return Ok(());
+        };
+        l.measure(Some(positions(input)));
+        l.record(cmd);
+        if let Some((t_y, t_x)) = l.at_rest(self.ctrl.reference().rests(k)) {
+            let p = *self.ctrl.params();
+            self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
+        }
+        Ok(())
+    }
+}
+
+/// The measured carriage position and cage height of a cycle's input \[m\].
+fn positions(input: &Input) -> (f64, f64) {
+    match input {
+        Input::State(s) => (s.y_S, s.x_K),
+        Input::Sensors(m) => (m.y_S, m.x_K),
     }
 }
 

@@ -19,12 +19,14 @@
 //!   payload change, sample and hold), shared with the daemon's sim backend.
 //! - [`metrics`]: the figures of a run and of each of its moves.
 //! - [`shaping`]: ZV/ZVD input shaping of a planned trajectory.
+//! - [`drive_lag`]: online estimate of the drive lags T_1y, T_1x.
 
 #![allow(non_snake_case)]
 
 pub mod adaptation;
 pub mod control_loop;
 pub mod controller;
+pub mod drive_lag;
 pub mod error;
 pub mod lqr_preview;
 pub mod metrics;
@@ -42,9 +44,10 @@ pub use error::ControlError;
 pub use metrics::{Metrics, MoveMetrics};
 pub use observer::{KalmanObserver, Measurement};
 pub use settings::{
-    AdaptationSettings, ControllerConfig, Discretization, Disturbance, FlatnessTuning,
-    HorizontalLaw, KalmanTuning, LqrTuning, ObserverKind, PayloadChange, PlantKind, PlantModel,
-    PlantSettings, Preset, ReferenceMethod, Scheduling, SensorConfig, SimConfig, WarmStart,
+    AdaptationSettings, ControllerConfig, Discretization, Disturbance, DriveLagSettings,
+    FlatnessTuning, HorizontalLaw, KalmanTuning, LqrTuning, ObserverKind, PayloadChange, PlantKind,
+    PlantModel, PlantSettings, Preset, ReferenceMethod, Scheduling, SensorConfig, SimConfig,
+    WarmStart,
 };
 pub use sim::{simulate, simulate_with_plant, SimResult};
 pub use sim_io::{PayloadSchedule, Sample, SimIo, SimModel};

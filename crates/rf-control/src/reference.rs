@@ -158,11 +158,20 @@ impl Reference {
     fn anchor_weights(&mut self, horizon: usize) {
         let mut since = usize::MAX / 2;
         for k in 0..self.y.len() {
-            let at_rest = self.y[k][1..].iter().all(|&d| d == 0.0)
-                && self.x[k][1..].iter().all(|&d| d == 0.0);
-            since = if at_rest { 0 } else { since.saturating_add(1) };
+            since = if self.rests(k) {
+                0
+            } else {
+                since.saturating_add(1)
+            };
             self.anchor_weight[k] = (1.0 - since as f64 / horizon as f64).max(0.0);
         }
+    }
+
+    /// Whether the plan rests at sample k (every derivative of y_Kd and x_Kd
+    /// exactly zero; past the stored samples: at the last one).
+    pub fn rests(&self, k: usize) -> bool {
+        let k = k.min(self.y.len().saturating_sub(1));
+        self.y[k][1..].iter().all(|&d| d == 0.0) && self.x[k][1..].iter().all(|&d| d == 0.0)
     }
 
     /// The time of sample k \[s\].

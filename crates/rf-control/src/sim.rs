@@ -50,6 +50,11 @@ pub struct SimResult {
     /// The cage mass of the controller's design model at each sample \[kg\]
     /// (changes with payload scheduling and online adaptation).
     pub m_K_model: Vec<f64>,
+    /// The carriage's drive lag T_1y of the design model at each sample \[s\]
+    /// (changes with the online drive-lag estimate).
+    pub T_1y_model: Vec<f64>,
+    /// The cage's drive lag T_1x of the design model at each sample \[s\].
+    pub T_1x_model: Vec<f64>,
 }
 
 /// Runs the closed loop over the whole trajectory against the configured
@@ -175,6 +180,8 @@ fn run<P: Plant>(
     r.estimator_ns.reserve_exact(n);
     r.controller_ns.reserve_exact(n);
     r.m_K_model.reserve_exact(n);
+    r.T_1y_model.reserve_exact(n);
+    r.T_1x_model.reserve_exact(n);
     let mut m_K_model = params.m_K;
 
     for k in 0..n {
@@ -185,6 +192,9 @@ fn run<P: Plant>(
             m_K_model = p.m_K;
         }
         r.m_K_model.push(m_K_model);
+        let model = ctrl.controller().params();
+        r.T_1y_model.push(model.T_1y);
+        r.T_1x_model.push(model.T_1x);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));

@@ -144,6 +144,8 @@ pub struct ControllerConfig {
     pub kalman: KalmanTuning,
     /// Online adaptation of the design model's cage mass (off by default).
     pub adaptation: super::AdaptationSettings,
+    /// Online estimation of the drive lags T_1y, T_1x (off by default).
+    pub drive_lag: super::DriveLagSettings,
     /// Input shaping of the planned horizontal moves (none: the paper's reference).
     pub shaper: super::ShaperKind,
     /// The κ of a move whose first mode the shaper is tuned to.
@@ -184,6 +186,7 @@ impl Default for ControllerConfig {
             delay_steps: None,
             kalman: KalmanTuning::default(),
             adaptation: super::AdaptationSettings::default(),
+            drive_lag: super::DriveLagSettings::default(),
             shaper: super::ShaperKind::None,
             shaper_kappa: super::ShaperKappa::End,
             K_R: 20.0,
@@ -271,6 +274,7 @@ impl ControllerConfig {
         self.lqr.validate()?;
         self.flatness.validate()?;
         self.adaptation.validate()?;
+        self.drive_lag.validate()?;
         self.mpc_config().validate()?;
         Ok(())
     }

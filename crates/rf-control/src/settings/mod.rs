@@ -8,6 +8,7 @@
 //!   [`LqrTuning`], [`FlatnessTuning`].
 //! - [`observer`]: [`ObserverKind`], [`KalmanTuning`].
 //! - [`adaptation`]: [`AdaptationSettings`] (online estimate of the cage mass).
+//! - [`drive_lag`]: [`DriveLagSettings`] (online estimate of the drive lags).
 //! - [`shaping`]: [`ShaperKind`], [`ShaperKappa`] (input shaping of the plan).
 //! - [`plant`]: [`PlantSettings`] (the simulated plant, sensors, delay,
 //!   disturbance, payload) and the resolved [`SimConfig`].
@@ -19,6 +20,7 @@
 
 pub mod adaptation;
 pub mod controller;
+pub mod drive_lag;
 pub mod law;
 pub mod observer;
 pub mod plant;
@@ -28,6 +30,7 @@ pub use adaptation::AdaptationSettings;
 pub use controller::{
     ControllerConfig, Discretization, Preset, ReferenceMethod, Scheduling, WarmStart,
 };
+pub use drive_lag::DriveLagSettings;
 pub use law::{FlatnessTuning, HorizontalLaw, LqrTuning};
 pub use observer::{KalmanTuning, ObserverKind, MAX_DELAY};
 pub use plant::{
