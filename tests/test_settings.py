@@ -23,6 +23,7 @@ SURFACES = [
     ("kalman", rf.KalmanTuning),
     ("lqr", rf.LqrTuning),
     ("flatness", rf.FlatnessTuning),
+    ("drive_lag", rf.DriveLagSettings),
     ("plant", rf.PlantConfig),
     ("sensors", rf.SensorConfig),
 ]

@@ -55,6 +55,7 @@ __all__ += ["ChannelNoise", "Measurement", "Plant", "SensorConfig"]
 from rackfeeder.simulation import (  # noqa: E402
     AdaptationSettings,
     ControllerConfig,
+    DriveLagSettings,
     FlatnessTuning,
     KalmanTuning,
     LqrTuning,
@@ -67,6 +68,7 @@ from rackfeeder.simulation import (  # noqa: E402
 __all__ += [
     "AdaptationSettings",
     "ControllerConfig",
+    "DriveLagSettings",
     "FlatnessTuning",
     "KalmanTuning",
     "LqrTuning",

@@ -147,7 +147,8 @@ class SimResult:
     the number of limited cycles; ``metrics`` the run's :class:`Metrics`,
     ``moves`` one :class:`MoveMetrics` per move; ``m_K_model`` [kg] the cage
     mass of the controller's design model per sample (payload scheduling,
-    online adaptation).
+    online adaptation); ``T_1y_model``, ``T_1x_model`` [s] its drive lags per
+    sample (online drive-lag estimate).
     """
 
     t: FloatArray
@@ -168,6 +169,8 @@ class SimResult:
     metrics: Metrics
     moves: tuple[MoveMetrics, ...] = ()
     m_K_model: FloatArray | None = None
+    T_1y_model: FloatArray | None = None
+    T_1x_model: FloatArray | None = None
     estimator_time: FloatArray | None = None
     controller_time: FloatArray | None = None
 

@@ -46,6 +46,7 @@ _K: dict[str, Any] = _SCHEMA["kalman"]
 _L: dict[str, Any] = _SCHEMA["lqr"]
 _F: dict[str, Any] = _SCHEMA["flatness"]
 _A: dict[str, Any] = _SCHEMA["adaptation"]
+_D: dict[str, Any] = _SCHEMA["drive_lag"]
 _P: dict[str, Any] = _SCHEMA["plant"]
 
 
@@ -130,6 +131,37 @@ class AdaptationSettings:
 
 
 @dataclass(frozen=True)
+class DriveLagSettings:
+    """Online estimate of the drive lags T_1y (9) and T_1x (14) (Rust
+    ``rf_control::DriveLagSettings``; off by default).
+
+    While ``enabled``, recursive least squares on the integrated lag equation
+    (commanded minus measured position = T_1 times the measured velocity plus
+    a constant, with forgetting factor ``forgetting`` per sample) estimates
+    both lags from the commands and the measured positions; an estimate is
+    applied to the controller's model once the plan has rested ``settle`` [s]
+    if valid (at least ``min_samples`` samples and ``min_excitation`` [m^2/s]
+    of velocity variation, a standard error below ``max_rel_std_error`` of the
+    nominal lag, within ``min_factor``..``max_factor`` times it) and it
+    differs from the lag in use by more than ``min_change`` of the nominal lag;
+    an excited but invalid estimate brings back the nominal lag.
+    ``prior_weight`` [m^2/s] weighs the nominal lag as prior.
+    ``SimResult.T_1y_model`` / ``T_1x_model`` record the model's lags.
+    """
+
+    enabled: bool = _D["enabled"]
+    min_factor: float = _D["min_factor"]
+    max_factor: float = _D["max_factor"]
+    forgetting: float = _D["forgetting"]
+    prior_weight: float = _D["prior_weight"]
+    min_excitation: float = _D["min_excitation"]
+    min_samples: int = _D["min_samples"]
+    max_rel_std_error: float = _D["max_rel_std_error"]
+    settle: float = _D["settle"]
+    min_change: float = _D["min_change"]
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Settings of the decentralised controller: the Rust ``ControllerConfig``
     (same keys as the daemon's ``[controller]`` table; validated in Rust).
@@ -167,8 +199,9 @@ class ControllerConfig:
     model, handing the MPC only the first mode); ``delay_steps`` [samples] the
     delay the observers compensate (None = the plant's); ``kalman`` their
     noise levels; ``adaptation`` the online estimate of the cage mass
-    (:class:`AdaptationSettings`, off by default); ``shaper`` "none", "zv" or
-    "zvd": input shaping in the planner, each move's y convolved with the
+    (:class:`AdaptationSettings`, off by default); ``drive_lag`` the online
+    estimate of the drive lags (:class:`DriveLagSettings`, off by default);
+    ``shaper`` "none", "zv" or "zvd": input shaping in the planner, each move's y convolved with the
     shaper's impulses on the design model's first mode at the move's
     ``shaper_kappa`` ("start", "mean" or "end" height); the run then follows
     the shaped plan (its moves arrive later by the shaper's duration, the
@@ -200,6 +233,7 @@ class ControllerConfig:
     delay_steps: int | None = _C["delay_steps"]
     kalman: KalmanTuning = field(default_factory=KalmanTuning)
     adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
+    drive_lag: DriveLagSettings = field(default_factory=DriveLagSettings)
     shaper: Literal["none", "zv", "zvd"] = _C["shaper"]
     shaper_kappa: Literal["start", "mean", "end"] = _C["shaper_kappa"]
     K_R: float = _C["K_R"]
@@ -208,14 +242,15 @@ class ControllerConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ControllerConfig:
-        """From a dict of fields (``kalman``, ``lqr``, ``flatness``, ``adaptation``
-        dicts too), e.g. a preset's."""
+        """From a dict of fields (``kalman``, ``lqr``, ``flatness``, ``adaptation``,
+        ``drive_lag`` dicts too), e.g. a preset's."""
         d = dict(d)
         subs = (
             ("kalman", KalmanTuning),
             ("lqr", LqrTuning),
             ("flatness", FlatnessTuning),
             ("adaptation", AdaptationSettings),
+            ("drive_lag", DriveLagSettings),
         )
         for key, sub in subs:
             value = d.pop(key, None)

@@ -40,6 +40,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     ctrl.lqr.r = 50.0;
     ctrl.flatness.k_v1 = 0.2;
     ctrl.adaptation.min_samples = 50;
+    ctrl.drive_lag.settle = 0.3;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
         modes: 2,
@@ -62,7 +63,8 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
             .replace("[kalman]", "[controller.kalman]")
             .replace("[lqr]", "[controller.lqr]")
             .replace("[flatness]", "[controller.flatness]")
-            .replace("[adaptation]", "[controller.adaptation]"),
+            .replace("[adaptation]", "[controller.adaptation]")
+            .replace("[drive_lag]", "[controller.drive_lag]"),
         toml::to_string(&plant).unwrap()
     );
     let cfg = DaemonConfig::from_toml_str(&doc, Path::new(".")).unwrap();
@@ -186,4 +188,17 @@ fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
         Err(ConfigError::Invalid { key, .. }) => assert_eq!(key, "controller.adaptation.enabled"),
         other => panic!("{:?}", other.err()),
     }
+}
+
+#[test]
+fn drive_lag_estimation_is_refused_by_the_daemon_not_ignored() {
+    let body = "[controller]\npreset = \"robust\"\n[controller.drive_lag]\nenabled = true\n";
+    let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
+    let on = cfg.controller_config().map(|c| c.drive_lag.enabled);
+    let refused = cfg.prepare().err();
+    assert!(on.unwrap());
+    assert!(
+        matches!(&refused, Some(ConfigError::Invalid { key, .. }) if key == "controller.drive_lag.enabled"),
+        "{refused:?}"
+    );
 }

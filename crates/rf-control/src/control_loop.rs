@@ -162,11 +162,14 @@ impl ControlLoop {
         self.set_model(params)
     }
 
-    /// The design parameters of the controller and the one-mode observer.
+    /// The design parameters of the controller and the observer (the modal
+    /// observer takes only the drive lags: its beam models stay).
     fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
-        if let Estimator::Kalman(k) = &mut self.est {
-            k.set_params(params);
+        match &mut self.est {
+            Estimator::Kalman(k) => k.set_params(params)?,
+            Estimator::Modal(k) => k.set_lags(&params)?,
+            _ => {}
         }
         Ok(())
     }
@@ -188,7 +191,7 @@ impl ControlLoop {
         let old = *self.ctrl.params();
         self.ctrl.swap_reference(&mut u.reference, u.params)?;
         match (&mut self.est, &mut u.modal) {
-            (Estimator::Kalman(k), _) => k.set_params(u.params),
+            (Estimator::Kalman(k), _) => k.set_params(u.params)?,
             (Estimator::Modal(k), Some(m)) => k.swap_models(m),
             _ => {}
         }

@@ -49,10 +49,56 @@ struct GridModel {
     r: SVector<f64, OBS_MODES>,
 }
 
+type M3 = SMatrix<f64, OBS_MODES, OBS_MODES>;
+
+/// The beam rows q̈ = −M⁻¹(M_qy ÿ_S + D q̇ + K q) at one κ, independent of
+/// the drive lag (kept for recomputing the models for another T_1y in place).
+#[derive(Debug, Clone, Copy)]
+struct BeamRows {
+    mi_my: SVector<f64, OBS_MODES>,
+    mi_k: M3,
+    mi_d: M3,
+}
+
+/// The discretised model (exact ZOH) of the physical states with the
+/// carriage lag (9) T_1y, extended by the input disturbance.
+fn discretise(beam: &BeamRows, T_1y: f64, ts: f64) -> (PZ, Z) {
+    let n = OBS_MODES;
+    let mut a = SMatrix::<f64, NP, NP>::zeros();
+    let mut b = SVector::<f64, NP>::zeros();
+    a[(0, n + 1)] = 1.0;
+    for i in 0..n {
+        a[(1 + i, n + 2 + i)] = 1.0;
+    }
+    // ÿ_S = (u − ẏ_S)/T
+    a[(n + 1, n + 1)] = -1.0 / T_1y;
+    b[n + 1] = 1.0 / T_1y;
+    for i in 0..n {
+        for j in 0..n {
+            a[(n + 2 + i, 1 + j)] = -beam.mi_k[(i, j)];
+            a[(n + 2 + i, n + 2 + j)] = -beam.mi_d[(i, j)];
+        }
+        a[(n + 2 + i, n + 1)] = beam.mi_my[i] / T_1y;
+        b[n + 2 + i] = -beam.mi_my[i] / T_1y;
+    }
+    let (e, gi) = exp_and_integral(&a, ts);
+    let gd = gi * b;
+    let mut f = PZ::identity();
+    f.fixed_view_mut::<NP, NP>(0, 0).copy_from(&e);
+    f.fixed_view_mut::<NP, 1>(0, NP).copy_from(&gd);
+    let mut g = Z::zeros();
+    g.fixed_rows_mut::<NP>(0).copy_from(&gd);
+    (f, g)
+}
+
 /// The multi-mode Kalman filter with delay compensation.
 #[derive(Debug, Clone)]
 pub struct ModalKalmanObserver {
     grid: Vec<GridModel>,
+    /// The lag-independent beam rows at each grid point.
+    beams: Vec<BeamRows>,
+    /// The carriage lag the grid's models are discretised with \[s\].
+    T_1y: f64,
     l: f64,
     h_gauge: SVector<f64, OBS_MODES>,
     tuning: KalmanTuning,
@@ -70,7 +116,7 @@ fn model_at(
     p: &Params,
     kappa: f64,
     ts: f64,
-) -> Result<GridModel, ControlError> {
+) -> Result<(GridModel, BeamRows), ControlError> {
     let m = plant.matrices(kappa)?;
     let n = OBS_MODES;
     let mqq_inv = m
@@ -78,35 +124,15 @@ fn model_at(
         .clone()
         .try_inverse()
         .ok_or(rf_model::ModelError::Singular("beam mass matrix"))?;
-    // Continuous model of the physical states with the carriage lag (9).
-    let mut a = SMatrix::<f64, NP, NP>::zeros();
-    let mut b = SVector::<f64, NP>::zeros();
-    a[(0, n + 1)] = 1.0;
-    for i in 0..n {
-        a[(1 + i, n + 2 + i)] = 1.0;
-    }
-    // ÿ_S = (u − ẏ_S)/T
-    a[(n + 1, n + 1)] = -1.0 / p.T_1y;
-    b[n + 1] = 1.0 / p.T_1y;
-    // q̈ = −M⁻¹(M_qy ÿ_S + D q̇ + K q)
     let mi_my = &mqq_inv * &m.m_qy;
     let mi_k = &mqq_inv * &m.k;
     let mi_d = &mqq_inv * &m.d;
-    for i in 0..n {
-        for j in 0..n {
-            a[(n + 2 + i, 1 + j)] = -mi_k[(i, j)];
-            a[(n + 2 + i, n + 2 + j)] = -mi_d[(i, j)];
-        }
-        a[(n + 2 + i, n + 1)] = mi_my[i] / p.T_1y;
-        b[n + 2 + i] = -mi_my[i] / p.T_1y;
-    }
-    let (e, gi) = exp_and_integral(&a, ts);
-    let gd = gi * b;
-    let mut f = PZ::identity();
-    f.fixed_view_mut::<NP, NP>(0, 0).copy_from(&e);
-    f.fixed_view_mut::<NP, 1>(0, NP).copy_from(&gd);
-    let mut g = Z::zeros();
-    g.fixed_rows_mut::<NP>(0).copy_from(&gd);
+    let beam = BeamRows {
+        mi_my: SVector::from_fn(|i, _| mi_my[i]),
+        mi_k: M3::from_fn(|i, j| mi_k[(i, j)]),
+        mi_d: M3::from_fn(|i, j| mi_d[(i, j)]),
+    };
+    let (f, g) = discretise(&beam, p.T_1y, ts);
     // Lowest clamped-carriage mode ψ of (K, M_qq) by a Cholesky reduction.
     let chol = m
         .m_qq
@@ -130,7 +156,7 @@ fn model_at(
     let m_psi = &m.m_qq * &psi;
     let norm = psi.dot(&m_psi);
     let r = SVector::<f64, OBS_MODES>::from_fn(|i, _| tip * m_psi[i] / norm);
-    Ok(GridModel { f, g, r })
+    Ok((GridModel { f, g, r }, beam))
 }
 
 impl ModalKalmanObserver {
@@ -154,13 +180,15 @@ impl ModalKalmanObserver {
             0.0,
             0.0,
         )?;
-        let grid = (0..KAPPA_GRID)
+        let (grid, beams) = (0..KAPPA_GRID)
             .map(|j| model_at(&plant, &p, j as f64 / (KAPPA_GRID - 1) as f64, ts))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<(Vec<_>, Vec<_>), _>>()?;
         let c2 = plant.basis().eval(2, 0.0);
         let h_gauge = SVector::<f64, OBS_MODES>::from_fn(|i, _| c2[i] / c2[0]);
         Ok(ModalKalmanObserver {
             grid,
+            beams,
+            T_1y: p.T_1y,
             l: p.l,
             h_gauge,
             tuning,
@@ -192,8 +220,25 @@ impl ModalKalmanObserver {
     /// change hands.
     pub fn swap_models(&mut self, other: &mut ModalKalmanObserver) {
         std::mem::swap(&mut self.grid, &mut other.grid);
+        std::mem::swap(&mut self.beams, &mut other.beams);
+        std::mem::swap(&mut self.T_1y, &mut other.T_1y);
         std::mem::swap(&mut self.h_gauge, &mut other.h_gauge);
         std::mem::swap(&mut self.l, &mut other.l);
+    }
+
+    /// Takes the drive lags of `p` (T_1y for the beam models, T_1x for the
+    /// vertical filter), e.g. online estimates; keeps the estimate.
+    /// Recomputes the grid's discretised models in place when T_1y changed
+    /// ([`KAPPA_GRID`] matrix exponentials). Allocation-free.
+    pub fn set_lags(&mut self, p: &Params) -> Result<(), ControlError> {
+        self.vertical.set_lag(p, self.ts)?;
+        if p.T_1y != self.T_1y {
+            for (m, beam) in self.grid.iter_mut().zip(&self.beams) {
+                (m.f, m.g) = discretise(beam, p.T_1y, self.ts);
+            }
+            self.T_1y = p.T_1y;
+        }
+        Ok(())
     }
 
     /// The estimated input disturbance d̂ \[m/s\] (apply v_S − d̂).

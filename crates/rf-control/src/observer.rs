@@ -162,9 +162,14 @@ impl KalmanObserver {
         })
     }
 
-    /// Replaces the design parameters (e.g. a payload change).
-    pub fn set_params(&mut self, p: Params) {
+    /// Replaces the design parameters (e.g. a payload change, or online
+    /// estimates of the drive lags: T_1x reaches the vertical filter).
+    pub fn set_params(&mut self, p: Params) -> Result<(), ControlError> {
+        if p.T_1x != self.p.T_1x {
+            self.vertical.set_lag(&p, self.ts)?;
+        }
         self.p = p;
+        Ok(())
     }
 
     /// The estimated input disturbance d̂ \[m/s\].
@@ -294,8 +299,7 @@ pub struct VerticalKalman {
 impl VerticalKalman {
     /// For the lag T_1x of `p`, sampling time `ts` and the noise levels of `t`.
     pub fn new(p: &Params, ts: f64, t: &KalmanTuning) -> Result<Self, ControlError> {
-        let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
-        let (a, b) = rf_model::discretize::zoh(&ax, &bx, ts)?;
+        let (a, b) = VerticalKalman::model(p, ts)?;
         Ok(VerticalKalman {
             a,
             b,
@@ -305,6 +309,17 @@ impl VerticalKalman {
             q: (t.q_x_K_ddot * ts).powi(2),
             started: false,
         })
+    }
+
+    fn model(p: &Params, ts: f64) -> Result<(Matrix2<f64>, Vector2<f64>), ControlError> {
+        let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
+        Ok(rf_model::discretize::zoh(&ax, &bx, ts)?)
+    }
+
+    /// Takes the lag T_1x of `p` (keeps the estimate). Allocation-free.
+    pub fn set_lag(&mut self, p: &Params, ts: f64) -> Result<(), ControlError> {
+        (self.a, self.b) = VerticalKalman::model(p, ts)?;
+        Ok(())
     }
 
     /// Forgets the estimate (the next step starts at rest at the measurement).

@@ -423,3 +423,54 @@ fn the_adapter_applies_only_after_the_settle_time_of_a_rest() {
     assert!((ty / truth.T_1y - 1.0).abs() < 0.01);
     assert_eq!(a.applied().1, p.T_1x, "the unchanged x lag stays nominal");
 }
+
+#[test]
+fn the_observers_take_new_lags_in_place_as_if_built_for_them() {
+    use rf_control::modal_observer::ModalKalmanObserver;
+    use rf_control::{Discretization, KalmanObserver, KalmanTuning, Measurement};
+    use rf_model::CageInertia;
+    let p = Params::lab_rig();
+    let q = with_lags(1.2, 0.9);
+    let tuning = KalmanTuning::default();
+    let mut moved = ModalKalmanObserver::new(p, TS, tuning, 1).unwrap();
+    let mut fresh = ModalKalmanObserver::new(q, TS, tuning, 1).unwrap();
+    let (r, n) = count_allocations(|| moved.set_lags(&q));
+    r.unwrap();
+    assert_eq!(n, 0);
+    let new_one = |p: Params| {
+        KalmanObserver::new(
+            p,
+            TS,
+            Discretization::Euler,
+            CageInertia::AsPrinted,
+            tuning,
+            1,
+        )
+        .unwrap()
+    };
+    let (mut moved_1, mut fresh_1) = (new_one(p), new_one(q));
+    moved_1.set_params(q).unwrap();
+    for k in 0..400 {
+        let (v_S, v_K) = command(k);
+        let m = Measurement {
+            y_S: 1e-3 * k as f64,
+            x_K: 0.2 + 2e-4 * k as f64,
+            v_1_gauge: 1e-4 * (0.1 * k as f64).sin(),
+            t: k as f64 * TS,
+        };
+        let (a, b) = (moved.update(&m).unwrap(), fresh.update(&m).unwrap());
+        assert_eq!(
+            a.to_array().map(f64::to_bits),
+            b.to_array().map(f64::to_bits)
+        );
+        let (a, b) = (moved_1.update(&m).unwrap(), fresh_1.update(&m).unwrap());
+        assert_eq!(
+            a.to_array().map(f64::to_bits),
+            b.to_array().map(f64::to_bits)
+        );
+        moved.record_input(v_S, v_K);
+        fresh.record_input(v_S, v_K);
+        moved_1.record_input(v_S, v_K);
+        fresh_1.record_input(v_S, v_K);
+    }
+}

@@ -217,7 +217,7 @@ fn _controller_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, P
     settings_to_py(py, &preset.config())
 }
 
-/// The schema: `{"controller": defaults, "kalman"/"lqr"/"flatness"/"adaptation": defaults, "plant":
+/// The schema: `{"controller": defaults, "kalman"/"lqr"/"flatness"/"adaptation"/"drive_lag": defaults, "plant":
 /// defaults, "sensors": defaults, "choices": {"controller.observer": [...], ...}}`.
 #[pyfunction]
 fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
@@ -228,6 +228,7 @@ fn _settings_schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     out.set_item("lqr", settings_to_py(py, &c.lqr)?)?;
     out.set_item("flatness", settings_to_py(py, &c.flatness)?)?;
     out.set_item("adaptation", settings_to_py(py, &c.adaptation)?)?;
+    out.set_item("drive_lag", settings_to_py(py, &c.drive_lag)?)?;
     out.set_item("plant", settings_to_py(py, &PlantSettings::default())?)?;
     out.set_item("sensors", settings_to_py(py, &SensorConfig::default())?)?;
     let choices = PyDict::new(py);

@@ -246,6 +246,13 @@ impl DaemonConfig {
                 "false: the daemon does not run the online adaptation yet (rf.simulate does)",
             ));
         }
+        if ctrl.drive_lag.enabled {
+            return Err(ConfigError::invalid(
+                "controller.drive_lag.enabled",
+                true,
+                "false: the daemon does not estimate the drive lags yet (rf.simulate does)",
+            ));
+        }
         let plant_params = self.plant_params()?;
         let sim = self
             .plant
