@@ -88,9 +88,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     nominal: rf.Params = run["params"]
     tuned: rf.ControllerConfig = run["controller"]
     with_lags = dataclasses.replace(tuned, drive_lag=rf.DriveLagSettings(enabled=True))
-    at_rest_only = dataclasses.replace(
-        tuned, drive_lag=rf.DriveLagSettings(enabled=True, continuous_x=False)
-    )
     limits = rf.Limits.paper()
     trajectories = machine_scenarios(nominal, limits)
     pts = (
@@ -106,8 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = []
     for name, cfg, design in [
         ("m_K adaptation", tuned, None),
-        ("m_K adaptation + drive-lag estimate, applied at rest only", at_rest_only, None),
-        ("m_K adaptation + drive-lag estimate (T_1x in motion too)", with_lags, None),
+        ("m_K adaptation + drive-lag estimate", with_lags, None),
         ("m_K adaptation, plant's lags told from the start", tuned, told),
     ]:
         runs = evaluate(

@@ -144,10 +144,8 @@ class DriveLagSettings:
     of velocity variation, a standard error below ``max_rel_std_error`` of the
     nominal lag, within ``min_factor``..``max_factor`` times it) and it
     differs from the lag in use by more than ``min_change`` of the nominal lag;
-    an excited but invalid estimate brings back the nominal lag. With
-    ``continuous_x`` a valid T_1x estimate is applied in motion too (the
-    vertical law (16) reads it directly). ``prior_weight`` [m^2/s] weighs the
-    nominal lag as prior.
+    an excited but invalid estimate brings back the nominal lag.
+    ``prior_weight`` [m^2/s] weighs the nominal lag as prior.
     ``SimResult.T_1y_model`` / ``T_1x_model`` record the model's lags.
     """
 
@@ -161,7 +159,6 @@ class DriveLagSettings:
     max_rel_std_error: float = _D["max_rel_std_error"]
     settle: float = _D["settle"]
     min_change: float = _D["min_change"]
-    continuous_x: bool = _D["continuous_x"]
 
 
 @dataclass(frozen=True)

@@ -166,11 +166,6 @@ impl ControlLoop {
     /// observer takes only the drive lags: its beam models stay).
     fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
-        self.set_observer_model(params)
-    }
-
-    /// The observer's design parameters (the modal observer: its lags).
-    fn set_observer_model(&mut self, params: Params) -> Result<(), ControlError> {
         match &mut self.est {
             Estimator::Kalman(k) => k.set_params(params)?,
             Estimator::Modal(k) => k.set_lags(&params)?,
@@ -371,10 +366,6 @@ impl ControlLoop {
         if let Some((t_y, t_x)) = l.at_rest(self.ctrl.reference().rests(k)) {
             let p = *self.ctrl.params();
             self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
-        } else if let Some(t_x) = l.cage_now() {
-            // T_1x alone: the reference does not depend on it.
-            self.ctrl.set_cage_lag(t_x)?;
-            self.set_observer_model(*self.ctrl.params())?;
         }
         Ok(())
     }

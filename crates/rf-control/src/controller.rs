@@ -220,15 +220,6 @@ impl Controller {
         Ok(())
     }
 
-    /// Takes the cage's drive lag T_1x \[s\] (e.g. an online estimate, in
-    /// motion too): the vertical law (16) reads it directly and the
-    /// reference does not depend on it, so nothing is recomputed.
-    /// Allocation-free; an invalid value is an error and changes nothing.
-    pub fn set_cage_lag(&mut self, T_1x: f64) -> Result<(), ControlError> {
-        self.params = self.params.with("T_1x", T_1x)?;
-        Ok(())
-    }
-
     /// Exchanges the reference for `other` (computed off the real-time
     /// thread with [`Reference::new`] for `params`, e.g. the next move with
     /// its payload) and takes `params` as the design parameters. Nothing is

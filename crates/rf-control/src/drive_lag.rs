@@ -249,9 +249,7 @@ impl LagEstimator {
 /// plan came to rest, a valid estimate that differs from the lag in use by
 /// more than `min_change` is applied; an excited but invalid one (implausible,
 /// or too uncertain) brings back the nominal lag; an unexcited one changes
-/// nothing. With `continuous_x`, a valid T_1x estimate that differs by more
-/// than `min_change` is also applied in motion ([`DriveLagAdapter::cage_now`]).
-/// Allocation-free.
+/// nothing. Allocation-free.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone)]
 pub struct DriveLagAdapter {
@@ -259,7 +257,6 @@ pub struct DriveLagAdapter {
     x: LagEstimator,
     settle_samples: usize,
     min_change: f64,
-    continuous_x: bool,
     rest: usize,
     applied: (f64, f64),
     /// Updates applied so far.
@@ -283,7 +280,6 @@ impl DriveLagAdapter {
             // At least one sample of rest, so nothing changes in motion.
             settle_samples: ((settings.settle / ts).round() as usize).max(1),
             min_change: settings.min_change,
-            continuous_x: settings.continuous_x,
             rest: 0,
             applied: (nominal.T_1y, nominal.T_1x),
             applied_count: 0,
@@ -340,23 +336,6 @@ impl DriveLagAdapter {
         self.applied = next;
         self.applied_count += 1;
         Some(next)
-    }
-
-    /// With `continuous_x`, in any cycle: the T_1x \[s\] for the model when a
-    /// valid estimate differs from the lag in use by more than `min_change`
-    /// (an invalid one changes nothing here; the fallback waits for a rest).
-    pub fn cage_now(&mut self) -> Option<f64> {
-        if !self.continuous_x {
-            return None;
-        }
-        let e = self.x.estimate();
-        let now = self.applied.1;
-        if !e.valid || (e.T_1 - now).abs() <= self.min_change * self.x.nominal() {
-            return None;
-        }
-        self.applied.1 = e.T_1;
-        self.applied_count += 1;
-        Some(e.T_1)
     }
 
     /// Forgets the data (e.g. when the loop restarts after a stop); the

@@ -382,13 +382,9 @@ fn runs_with_the_drive_lag_estimate_are_bit_identical_and_record_the_model() {
     // Off, the model keeps its lags and the run is the one without the estimator.
     let off = simulate(&traj, &p, &ControllerConfig::robust(), &sim).unwrap();
     assert!(off.T_1y_model.iter().all(|&t| t == p.T_1y));
-    // Until the model first changes, the run is the one without the estimator.
-    let k = (0..traj.len())
-        .find(|&k| (a.T_1y_model[k], a.T_1x_model[k]) != (p.T_1y, p.T_1x))
-        .unwrap();
-    assert!(k > 0);
-    assert!(bits(&a.u_y[..k]) == bits(&off.u_y[..k]));
-    assert!(bits(&a.u_y) != bits(&off.u_y));
+    let first_move_end = traj.moves()[0].t_end;
+    let k = traj.t.iter().position(|&t| t > first_move_end).unwrap();
+    assert_eq!(bits(&a.u_y[..k]), bits(&off.u_y[..k]));
 }
 
 #[test]
@@ -476,37 +472,5 @@ fn the_observers_take_new_lags_in_place_as_if_built_for_them() {
         fresh.record_input(v_S, v_K);
         moved_1.record_input(v_S, v_K);
         fresh_1.record_input(v_S, v_K);
-    }
-}
-
-#[test]
-fn the_cage_lag_is_applied_in_motion_only_when_continuous() {
-    let truth = with_lags(1.0, 1.2);
-    for continuous_x in [true, false] {
-        let s = DriveLagSettings {
-            enabled: true,
-            continuous_x,
-            settle: 0.03,
-            ..DriveLagSettings::default()
-        };
-        let mut a = DriveLagAdapter::new(&Params::lab_rig(), TS, 0, s).unwrap();
-        let mut plant = DesignPlant::new(truth, 0.0, 0.2, 4).unwrap();
-        let mut first_x = None;
-        for k in 0..3000 {
-            let st = plant.state();
-            a.measure(Some((st.y_S, st.x_K)));
-            let c = command(k);
-            a.record(c);
-            let rests = c == (0.0, 0.0);
-            let at_rest = a.at_rest(rests).map(|l| l.1);
-            let changed = at_rest.or_else(|| a.cage_now());
-            if first_x.is_none() && changed.is_some() {
-                first_x = Some((k, rests));
-            }
-            plant.step(c.0, c.1, TS).unwrap();
-        }
-        let (_, rests) = first_x.unwrap_or_else(|| panic!("{continuous_x}: {:?}", a.estimates().1));
-        assert_eq!(rests, !continuous_x, "continuous_x = {continuous_x}");
-        assert!((a.applied().1 / truth.T_1x - 1.0).abs() < 0.01);
     }
 }

@@ -37,10 +37,6 @@ pub struct DriveLagSettings {
     /// A new estimate is applied only if it differs from the lag in use by
     /// more than this share of the nominal lag \[-\] (≥ 0).
     pub min_change: f64,
-    /// A valid T_1x estimate is applied in every cycle, in motion too (the
-    /// vertical law (16) and filter read it directly; nothing is
-    /// recomputed), not only while the plan rests.
-    pub continuous_x: bool,
 }
 
 impl Default for DriveLagSettings {
@@ -56,7 +52,6 @@ impl Default for DriveLagSettings {
             max_rel_std_error: 0.02,
             settle: 0.5,
             min_change: 0.01,
-            continuous_x: true,
         }
     }
 }
