@@ -1,0 +1,89 @@
+//! The drive-lag estimate's cost: one `ControlLoop::cycle` in the middle of
+//! a move with the estimator off and on (robust preset, modal Kalman
+//! observer, rig-sensor frames), and one model update with new lags between
+//! moves (the reference recomputed, the modal observer's 51 grid models
+//! rediscretised), compared in one run.
+//!
+//! `cargo bench -p rf-benches --bench drive_lag -- --measurement-time 3`
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use rf_benches::closed_loop::paper;
+use rf_control::drive_lag::DriveLagSettings;
+use rf_control::{ControlLoop, ControllerConfig, Input, Measurement};
+use rf_model::plant::{DesignPlant, Plant};
+use std::hint::black_box;
+
+/// The loop after `k` cycles of the paper scenario on the design plant, and
+/// the frame of cycle `k`.
+fn at_sample(cfg: ControllerConfig, k: usize) -> (ControlLoop, Input) {
+    let (p, traj) = paper();
+    let mut lp = ControlLoop::new(p, cfg, &traj, 0).expect("loop");
+    let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).expect("plant");
+    let frame = |plant: &DesignPlant, k: usize| {
+        let s = plant.state();
+        Input::Sensors(Measurement {
+            y_S: s.y_S,
+            x_K: s.x_K,
+            v_1_gauge: s.v_1,
+            t: k as f64 * rf_model::TS_DEFAULT,
+        })
+    };
+    for i in 0..k {
+        let c = lp.cycle(i, &frame(&plant, i)).expect("cycle");
+        plant
+            .step(c.v_S, c.v_K, rf_model::TS_DEFAULT)
+            .expect("step");
+    }
+    let input = frame(&plant, k);
+    (lp, input)
+}
+
+fn cycle(c: &mut Criterion) {
+    let mut g = c.benchmark_group("drive_lag_cycle");
+    let k = 500; // 0.5 s into the first move
+    for (name, enabled) in [("robust_off", false), ("robust_on", true)] {
+        let cfg = ControllerConfig {
+            drive_lag: DriveLagSettings {
+                enabled,
+                ..DriveLagSettings::default()
+            },
+            ..ControllerConfig::robust()
+        };
+        let (lp, input) = at_sample(cfg, k);
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || lp.clone(),
+                |lp| black_box(lp.cycle(black_box(k), black_box(&input)).expect("cycle")),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+fn update(c: &mut Criterion) {
+    let mut g = c.benchmark_group("drive_lag_update");
+    g.sample_size(20);
+    let (lp, _) = at_sample(ControllerConfig::robust(), 10);
+    let p = *lp.controller().params();
+    let (a, b) = (
+        p.with("T_1y", 1.1 * p.T_1y)
+            .and_then(|q| q.with("T_1x", 0.9 * q.T_1x)),
+        p.with("m_K", 1.5 * p.m_K),
+    );
+    let (lags, payload) = (a.expect("params"), b.expect("params"));
+    // New lags (reference + modal grid) against a new m_K (reference only).
+    for (name, q) in [("new_lags", lags), ("new_m_K", payload)] {
+        g.bench_function(name, |bch| {
+            bch.iter_batched_ref(
+                || lp.clone(),
+                |lp| lp.set_params(black_box(q)).expect("update"),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, cycle, update);
+criterion_main!(benches);
