@@ -1,12 +1,14 @@
-"""Drive-lag estimation over the issue's box, held out: the tuned lab-rig
-configuration (docs/robustness/lab_rig.toml, m_K adaptation on) with and
+"""Drive-lag estimation over the issue's box, held out: the tuned configuration
+of a machine (docs/robustness/MACHINE.toml, m_K adaptation on) with and
 without the online estimate of T_1y and T_1x.
 
-    python benches/drive_lag.py [--workers 1] [--random 8] [--seeds 1 2]
+    python benches/drive_lag.py [--machine lab_rig|industrial_mast] [--workers 1]
+        [--random 8] [--seeds 1 2]
 
 Box m_K x [0.75, 2], E x [0.9, 1.1], T_1y x [0.8, 1.2], T_1x x [0.9, 1.1];
 points: the 16 corners, the centre and 8 face centres, ``--random`` interior
-points (rng seed 1); the paper and mixed scenarios; truth plant N = 3, rig
+points (rng seed 1); the machine's two scenarios (``machine_scenarios``: the
+paper or industrial one and ``mixed``); truth plant N = 3, rig
 noise, one-sample delay; noise seeds ``--seeds``. The drive-lag settings are
 the defaults (not tuned on the box). Prints a markdown section.
 """
@@ -26,7 +28,8 @@ from rackfeeder.sweep.cases import scaled_params
 from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios
 from rackfeeder.tuning.study import ISSUE_BOX, RIG_PLANT, points
 
-TUNED = Path(__file__).resolve().parent.parent / "docs" / "robustness" / "lab_rig.toml"
+TUNED = Path(__file__).resolve().parent.parent / "docs" / "robustness"
+LIMITS = {"lab_rig": rf.Limits.paper, "industrial_mast": rf.Limits.industrial}
 
 
 def _row(name: str, runs: Sequence[Run], direct: tuple[float, float, float]) -> str:
@@ -79,16 +82,20 @@ def _direct(
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--machine", choices=sorted(LIMITS), default="lab_rig")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--random", type=int, default=8)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    run = load_run(TUNED)
+    run = load_run(TUNED / f"{args.machine}.toml")
     nominal: rf.Params = run["params"]
     tuned: rf.ControllerConfig = run["controller"]
     with_lags = dataclasses.replace(tuned, drive_lag=rf.DriveLagSettings(enabled=True))
-    limits = rf.Limits.paper()
+    cage_only = dataclasses.replace(
+        tuned, drive_lag=rf.DriveLagSettings(enabled=True, carriage=False)
+    )
+    limits = LIMITS[args.machine]()
     trajectories = machine_scenarios(nominal, limits)
     pts = (
         points(ISSUE_BOX, "corners")
@@ -104,6 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, cfg, design in [
         ("m_K adaptation", tuned, None),
         ("m_K adaptation + drive-lag estimate", with_lags, None),
+        ("m_K adaptation + drive-lag estimate, T_1x only (carriage = false)", cage_only, None),
         ("m_K adaptation, plant's lags told from the start", tuned, told),
     ]:
         runs = evaluate(
@@ -120,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows.append(_row(name, runs, direct))
     n_runs = len(pts) * len(trajectories) * len(args.seeds)
     lines = [
-        "| configuration | meets 4 / 2 / 0.05 / 1 mm | bounded | max\\|e_y\\| first move "
+        "| configuration | meets every bound | bounded | max\\|e_y\\| first move "
         "median / max [mm] | max\\|e_y\\| later moves median / max [mm] | rest max [mm] "
         "| max\\|e_x\\| all / later moves [mm] | model's T_1y / T_1x error at the end [%] "
         "| worst score |",

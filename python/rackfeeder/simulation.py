@@ -144,12 +144,15 @@ class DriveLagSettings:
     of velocity variation, a standard error below ``max_rel_std_error`` of the
     nominal lag, within ``min_factor``..``max_factor`` times it) and it
     differs from the lag in use by more than ``min_change`` of the nominal lag;
-    an excited but invalid estimate brings back the nominal lag.
-    ``prior_weight`` [m^2/s] weighs the nominal lag as prior.
+    an excited but invalid estimate brings back the nominal lag. ``carriage``
+    / ``cage`` off: that lag (T_1y / T_1x) is estimated but stays nominal in
+    the model. ``prior_weight`` [m^2/s] weighs the nominal lag as prior.
     ``SimResult.T_1y_model`` / ``T_1x_model`` record the model's lags.
     """
 
     enabled: bool = _D["enabled"]
+    carriage: bool = _D["carriage"]
+    cage: bool = _D["cage"]
     min_factor: float = _D["min_factor"]
     max_factor: float = _D["max_factor"]
     forgetting: float = _D["forgetting"]

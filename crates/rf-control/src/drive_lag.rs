@@ -249,7 +249,8 @@ impl LagEstimator {
 /// plan came to rest, a valid estimate that differs from the lag in use by
 /// more than `min_change` is applied; an excited but invalid one (implausible,
 /// or too uncertain) brings back the nominal lag; an unexcited one changes
-/// nothing. Allocation-free.
+/// nothing. `carriage` / `cage` off: that lag is estimated but stays
+/// nominal in the model. Allocation-free.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone)]
 pub struct DriveLagAdapter {
@@ -257,6 +258,8 @@ pub struct DriveLagAdapter {
     x: LagEstimator,
     settle_samples: usize,
     min_change: f64,
+    /// Which lags are applied (carriage T_1y, cage T_1x).
+    apply: (bool, bool),
     rest: usize,
     applied: (f64, f64),
     /// Updates applied so far.
@@ -280,6 +283,7 @@ impl DriveLagAdapter {
             // At least one sample of rest, so nothing changes in motion.
             settle_samples: ((settings.settle / ts).round() as usize).max(1),
             min_change: settings.min_change,
+            apply: (settings.carriage, settings.cage),
             rest: 0,
             applied: (nominal.T_1y, nominal.T_1x),
             applied_count: 0,
@@ -317,8 +321,11 @@ impl DriveLagAdapter {
         if self.rest != self.settle_samples {
             return None;
         }
-        let pick = |e: LagEstimate, est: &LagEstimator, now: f64| {
-            let target = if e.valid || e.excited { e.T_1 } else { now };
+        let pick = |on: bool, e: LagEstimate, est: &LagEstimator, now: f64| {
+            let target = match on && (e.valid || e.excited) {
+                true => e.T_1,
+                false => now,
+            };
             if (target - now).abs() > self.min_change * est.nominal() {
                 target
             } else {
@@ -327,8 +334,8 @@ impl DriveLagAdapter {
         };
         let (ty, tx) = self.applied;
         let next = (
-            pick(self.y.estimate(), &self.y, ty),
-            pick(self.x.estimate(), &self.x, tx),
+            pick(self.apply.0, self.y.estimate(), &self.y, ty),
+            pick(self.apply.1, self.x.estimate(), &self.x, tx),
         );
         if next == self.applied {
             return None;

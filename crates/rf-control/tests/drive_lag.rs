@@ -474,3 +474,38 @@ fn the_observers_take_new_lags_in_place_as_if_built_for_them() {
         fresh_1.record_input(v_S, v_K);
     }
 }
+
+#[test]
+fn a_lag_switched_off_is_estimated_but_stays_nominal() {
+    let p = Params::lab_rig();
+    let truth = with_lags(1.3, 1.2);
+    for (carriage, cage) in [(true, false), (false, true)] {
+        let s = DriveLagSettings {
+            enabled: true,
+            carriage,
+            cage,
+            settle: 0.03,
+            ..DriveLagSettings::default()
+        };
+        let mut a = DriveLagAdapter::new(&p, TS, 0, s).unwrap();
+        let mut plant = DesignPlant::new(truth, 0.0, 0.2, 4).unwrap();
+        for k in 0..3000 {
+            let st = plant.state();
+            a.measure(Some((st.y_S, st.x_K)));
+            let c = command(k);
+            a.record(c);
+            a.at_rest(c == (0.0, 0.0));
+            plant.step(c.0, c.1, TS).unwrap();
+        }
+        let (ey, ex) = a.estimates();
+        assert!(ey.valid && ex.valid);
+        let (ty, tx) = a.applied();
+        assert_eq!(ty == p.T_1y, !carriage);
+        assert_eq!(tx == p.T_1x, !cage);
+        if carriage {
+            assert!((ty / truth.T_1y - 1.0).abs() < 0.01);
+        } else {
+            assert!((tx / truth.T_1x - 1.0).abs() < 0.01);
+        }
+    }
+}

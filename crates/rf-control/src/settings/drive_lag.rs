@@ -13,6 +13,10 @@ use serde::{Deserialize, Serialize};
 pub struct DriveLagSettings {
     /// Estimation on (off: the controller keeps its design lags).
     pub enabled: bool,
+    /// Apply the carriage's lag T_1y (off: estimated, T_1y stays nominal).
+    pub carriage: bool,
+    /// Apply the cage's lag T_1x (off: estimated, T_1x stays nominal).
+    pub cage: bool,
     /// Lower end of the plausible lag, a factor of the nominal value \[-\] (in (0, 1)).
     pub min_factor: f64,
     /// Upper end of the plausible lag, a factor of the nominal value \[-\] (> 1).
@@ -43,6 +47,8 @@ impl Default for DriveLagSettings {
     fn default() -> Self {
         DriveLagSettings {
             enabled: false,
+            carriage: true,
+            cage: true,
             min_factor: 0.5,
             max_factor: 2.0,
             forgetting: 1.0,
