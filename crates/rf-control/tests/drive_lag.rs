@@ -427,8 +427,7 @@ fn the_adapter_applies_only_after_the_settle_time_of_a_rest() {
 #[test]
 fn the_observers_take_new_lags_in_place_as_if_built_for_them() {
     use rf_control::modal_observer::ModalKalmanObserver;
-    use rf_control::{Discretization, KalmanObserver, KalmanTuning, Measurement};
-    use rf_model::CageInertia;
+    use rf_control::{KalmanObserver, KalmanTuning, Measurement};
     let p = Params::lab_rig();
     let q = with_lags(1.2, 0.9);
     let tuning = KalmanTuning::default();
@@ -437,17 +436,8 @@ fn the_observers_take_new_lags_in_place_as_if_built_for_them() {
     let (r, n) = count_allocations(|| moved.set_lags(&q));
     r.unwrap();
     assert_eq!(n, 0);
-    let new_one = |p: Params| {
-        KalmanObserver::new(
-            p,
-            TS,
-            Discretization::Euler,
-            CageInertia::AsPrinted,
-            tuning,
-            1,
-        )
-        .unwrap()
-    };
+    let cfg = ControllerConfig::default();
+    let new_one = |p: Params| KalmanObserver::new(p, &cfg, 1).unwrap();
     let (mut moved_1, mut fresh_1) = (new_one(p), new_one(q));
     moved_1.set_params(q).unwrap();
     for k in 0..400 {
