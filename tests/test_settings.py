@@ -24,6 +24,7 @@ SURFACES = [
     ("lqr", rf.LqrTuning),
     ("flatness", rf.FlatnessTuning),
     ("qp_mpc", rf.QpMpcTuning),
+    ("drive_lag", rf.DriveLagSettings),
     ("plant", rf.PlantConfig),
     ("sensors", rf.SensorConfig),
 ]

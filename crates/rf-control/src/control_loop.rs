@@ -7,6 +7,7 @@
 
 use crate::adaptation::{CageMassEstimator, MoveAdapter};
 use crate::controller::{Command, Controller, StateMeasurement};
+use crate::drive_lag::DriveLagAdapter;
 use crate::error::ControlError;
 use crate::modal_observer::ModalKalmanObserver;
 use crate::observer::{FiniteDifference, KalmanObserver, Measurement};
@@ -125,6 +126,8 @@ pub struct ControlLoop {
     est: Estimator,
     last_estimate: StateMeasurement,
     adapter: Option<MoveAdapter>,
+    /// The drive-lag estimate (with `cfg.drive_lag.enabled`).
+    lags: Option<DriveLagAdapter>,
 }
 
 impl ControlLoop {
@@ -153,11 +156,22 @@ impl ControlLoop {
                 delay_steps,
             )?)),
         };
+        let lags = if cfg.drive_lag.enabled {
+            Some(DriveLagAdapter::new(
+                &params,
+                cfg.ts,
+                delay_steps,
+                cfg.drive_lag,
+            )?)
+        } else {
+            None
+        };
         Ok(ControlLoop {
             ctrl,
             est,
             last_estimate: StateMeasurement::default(),
             adapter,
+            lags,
         })
     }
 
@@ -176,27 +190,38 @@ impl ControlLoop {
         self.adapter.as_ref()
     }
 
+    /// The drive-lag estimate (None when `cfg.drive_lag.enabled` is false).
+    pub fn drive_lag(&self) -> Option<&DriveLagAdapter> {
+        self.lags.as_ref()
+    }
+
     /// Swaps in new design parameters (between moves); allocation-free.
     /// With adaptation, their m_K is what the controller is told (e.g. an
     /// announced payload): it becomes the estimator's prior, with the
     /// correction learned so far (see [`MoveAdapter::announce`]), and the
-    /// model takes that corrected value.
+    /// model takes that corrected value. With the drive-lag estimate, the
+    /// lags in use replace theirs.
     pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
-        let params = match &mut self.adapter {
-            Some(a) => {
-                let m = a.announce(params.m_K);
-                params.with("m_K", m)?
-            }
-            None => params,
-        };
+        let mut params = params;
+        if let Some(a) = &mut self.adapter {
+            let m = a.announce(params.m_K);
+            params = params.with("m_K", m)?;
+        }
+        if let Some(l) = &self.lags {
+            let (t_y, t_x) = l.applied();
+            params = params.with("T_1y", t_y)?.with("T_1x", t_x)?;
+        }
         self.set_model(params)
     }
 
-    /// The design parameters of the controller and the one-mode observer.
+    /// The design parameters of the controller and the observer (the modal
+    /// observer takes only the drive lags: its beam models stay).
     fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
-        if let Estimator::Kalman(k) = &mut self.est {
-            k.set_params(params);
+        match &mut self.est {
+            Estimator::Kalman(k) => k.set_params(params)?,
+            Estimator::Modal(k) => k.set_lags(&params)?,
+            _ => {}
         }
         Ok(())
     }
@@ -225,7 +250,7 @@ impl ControlLoop {
         let old = *self.ctrl.params();
         self.ctrl.swap_reference(&mut u.reference, u.params)?;
         match (&mut self.est, &mut u.modal) {
-            (Estimator::Kalman(k), _) => k.set_params(u.params),
+            (Estimator::Kalman(k), _) => k.set_params(u.params)?,
             (Estimator::Modal(k), Some(m)) => k.swap_models(m),
             _ => {}
         }
@@ -240,6 +265,13 @@ impl ControlLoop {
                 self.set_model(told.with("m_K", m)?)?;
             }
         }
+        if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
+            // The new plan keeps the lags learned so far.
+            let p = *self.ctrl.params();
+            if (p.T_1y, p.T_1x) != (t_y, t_x) {
+                self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
+            }
+        }
         Ok(())
     }
 
@@ -250,6 +282,9 @@ impl ControlLoop {
         self.ctrl.reset();
         if let Some(a) = &mut self.adapter {
             a.rewind();
+        }
+        if let Some(l) = &mut self.lags {
+            l.reset();
         }
         match &mut self.est {
             Estimator::State => {}
@@ -282,6 +317,10 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(applied.0, applied.1),
             _ => {}
         }
+        if let Some(l) = &mut self.lags {
+            l.measure(Some(positions(input)));
+            l.record(applied);
+        }
         Ok(())
     }
 
@@ -292,6 +331,10 @@ impl ControlLoop {
     /// the finite-difference estimator, which cannot bridge a gap (it then
     /// differences over two samples once). Allocation-free.
     pub fn coast(&mut self, applied: (f64, f64)) -> Result<bool, ControlError> {
+        if let Some(l) = &mut self.lags {
+            l.measure(None);
+            l.record(applied);
+        }
         match &mut self.est {
             Estimator::Kalman(kf) => {
                 kf.coast()?;
@@ -381,6 +424,7 @@ impl ControlLoop {
         }
         // The adaptation's model update counts as the estimator's time.
         self.adapt(k, &state)?;
+        self.estimate_lags(k, input, (cmd.v_S, cmd.v_K))?;
         Ok((cmd, [t0, t1, t2, mark()]))
     }
 
@@ -399,6 +443,35 @@ impl ControlLoop {
             self.set_model(p.with("m_K", est.m_K)?)?;
         }
         Ok(())
+    }
+
+    /// Feeds the drive-lag estimate with this cycle's measured positions
+    /// (the raw ones: the observer's would carry its model's lag) and
+    /// commands; a new estimate updates the model for the next cycle.
+    fn estimate_lags(
+        &mut self,
+        k: usize,
+        input: &Input,
+        cmd: (f64, f64),
+    ) -> Result<(), ControlError> {
+        let Some(l) = &mut self.lags else {
+            return Ok(());
+        };
+        l.measure(Some(positions(input)));
+        l.record(cmd);
+        if let Some((t_y, t_x)) = l.at_rest(self.ctrl.reference().rests(k)) {
+            let p = *self.ctrl.params();
+            self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
+        }
+        Ok(())
+    }
+}
+
+/// The measured carriage position and cage height of a cycle's input \[m\].
+fn positions(input: &Input) -> (f64, f64) {
+    match input {
+        Input::State(s) => (s.y_S, s.x_K),
+        Input::Sensors(m) => (m.y_S, m.x_K),
     }
 }
 

@@ -187,6 +187,12 @@ impl<M: HorizontalFilter<N>, const N: usize> DelayedKalman<M, N> {
         self.inputs.clear();
     }
 
+    /// The vertical filter takes the lag T_1x of `p` (keeps its estimate).
+    /// Allocation-free.
+    pub(crate) fn set_vertical_lag(&mut self, p: &Params) -> Result<(), ControlError> {
+        self.vertical.set_lag(p, self.ts)
+    }
+
     /// Records the commands applied in this cycle (newest first buffer).
     pub fn record_input(&mut self, v_S: f64, v_K: f64) {
         self.inputs.record(v_S, v_K);
@@ -326,9 +332,14 @@ impl KalmanObserver {
         Ok(DelayedKalman::on(model, ts, tuning, delay, vertical))
     }
 
-    /// Replaces the design parameters (e.g. a payload change).
-    pub fn set_params(&mut self, p: Params) {
+    /// Replaces the design parameters (e.g. a payload change, or online
+    /// estimates of the drive lags: T_1x reaches the vertical filter).
+    pub fn set_params(&mut self, p: Params) -> Result<(), ControlError> {
+        if p.T_1x != self.model.p.T_1x {
+            self.set_vertical_lag(&p)?;
+        }
         self.model.p = p;
+        Ok(())
     }
 
     /// The estimated input disturbance d̂ \[m/s\] (as [`Self::input_offset`]).
@@ -353,8 +364,7 @@ pub struct VerticalKalman {
 impl VerticalKalman {
     /// For the lag T_1x of `p`, sampling time `ts` and the noise levels of `t`.
     pub fn new(p: &Params, ts: f64, t: &KalmanTuning) -> Result<Self, ControlError> {
-        let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
-        let (a, b) = Discretization::Zoh.apply(&ax, &bx, ts)?;
+        let (a, b) = VerticalKalman::model(p, ts)?;
         Ok(VerticalKalman {
             a,
             b,
@@ -364,6 +374,17 @@ impl VerticalKalman {
             q: (t.q_x_K_ddot * ts).powi(2),
             started: false,
         })
+    }
+
+    fn model(p: &Params, ts: f64) -> Result<(Matrix2<f64>, Vector2<f64>), ControlError> {
+        let (ax, bx) = rf_model::DesignModel::paper(*p).vertical_state_space();
+        Ok(Discretization::Zoh.apply(&ax, &bx, ts)?)
+    }
+
+    /// Takes the lag T_1x of `p` (keeps the estimate). Allocation-free.
+    pub fn set_lag(&mut self, p: &Params, ts: f64) -> Result<(), ControlError> {
+        (self.a, self.b) = VerticalKalman::model(p, ts)?;
+        Ok(())
     }
 
     /// Forgets the estimate (the next step starts at rest at the measurement).

@@ -239,6 +239,13 @@ impl DaemonConfig {
         self.orders.validate()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
+        if ctrl.drive_lag.enabled {
+            return Err(ConfigError::invalid(
+                "controller.drive_lag.enabled",
+                true,
+                "false: the daemon does not estimate the drive lags yet (rf.simulate does)",
+            ));
+        }
         let plant_params = self.plant_params()?;
         let sim = self
             .plant
