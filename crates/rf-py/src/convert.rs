@@ -21,6 +21,60 @@ pub type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 /// A float64 numpy matrix handed to Python.
 pub type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
+/// A `#[pymethods]` block of read-only properties on the pyclass `$ty`, each
+/// named like the Rust field or method it reads (pyo3's `multiple-pymethods`
+/// lets it stand beside the class's main block):
+/// - `getters!(PyLimits, inner: f64 => v_y, a_y)`: `Limits.v_y` is `self.inner.v_y`;
+/// - `getters!(PyMove, |m| { duration: f64 = m.inner.duration(); })`: a property
+///   computed from `m = &self`, with its doc comment.
+macro_rules! getters {
+    ($ty:ty, $inner:ident: $t:ty => $($field:ident),+ $(,)?) => {
+        #[pyo3::pymethods]
+        impl $ty {
+            $(
+                #[getter]
+                #[allow(non_snake_case)]
+                fn $field(&self) -> $t {
+                    self.$inner.$field
+                }
+            )+
+        }
+    };
+    ($ty:ty, |$s:ident| { $($(#[$m:meta])* $name:ident: $t:ty = $e:expr;)+ }) => {
+        #[pyo3::pymethods]
+        impl $ty {
+            $(
+                $(#[$m])*
+                #[getter]
+                #[allow(non_snake_case)]
+                fn $name(&self) -> $t {
+                    let $s = self;
+                    $e
+                }
+            )+
+        }
+    };
+}
+pub(crate) use getters;
+
+/// Adds the `#[pyfunction]`s named to the module `m`.
+macro_rules! add_functions {
+    ($m:expr, $($f:ident),+ $(,)?) => {{
+        $($m.add_function(pyo3::wrap_pyfunction!($f, $m)?)?;)+
+    }};
+}
+pub(crate) use add_functions;
+
+/// `Name(k=v, ...)` of `names` and `values` paired in order (values as `repr`).
+pub fn named_repr(class: &str, names: &[&str], values: &[f64]) -> String {
+    let fields: Vec<String> = names
+        .iter()
+        .zip(values)
+        .map(|(k, v)| format!("{k}={v:?}"))
+        .collect();
+    format!("{class}({})", fields.join(", "))
+}
+
 /// A dict {name: value} of `names` and `values` paired in order.
 pub fn named_dict<'py, const N: usize>(
     py: Python<'py>,

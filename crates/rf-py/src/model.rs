@@ -1,8 +1,8 @@
 //! Bindings of rf-model: `Params` and the model functions of `rackfeeder.model`.
 
 use crate::convert::{
-    finite, matrix_to_py, named_dict, read_matrix, read_vector, shape_str, slice_to_py, AnyArray,
-    Arr1, Arr2,
+    add_functions, finite, getters, matrix_to_py, named_dict, named_repr, read_matrix, read_vector,
+    shape_str, slice_to_py, AnyArray, Arr1, Arr2,
 };
 use crate::errors::{model_err, value_error, ParameterError};
 use numpy::PyUntypedArrayMethods;
@@ -24,73 +24,10 @@ pub struct PyParams {
     pub inner: Params,
 }
 
+getters!(PyParams, inner: f64 => m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g);
+
 #[pymethods]
 impl PyParams {
-    #[getter(m_S)]
-    fn m_s(&self) -> f64 {
-        self.inner.m_S
-    }
-
-    #[getter(m_K)]
-    fn m_k(&self) -> f64 {
-        self.inner.m_K
-    }
-
-    #[getter(theta_K)]
-    fn theta_k(&self) -> f64 {
-        self.inner.theta_K
-    }
-
-    #[getter(m_E)]
-    fn m_e(&self) -> f64 {
-        self.inner.m_E
-    }
-
-    #[getter(rho)]
-    fn rho(&self) -> f64 {
-        self.inner.rho
-    }
-
-    #[getter(A)]
-    fn a(&self) -> f64 {
-        self.inner.A
-    }
-
-    #[getter(E)]
-    fn e(&self) -> f64 {
-        self.inner.E
-    }
-
-    #[getter(I_zB)]
-    fn i_zb(&self) -> f64 {
-        self.inner.I_zB
-    }
-
-    #[getter(l)]
-    fn l(&self) -> f64 {
-        self.inner.l
-    }
-
-    #[getter(k_d)]
-    fn k_d(&self) -> f64 {
-        self.inner.k_d
-    }
-
-    #[getter(T_1y)]
-    fn t_1y(&self) -> f64 {
-        self.inner.T_1y
-    }
-
-    #[getter(T_1x)]
-    fn t_1x(&self) -> f64 {
-        self.inner.T_1x
-    }
-
-    #[getter(g)]
-    fn g(&self) -> f64 {
-        self.inner.g
-    }
-
     /// Builds a validated parameter set; every field is required (keyword-only).
     #[new]
     #[pyo3(signature = (*, m_S, m_K, theta_K, m_E, rho, A, E, I_zB, l, k_d, T_1y, T_1x, g))]
@@ -217,12 +154,7 @@ impl PyParams {
     }
 
     fn __repr__(&self) -> String {
-        let fields: Vec<String> = PARAM_NAMES
-            .iter()
-            .zip(self.inner.to_array())
-            .map(|(n, v)| format!("{n}={v:?}"))
-            .collect();
-        format!("Params({})", fields.join(", "))
+        named_repr("Params", &PARAM_NAMES, &self.inner.to_array())
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
@@ -242,70 +174,60 @@ fn design(p: &PyParams, cage_inertia: &str) -> PyResult<DesignModel> {
     Ok(DesignModel::new(p.inner, cage))
 }
 
-#[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn mass_damping_stiffness<'py>(
-    py: Python<'py>,
-    p: &PyParams,
-    kappa: f64,
-    cage_inertia: &str,
-) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
-    let (m, d, k) = design(p, cage_inertia)?
-        .mass_damping_stiffness(kappa)
-        .map_err(model_err)?;
-    Ok((
-        matrix_to_py(py, &m),
-        matrix_to_py(py, &d),
-        matrix_to_py(py, &k),
-    ))
+/// `#[pyfunction] NAME(p, kappa, *, cage_inertia = "paper")`: the design
+/// model's method NAME at `kappa`; its value, bound to the pattern, is handed
+/// to Python as the expression after it (`$py` names the GIL token there).
+macro_rules! design_fn {
+    ($(#[$m:meta])* $name:ident($py:ident) -> $t:ty = |$v:pat_param| $out:expr) => {
+        $(#[$m])*
+        #[pyfunction]
+        #[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
+        fn $name<'py>(
+            $py: Python<'py>,
+            p: &PyParams,
+            kappa: f64,
+            cage_inertia: &str,
+        ) -> PyResult<$t> {
+            let $v = design(p, cage_inertia)?.$name(kappa).map_err(model_err)?;
+            Ok($out)
+        }
+    };
 }
 
-#[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn velocity_controlled_matrices<'py>(
-    py: Python<'py>,
-    p: &PyParams,
-    kappa: f64,
-    cage_inertia: &str,
-) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
-    let (m, d) = design(p, cage_inertia)?
-        .velocity_controlled_matrices(kappa)
-        .map_err(model_err)?;
-    Ok((matrix_to_py(py, &m), matrix_to_py(py, &d)))
-}
+design_fn!(mass_damping_stiffness(py) -> (Arr2<'py>, Arr2<'py>, Arr2<'py>) = |(m, d, k)| (
+    matrix_to_py(py, &m),
+    matrix_to_py(py, &d),
+    matrix_to_py(py, &k),
+));
 
-/// (A (4, 4), B (4, 1), C (1, 4), D (1, 1)) of eq. (13) and (43).
-#[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn state_space<'py>(
-    py: Python<'py>,
-    p: &PyParams,
-    kappa: f64,
-    cage_inertia: &str,
-) -> PyResult<(Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr2<'py>)> {
-    let s = design(p, cage_inertia)?
-        .state_space(kappa)
-        .map_err(model_err)?;
-    Ok((
+design_fn!(velocity_controlled_matrices(py) -> (Arr2<'py>, Arr2<'py>) = |(m, d)| (
+    matrix_to_py(py, &m),
+    matrix_to_py(py, &d),
+));
+
+design_fn!(
+    /// (A (4, 4), B (4, 1), C (1, 4), D (1, 1)) of eq. (13) and (43).
+    state_space(py) -> (Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr2<'py>) = |s| (
         matrix_to_py(py, &s.a),
         matrix_to_py(py, &s.b),
         matrix_to_py(py, &s.c.transpose()),
         matrix_to_py(py, &nalgebra::Matrix1::<f64>::zeros()),
-    ))
-}
+    )
+);
+
+design_fn!(first_mode(_py) -> (f64, f64) = |mode| mode);
+
+design_fn!(transfer_function(py) -> (Arr1<'py>, Arr1<'py>) = |tf| (
+    slice_to_py(py, &tf.num),
+    slice_to_py(py, &tf.den),
+));
+
+design_fn!(feedforward_gains(py) -> Arr1<'py> = |k| slice_to_py(py, &k));
 
 #[pyfunction]
 fn vertical_state_space<'py>(py: Python<'py>, p: &PyParams) -> (Arr2<'py>, Arr1<'py>) {
     let (a, b) = DesignModel::paper(p.inner).vertical_state_space();
     (matrix_to_py(py, &a), slice_to_py(py, b.as_slice()))
-}
-
-#[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn first_mode(p: &PyParams, kappa: f64, cage_inertia: &str) -> PyResult<(f64, f64)> {
-    design(p, cage_inertia)?
-        .first_mode(kappa)
-        .map_err(model_err)
 }
 
 fn discretize_n<'py, const N: usize>(
@@ -363,34 +285,6 @@ fn discretize<'py>(
 }
 
 #[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn transfer_function<'py>(
-    py: Python<'py>,
-    p: &PyParams,
-    kappa: f64,
-    cage_inertia: &str,
-) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
-    let tf = design(p, cage_inertia)?
-        .transfer_function(kappa)
-        .map_err(model_err)?;
-    Ok((slice_to_py(py, &tf.num), slice_to_py(py, &tf.den)))
-}
-
-#[pyfunction]
-#[pyo3(signature = (p, kappa, *, cage_inertia = "paper"))]
-fn feedforward_gains<'py>(
-    py: Python<'py>,
-    p: &PyParams,
-    kappa: f64,
-    cage_inertia: &str,
-) -> PyResult<Arr1<'py>> {
-    let k = design(p, cage_inertia)?
-        .feedforward_gains(kappa)
-        .map_err(model_err)?;
-    Ok(slice_to_py(py, &k))
-}
-
-#[pyfunction]
 #[pyo3(signature = (p, kappa, y_derivs, *, cage_inertia = "paper"))]
 fn desired_state<'py>(
     py: Python<'py>,
@@ -410,14 +304,17 @@ fn desired_state<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add("TS_DEFAULT", rf_model::TS_DEFAULT)?;
-    m.add_function(wrap_pyfunction!(mass_damping_stiffness, m)?)?;
-    m.add_function(wrap_pyfunction!(velocity_controlled_matrices, m)?)?;
-    m.add_function(wrap_pyfunction!(state_space, m)?)?;
-    m.add_function(wrap_pyfunction!(vertical_state_space, m)?)?;
-    m.add_function(wrap_pyfunction!(first_mode, m)?)?;
-    m.add_function(wrap_pyfunction!(discretize, m)?)?;
-    m.add_function(wrap_pyfunction!(transfer_function, m)?)?;
-    m.add_function(wrap_pyfunction!(feedforward_gains, m)?)?;
-    m.add_function(wrap_pyfunction!(desired_state, m)?)?;
+    add_functions!(
+        m,
+        mass_damping_stiffness,
+        velocity_controlled_matrices,
+        state_space,
+        vertical_state_space,
+        first_mode,
+        discretize,
+        transfer_function,
+        feedforward_gains,
+        desired_state
+    );
     Ok(())
 }

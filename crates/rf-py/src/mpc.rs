@@ -10,7 +10,7 @@ use nalgebra::{SMatrix, SVector};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use crate::convert::{dims_str, AnyArray, Arr1, Arr2};
+use crate::convert::{dims_str, getters, AnyArray, Arr1, Arr2};
 use crate::errors::{mpc_err as to_py, value_error};
 
 /// The state dimensions n compiled into the extension.
@@ -285,6 +285,19 @@ pub struct PyTerminalMpc {
     config: MpcConfig,
 }
 
+getters!(PyTerminalMpc, config: f64 => mu, eta, penalty_weight);
+getters!(PyTerminalMpc, config: u32 => iterations, active_set_passes);
+getters!(PyTerminalMpc, config: Option<f64> => u_min, u_max);
+getters!(PyTerminalMpc, |m| {
+    /// State dimension n.
+    n: usize = m.n;
+    /// Horizon M.
+    horizon: usize = m.horizon;
+    armijo: bool = m.config.armijo.is_some();
+    /// Treatment of the bounds: "penalty" or "active_set".
+    bounds: &'static str = m.config.bounds.name();
+});
+
 #[pymethods]
 impl PyTerminalMpc {
     #[new]
@@ -376,64 +389,6 @@ impl PyTerminalMpc {
         let mut out: Vec<f64> = v.as_array().iter().copied().collect();
         mpc_core::shift(&mut out, u_d);
         Ok(PyArray1::from_vec(py, out))
-    }
-
-    /// State dimension n.
-    #[getter]
-    fn n(&self) -> usize {
-        self.n
-    }
-
-    /// Horizon M.
-    #[getter]
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
-
-    #[getter]
-    fn mu(&self) -> f64 {
-        self.config.mu
-    }
-
-    #[getter]
-    fn eta(&self) -> f64 {
-        self.config.eta
-    }
-
-    #[getter]
-    fn armijo(&self) -> bool {
-        self.config.armijo.is_some()
-    }
-
-    #[getter]
-    fn iterations(&self) -> u32 {
-        self.config.iterations
-    }
-
-    #[getter]
-    fn u_min(&self) -> Option<f64> {
-        self.config.u_min
-    }
-
-    #[getter]
-    fn u_max(&self) -> Option<f64> {
-        self.config.u_max
-    }
-
-    #[getter]
-    fn penalty_weight(&self) -> f64 {
-        self.config.penalty_weight
-    }
-
-    /// Treatment of the bounds: "penalty" or "active_set".
-    #[getter]
-    fn bounds(&self) -> &'static str {
-        self.config.bounds.name()
-    }
-
-    #[getter]
-    fn active_set_passes(&self) -> u32 {
-        self.config.active_set_passes
     }
 
     fn __repr__(&self) -> String {

@@ -2,7 +2,7 @@
 //! `rf_model::sensors`): `Plant` (a `SensedPlant`) and `Measurement`.
 //! Conversion and error mapping only.
 
-use crate::convert::{Arr1, Arr2};
+use crate::convert::{getters, Arr1, Arr2};
 use crate::errors::{model_err, value_error};
 use crate::model::PyParams;
 use numpy::ndarray::Array2;
@@ -21,38 +21,21 @@ pub struct PyMeasurement {
     inner: Measurement,
 }
 
+getters!(PyMeasurement, |m| {
+    /// Carriage position [m].
+    y_S: f64 = m.inner.y_S;
+    /// Cage height [m].
+    x_K: f64 = m.inner.x_K;
+    /// Strain-gauge bending as the equivalent tip deflection of φ₁ [m].
+    v_1_gauge: f64 = m.inner.v_1_gauge;
+    /// Alias of `v_1_gauge` (the measured v_1) [m].
+    v_1: f64 = m.inner.v_1_gauge;
+    /// The time the sample was taken [s] (lags the present by the delay).
+    t: f64 = m.inner.t;
+});
+
 #[pymethods]
 impl PyMeasurement {
-    /// Carriage position [m].
-    #[getter(y_S)]
-    fn y_s(&self) -> f64 {
-        self.inner.y_S
-    }
-
-    /// Cage height [m].
-    #[getter(x_K)]
-    fn x_k(&self) -> f64 {
-        self.inner.x_K
-    }
-
-    /// Strain-gauge bending as the equivalent tip deflection of φ₁ [m].
-    #[getter(v_1_gauge)]
-    fn v_1_gauge(&self) -> f64 {
-        self.inner.v_1_gauge
-    }
-
-    /// Alias of `v_1_gauge` (the measured v_1) [m].
-    #[getter(v_1)]
-    fn v_1(&self) -> f64 {
-        self.inner.v_1_gauge
-    }
-
-    /// The time the sample was taken [s] (lags the present by the delay).
-    #[getter(t)]
-    fn t(&self) -> f64 {
-        self.inner.t
-    }
-
     /// `{"y_S", "x_K", "v_1", "v_1_gauge", "t"}`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
@@ -160,6 +143,25 @@ impl PyPlant {
         Ok(PyArray1::from_vec(py, f))
     }
 }
+
+getters!(PyPlant, |p| {
+    /// Present time [s].
+    t: f64 = p.inner.time();
+    /// Sampling time [s].
+    ts: f64 = p.inner.ts();
+    /// Number of Ritz functions N.
+    modes: usize = p.truth().modes();
+    /// Sub-steps per sample actually used (>= the configured minimum), of
+    /// RK4 or, for the stiff N = 5, 6 beams, the Rosenbrock-W method
+    /// (docs/truth-plant.md, section 6).
+    substeps: usize = p.truth().integrator_for(p.inner.ts()).1;
+    /// The measurement delay in samples.
+    delay_steps: usize = p.inner.sensors().config().delay_steps;
+    /// The plant's own parameters.
+    params: PyParams = PyParams {
+        inner: *p.truth().params(),
+    };
+});
 
 #[pymethods]
 impl PyPlant {
@@ -323,46 +325,6 @@ impl PyPlant {
         let b = self.truth().basis();
         let rows: Vec<[f64; MAX_MODES]> = x.iter().map(|x| b.eval(k, *x)).collect();
         Ok(Array2::from_shape_fn((x.len(), n), |(i, j)| rows[i][j]).into_pyarray(py))
-    }
-
-    /// Present time [s].
-    #[getter]
-    fn t(&self) -> f64 {
-        self.inner.time()
-    }
-
-    /// Sampling time [s].
-    #[getter]
-    fn ts(&self) -> f64 {
-        self.inner.ts()
-    }
-
-    /// Number of Ritz functions N.
-    #[getter]
-    fn modes(&self) -> usize {
-        self.truth().modes()
-    }
-
-    /// Sub-steps per sample actually used (>= the configured minimum), of
-    /// RK4 or, for the stiff N = 5, 6 beams, the Rosenbrock-W method
-    /// (docs/truth-plant.md, section 6).
-    #[getter]
-    fn substeps(&self) -> usize {
-        self.truth().integrator_for(self.inner.ts()).1
-    }
-
-    /// The measurement delay in samples.
-    #[getter]
-    fn delay_steps(&self) -> usize {
-        self.inner.sensors().config().delay_steps
-    }
-
-    /// The plant's own parameters.
-    #[getter]
-    fn params(&self) -> PyParams {
-        PyParams {
-            inner: *self.truth().params(),
-        }
     }
 
     fn __repr__(&self) -> String {

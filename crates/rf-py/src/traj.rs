@@ -5,7 +5,9 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use crate::convert::{named_dict, shape_str, AnyArray, Arr1, Arr2};
+use crate::convert::{
+    add_functions, getters, named_dict, named_repr, shape_str, AnyArray, Arr1, Arr2,
+};
 use crate::errors::{traj_err, value_error};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
@@ -28,6 +30,8 @@ use rf_traj::{Dwell, Limits, Move, Trajectory, LIMIT_FIELDS};
 pub struct PyLimits {
     pub inner: Limits,
 }
+
+getters!(PyLimits, inner: f64 => v_y, a_y, j_y, v_x, a_x, j_x);
 
 #[pymethods]
 impl PyLimits {
@@ -56,43 +60,13 @@ impl PyLimits {
         }
     }
 
-    #[getter]
-    fn v_y(&self) -> f64 {
-        self.inner.v_y
-    }
-    #[getter]
-    fn a_y(&self) -> f64 {
-        self.inner.a_y
-    }
-    #[getter]
-    fn j_y(&self) -> f64 {
-        self.inner.j_y
-    }
-    #[getter]
-    fn v_x(&self) -> f64 {
-        self.inner.v_x
-    }
-    #[getter]
-    fn a_x(&self) -> f64 {
-        self.inner.a_x
-    }
-    #[getter]
-    fn j_x(&self) -> f64 {
-        self.inner.j_x
-    }
-
     /// The limits as a dict {field: value}.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         named_dict(py, &LIMIT_FIELDS, self.inner.as_array())
     }
 
     fn __repr__(&self) -> String {
-        let f: Vec<String> = LIMIT_FIELDS
-            .iter()
-            .zip(self.inner.as_array())
-            .map(|(k, v)| format!("{k}={v:?}"))
-            .collect();
-        format!("Limits({})", f.join(", "))
+        named_repr("Limits", &LIMIT_FIELDS, &self.inner.as_array())
     }
 
     fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((), Bound<'py, PyDict>)> {
@@ -109,50 +83,26 @@ pub struct PyMove {
     pub inner: Move,
 }
 
-#[pymethods]
-impl PyMove {
-    #[getter]
-    fn t_start(&self) -> f64 {
-        self.inner.t_start
-    }
-    #[getter]
-    fn t_end(&self) -> f64 {
-        self.inner.t_end
-    }
-    #[getter]
-    fn duration(&self) -> f64 {
-        self.inner.duration()
-    }
+getters!(PyMove, |m| {
+    t_start: f64 = m.inner.t_start;
+    t_end: f64 = m.inner.t_end;
+    duration: f64 = m.inner.duration();
     /// Start position (y_K, x_K).
-    #[getter]
-    fn start(&self) -> (f64, f64) {
-        (self.inner.from[0], self.inner.from[1])
-    }
+    start: (f64, f64) = (m.inner.from[0], m.inner.from[1]);
     /// End position (y_K, x_K).
-    #[getter]
-    fn end(&self) -> (f64, f64) {
-        (self.inner.to[0], self.inner.to[1])
-    }
-    #[getter]
-    fn binding(&self) -> Option<&'static str> {
-        self.inner.binding.map(|b| b.field())
-    }
+    end: (f64, f64) = (m.inner.to[0], m.inner.to[1]);
+    binding: Option<&'static str> = m.inner.binding.map(|b| b.field());
     /// The input shaper's (amplitude, delay [s]) impulses, or None if unshaped.
-    #[getter]
-    fn shaper(&self) -> Option<Vec<(f64, f64)>> {
-        self.inner.shaper.map(|s| s.impulses().collect())
-    }
+    shaper: Option<Vec<(f64, f64)>> = m.inner.shaper.map(|s| s.impulses().collect());
     /// The time an input shaper added to the move, s (0 if unshaped; the
     /// unshaped polynomial lasts `duration - added_time`).
-    #[getter]
-    fn added_time(&self) -> f64 {
-        self.inner.added_time()
-    }
+    added_time: f64 = m.inner.added_time();
     /// Analytic peak TCP speed sqrt(ẏ² + ẋ²) over the move, m/s.
-    #[getter]
-    fn peak_speed(&self) -> f64 {
-        self.inner.peak_speed()
-    }
+    peak_speed: f64 = m.inner.peak_speed();
+});
+
+#[pymethods]
+impl PyMove {
     /// Analytic peaks {"v_y", "a_y", "j_y", "v_x", "a_x", "j_x"} over the move.
     fn peaks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         named_dict(py, &LIMIT_FIELDS, self.inner.peaks())
@@ -211,6 +161,25 @@ impl PyTrajectory {
             x: OnceLock::new(),
         }
     }
+}
+
+/// A built trajectory as the Python object, or its error mapped.
+fn traj_result(r: Result<Trajectory, rf_traj::TrajError>) -> PyResult<PyTrajectory> {
+    r.map(PyTrajectory::new).map_err(traj_err)
+}
+
+/// The read-only array in `cell`, made by `make` on the first access (the
+/// same object on every later one).
+fn cached<'py, T>(
+    py: Python<'py>,
+    cell: &OnceLock<Py<T>>,
+    make: impl FnOnce() -> PyResult<Bound<'py, T>>,
+) -> PyResult<Bound<'py, T>> {
+    if let Some(a) = cell.get() {
+        return Ok(a.bind(py).clone());
+    }
+    let a = make()?;
+    Ok(cell.get_or_init(|| a.clone().unbind()).bind(py).clone())
 }
 
 fn readonly<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
@@ -299,9 +268,7 @@ impl PyTrajectory {
             None if n >= 2 => tv[1] - tv[0],
             None => return Err(value_error("a single sample needs an explicit ts")),
         };
-        Trajectory::from_samples(ts, tv, ys, xs)
-            .map(PyTrajectory::new)
-            .map_err(traj_err)
+        traj_result(Trajectory::from_samples(ts, tv, ys, xs))
     }
 
     /// Sampling time, s.
@@ -313,31 +280,21 @@ impl PyTrajectory {
     /// Sample times (N,), s.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        if let Some(a) = self.t.get() {
-            return Ok(a.bind(py).clone());
-        }
-        let a = readonly(PyArray1::from_slice(py, &self.inner.t))?;
-        Ok(self.t.get_or_init(|| a.clone().unbind()).bind(py).clone())
+        cached(py, &self.t, || {
+            readonly(PyArray1::from_slice(py, &self.inner.t))
+        })
     }
 
     /// y_K and derivatives 1..5 (N, 6): m, m/s, m/s², m/s³, m/s⁴, m/s⁵.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        if let Some(a) = self.y.get() {
-            return Ok(a.bind(py).clone());
-        }
-        let a = readonly(rows_to_py(py, &self.inner.y))?;
-        Ok(self.y.get_or_init(|| a.clone().unbind()).bind(py).clone())
+        cached(py, &self.y, || readonly(rows_to_py(py, &self.inner.y)))
     }
 
     /// x_K and derivatives 1..2 (N, 3): m, m/s, m/s².
     #[getter]
     fn x<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        if let Some(a) = self.x.get() {
-            return Ok(a.bind(py).clone());
-        }
-        let a = readonly(rows_to_py(py, &self.inner.x))?;
-        Ok(self.x.get_or_init(|| a.clone().unbind()).bind(py).clone())
+        cached(py, &self.x, || readonly(rows_to_py(py, &self.inner.x)))
     }
 
     /// The moves in time order (empty without a plan).
@@ -478,27 +435,21 @@ fn plan_moves(
         None => Dwell::Uniform(rf_traj::PAPER_DWELL),
         Some(d) => self::dwell(d)?,
     };
-    rf_traj::plan_moves(&wp, &limits, dwell, ts)
-        .map(PyTrajectory::new)
-        .map_err(traj_err)
+    traj_result(rf_traj::plan_moves(&wp, &limits, dwell, ts))
 }
 
 /// The paper scenario for beam length `l` (m), sampled at `ts`.
 #[pyfunction]
 #[pyo3(signature = (l, ts = 0.003))]
 fn paper_scenario(l: f64, ts: f64) -> PyResult<PyTrajectory> {
-    rf_traj::paper_scenario(l, ts)
-        .map(PyTrajectory::new)
-        .map_err(traj_err)
+    traj_result(rf_traj::paper_scenario(l, ts))
 }
 
 /// The industrial scenario for mast length `l` (m), sampled at `ts`.
 #[pyfunction]
 #[pyo3(signature = (l, ts = 0.003))]
 fn industrial_scenario(l: f64, ts: f64) -> PyResult<PyTrajectory> {
-    rf_traj::industrial_scenario(l, ts)
-        .map(PyTrajectory::new)
-        .map_err(traj_err)
+    traj_result(rf_traj::industrial_scenario(l, ts))
 }
 
 /// Reads a trajectory CSV file (ValueError naming line and column if malformed).
@@ -516,9 +467,7 @@ fn read_trajectory_csv(path: PathBuf) -> PyResult<PyTrajectory> {
 /// Parses a trajectory from a CSV string.
 #[pyfunction]
 fn trajectory_from_csv_string(text: &str) -> PyResult<PyTrajectory> {
-    rf_traj::from_csv_str(text)
-        .map(PyTrajectory::new)
-        .map_err(traj_err)
+    traj_result(rf_traj::from_csv_str(text))
 }
 
 /// The shortest synchronous move duration from `start` to `end` ((y_K, x_K)
@@ -558,13 +507,16 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLimits>()?;
     m.add_class::<PyMove>()?;
     m.add_class::<PyTrajectory>()?;
-    m.add_function(wrap_pyfunction!(plan_moves, m)?)?;
-    m.add_function(wrap_pyfunction!(paper_scenario, m)?)?;
-    m.add_function(wrap_pyfunction!(industrial_scenario, m)?)?;
-    m.add_function(wrap_pyfunction!(read_trajectory_csv, m)?)?;
-    m.add_function(wrap_pyfunction!(trajectory_from_csv_string, m)?)?;
-    m.add_function(wrap_pyfunction!(min_move_time, m)?)?;
-    m.add_function(wrap_pyfunction!(shape_eval, m)?)?;
+    add_functions!(
+        m,
+        plan_moves,
+        paper_scenario,
+        industrial_scenario,
+        read_trajectory_csv,
+        trajectory_from_csv_string,
+        min_move_time,
+        shape_eval
+    );
     let py = m.py();
     m.add("SHAPE_PEAKS", PyTuple::new(py, rf_traj::shape::PEAKS)?)?;
     m.add("SHAPE_COEFFS", PyTuple::new(py, rf_traj::shape::COEFFS)?)?;
