@@ -241,7 +241,7 @@ def test_compare_peers_end_to_end_on_a_reduced_box(reduced_run: Path) -> None:
         assert col in rows[0], col
     keys = [(r["controller"], r["case"], r["seed"], r["move"]) for r in rows]
     assert len(set(keys)) == len(keys)
-    # 5 laws x (8 corners + 1 point) x 2 seeds x 1 move, none failed.
+    # every law x (8 corners + 1 point) x 2 seeds x 1 move, none failed.
     assert {r["controller"] for r in rows} == set(peers.LAWS)
     assert len(rows) == len(peers.LAWS) * 18 and not any(r.get("error") for r in rows)
 
@@ -277,7 +277,7 @@ def test_the_tables_are_generated_from_the_report(reduced_run: Path, tmp_path: P
     assert "2 candidates per law (`feedforward_only`: 1, no knob)" in table
     heads, body = _md_table(table, "law")
     assert [c[0] for c in body] == [f"`{law}`" for law in peers.LAWS]
-    assert [c[1] for c in body] == ["2", "2", "2", "2", "1"]
+    assert [c[1] for c in body] == ["1" if law == "feedforward_only" else "2" for law in peers.LAWS]
     rows = _csv_rows(reduced_run / "results.csv")
     col = heads.index("max\\|e_y\\| [mm]")
     for cells in body:
@@ -350,3 +350,33 @@ def test_the_readme_and_docs_tables_have_the_generators_format(reduced_run: Path
         heads, body = _md_table(stored, first)
         assert heads == _md_table(ours, first)[0], (path, name)
         assert [c[0].strip("`").split(" ")[0] for c in body] == list(laws), (path, name)
+
+
+def test_the_qp_mpc_row_tunes_its_own_knobs_and_keeps_the_limit(short: rf.Trajectory) -> None:
+    """The QP-MPC row: tuned over the horizon and the LQR weights only, on the shared
+    path; at a lowered limit that binds it never commands beyond it and removes the
+    rest error the feedforward leaves."""
+    robust = rf.ControllerConfig.robust()
+    knobs = {"horizon", "lqr"}
+    for c in peers.candidates("qp_mpc", 4):
+        assert c.law == "qp_mpc"
+        changed = {
+            f.name for f in dataclasses.fields(c) if getattr(c, f.name) != getattr(robust, f.name)
+        }
+        assert changed <= knobs | {"law"}, changed
+    # A corner of the box, held out, both laws at the lowered limit.
+    case = peers.samples(rf.Params.lab_rig(), 1, 0, short)[1][0]
+    res = {
+        law: rf.simulate(
+            short,
+            params=case.design_params(),
+            plant_params=case.resolved_plant_params(),
+            controller=peers.base_config(law, v_S_max=1.8),
+            plant=peers.PLANT,
+            seed=case.seed,
+        ).metrics
+        for law in ("qp_mpc", "feedforward_only")
+    }
+    qp, ff = res["qp_mpc"], res["feedforward_only"]
+    assert qp["max_abs_u_y"] <= 1.8 and ff["max_abs_u_y"] <= 1.8
+    assert qp["max_abs_e_y_rest"] < 0.2 * ff["max_abs_e_y_rest"], (qp, ff)

@@ -39,6 +39,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
     ctrl.law = rf_control::HorizontalLaw::LqrPreview;
     ctrl.lqr.r = 50.0;
     ctrl.flatness.k_v1 = 0.2;
+    ctrl.qp_mpc.max_iter = 30;
     ctrl.adaptation.min_samples = 50;
     let plant = PlantSettings {
         kind: rf_control::PlantModel::Truth,
@@ -62,6 +63,7 @@ fn every_controller_and_plant_key_is_read_with_the_rust_spelling() {
             .replace("[kalman]", "[controller.kalman]")
             .replace("[lqr]", "[controller.lqr]")
             .replace("[flatness]", "[controller.flatness]")
+            .replace("[qp_mpc]", "[controller.qp_mpc]")
             .replace("[adaptation]", "[controller.adaptation]"),
         toml::to_string(&plant).unwrap()
     );
@@ -178,12 +180,19 @@ fn a_params_file_that_does_not_parse_is_named_by_path_and_position_only() {
 }
 
 #[test]
-fn online_adaptation_is_refused_by_the_daemon_not_ignored() {
+fn online_adaptation_is_read_and_run_by_the_daemon_and_bad_settings_name_the_key() {
     let body = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n";
     let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
-    assert!(cfg.controller_config().unwrap().adaptation.enabled);
+    let p = cfg.prepare().unwrap();
+    assert!(p.ctrl.adaptation.enabled);
+    let ctrl = rf_control::ControlLoop::new(p.params, p.ctrl, &p.traj, p.observer_delay).unwrap();
+    assert!(ctrl.adapter().is_some());
+    let bad = format!("{body}min_factor = 1.5\n");
+    let cfg = DaemonConfig::from_toml_str(&bad, Path::new(".")).unwrap();
     match cfg.prepare() {
-        Err(ConfigError::Invalid { key, .. }) => assert_eq!(key, "controller.adaptation.enabled"),
+        Err(e @ ConfigError::Invalid { .. }) => {
+            assert!(e.to_string().contains("adaptation.min_factor"), "{e}")
+        }
         other => panic!("{:?}", other.err()),
     }
 }

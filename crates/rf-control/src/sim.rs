@@ -7,7 +7,6 @@
 //! over t_s while the plant integrates (RK4 sub-steps). The plant side is
 //! [`SimIo`], which the daemon's sim backend runs too.
 
-use crate::adaptation::{CageMassEstimator, MoveAdapter};
 use crate::control_loop::{ControlLoop, CycleTimes};
 use crate::error::ControlError;
 use crate::metrics::{self, Metrics, MoveMetrics};
@@ -69,29 +68,6 @@ pub fn simulate(
     run(traj, params, ctrl_cfg, sim, &mut plant, SimModel::gauge)
 }
 
-/// With `ctrl_cfg.adaptation.enabled`: a [`MoveAdapter`] fed by the
-/// measurements of each move of the plan, applied 0.5 s after arrival.
-fn adapter(
-    traj: &Trajectory,
-    params: &Params,
-    ctrl_cfg: &ControllerConfig,
-) -> Result<Option<MoveAdapter>, ControlError> {
-    if !ctrl_cfg.adaptation.enabled {
-        return Ok(None);
-    }
-    let est = CageMassEstimator::new(
-        *params,
-        ctrl_cfg.cage_inertia,
-        ctrl_cfg.ts,
-        ctrl_cfg.adaptation,
-    )?;
-    let moves = traj
-        .plan
-        .iter()
-        .flat_map(|p| p.moves().iter().map(|m| (m.t_start, m.t_end)));
-    Ok(Some(MoveAdapter::new(est, moves, 0.5)?))
-}
-
 /// [`simulate`] against any [`Plant`] (the caller sets its initial state);
 /// the strain gauge reads the plant's v_1.
 pub fn simulate_with_plant<P: Plant>(
@@ -113,7 +89,6 @@ fn run<P: Plant>(
     plant: &mut P,
     gauge: fn(&P) -> f64,
 ) -> Result<SimResult, ControlError> {
-    let mut adapter = adapter(traj, params, ctrl_cfg)?;
     let mut ctrl = ControlLoop::new(
         *params,
         *ctrl_cfg,
@@ -157,16 +132,15 @@ fn run<P: Plant>(
     r.estimator_ns.reserve_exact(n);
     r.controller_ns.reserve_exact(n);
     r.m_K_model.reserve_exact(n);
-    let mut m_K_model = params.m_K;
 
     for k in 0..n {
         let t = traj.t[k];
         let sample = io.read(plant, t)?;
         if let Some(p) = sample.rescheduled {
+            // The payload told to the controller (with adaptation: its prior).
             ctrl.set_params(p)?;
-            m_K_model = p.m_K;
         }
-        r.m_K_model.push(m_K_model);
+        r.m_K_model.push(ctrl.controller().params().m_K);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));
@@ -188,16 +162,6 @@ fn run<P: Plant>(
         } else {
             (0.0, 0.0, 0.0, CycleTimes::default())
         };
-        if let Some(a) = adapter.as_mut() {
-            // The observer's estimate of the first Ritz coordinate, not the raw
-            // gauge: the foot strain also sees the higher modes and the
-            // quasi-static shape, which bias a one-mode regression.
-            let e = ctrl.last_estimate();
-            if let Some(p) = a.sample(t, e.y_S, e.v_1, e.x_K / params.l) {
-                ctrl.set_params(p)?;
-                m_K_model = p.m_K;
-            }
-        }
         r.u_y.push(v_S);
         r.u_x.push(v_K);
         r.u_d.push(u_d);
