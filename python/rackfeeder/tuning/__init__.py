@@ -13,42 +13,9 @@ training sample of the box and reports the held-out figures (:mod:`rackfeeder.tu
 docs/robustness.md.
 """
 
-from rackfeeder.tuning.criteria import Bounds, Verdict, static_deflection, verdict
-from rackfeeder.tuning.search import OBSERVER_NOISE, Candidate, TuneResult, tune
-from rackfeeder.tuning.study import (
-    ISSUE_BOX,
-    RIG_PLANT,
-    DisturbanceRun,
-    Run,
-    disturbance_settling,
-    evaluate,
-    fig8,
-    held_out_points,
-    machine_controller,
-    machine_scenarios,
-    points,
-    summary,
-)
+from rackfeeder.tuning import criteria, search, study
+from rackfeeder.tuning.criteria import *  # noqa: F403
+from rackfeeder.tuning.search import *  # noqa: F403
+from rackfeeder.tuning.study import *  # noqa: F403
 
-__all__ = [
-    "ISSUE_BOX",
-    "OBSERVER_NOISE",
-    "RIG_PLANT",
-    "Bounds",
-    "Candidate",
-    "DisturbanceRun",
-    "Run",
-    "TuneResult",
-    "Verdict",
-    "disturbance_settling",
-    "evaluate",
-    "fig8",
-    "held_out_points",
-    "machine_controller",
-    "machine_scenarios",
-    "points",
-    "static_deflection",
-    "summary",
-    "tune",
-    "verdict",
-]
+__all__ = criteria.__all__ + search.__all__ + study.__all__
