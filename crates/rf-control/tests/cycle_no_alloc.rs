@@ -76,16 +76,24 @@ fn qp_mpc_cycles_allocate_once_each_inside_the_solver() {
     }
 }
 
-#[test]
-fn payload_update_between_moves_allocates_nothing() {
+/// A controller with `cfg` on the paper scenario after a payload update to
+/// m_K = 12 kg between moves, which must allocate nothing.
+fn after_payload_update(cfg: ControllerConfig) -> Controller {
     let p = Params::lab_rig();
     let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
-    let mut ctrl = Controller::new(p, ControllerConfig::default(), &traj).unwrap();
+    let mut ctrl = Controller::new(p, cfg, &traj).unwrap();
     let heavier = p.with("m_K", 12.0).unwrap();
     let (r, n) = count_allocations(|| ctrl.set_params(heavier));
     r.unwrap();
     assert_eq!(n, 0);
     assert_eq!(ctrl.params().m_K, 12.0);
+    ctrl
+}
+
+#[test]
+fn payload_update_between_moves_allocates_nothing() {
+    let p = Params::lab_rig();
+    let ctrl = after_payload_update(ControllerConfig::default());
     // An invalid parameter set cannot be built, so it cannot reach the controller.
     assert!(p.with("m_K", -1.0).is_err());
     assert_eq!(ctrl.params().m_K, 12.0);
@@ -93,18 +101,10 @@ fn payload_update_between_moves_allocates_nothing() {
 
 #[test]
 fn lqr_grid_update_between_moves_allocates_nothing() {
-    let p = Params::lab_rig();
-    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
-    let cfg = ControllerConfig {
+    after_payload_update(ControllerConfig {
         law: HorizontalLaw::LqrPreview,
         ..ControllerConfig::robust()
-    };
-    let mut ctrl = Controller::new(p, cfg, &traj).unwrap();
-    let heavier = p.with("m_K", 12.0).unwrap();
-    let (r, n) = count_allocations(|| ctrl.set_params(heavier));
-    r.unwrap();
-    assert_eq!(n, 0);
-    assert_eq!(ctrl.params().m_K, 12.0);
+    });
 }
 
 #[test]

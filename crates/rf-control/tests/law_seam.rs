@@ -37,6 +37,14 @@ fn on_mismatched_truth(cfg: ControllerConfig) -> SimResult {
     simulate(&traj, &p, &cfg, &sim).unwrap()
 }
 
+/// The paper's controller with the horizontal law `law`.
+fn paper_with(law: HorizontalLaw) -> ControllerConfig {
+    ControllerConfig {
+        law,
+        ..ControllerConfig::paper()
+    }
+}
+
 /// The paper's closed loop on the design plant with the state measured.
 fn on_design(cfg: ControllerConfig) -> SimResult {
     let p = Params::lab_rig();
@@ -105,10 +113,7 @@ fn the_vertical_channel_is_the_same_for_every_law() {
         HorizontalLaw::FeedforwardOnly,
         HorizontalLaw::QpMpc,
     ] {
-        let r = on_design(ControllerConfig {
-            law,
-            ..ControllerConfig::paper()
-        });
+        let r = on_design(paper_with(law));
         assert_eq!(r.u_x, base.u_x, "{law:?}");
         assert_ne!(r.u_y, base.u_y, "{law:?} must change the carriage command");
     }
@@ -221,19 +226,13 @@ fn lqr_preview_is_the_least_squares_solution_of_its_window() {
 
 #[test]
 fn peer_laws_track_the_paper_scenario_on_the_design_plant() {
-    let ff = on_design(ControllerConfig {
-        law: HorizontalLaw::FeedforwardOnly,
-        ..ControllerConfig::paper()
-    });
+    let ff = on_design(paper_with(HorizontalLaw::FeedforwardOnly));
     for law in [
         HorizontalLaw::LqrPreview,
         HorizontalLaw::Flatness2Dof,
         HorizontalLaw::QpMpc,
     ] {
-        let r = on_design(ControllerConfig {
-            law,
-            ..ControllerConfig::paper()
-        });
+        let r = on_design(paper_with(law));
         let (m, f) = (&r.metrics, &ff.metrics);
         println!("{law:?}: {m:?}");
         // The feedforward alone drifts (its u_d is the continuous model's,
@@ -263,13 +262,7 @@ fn rest_from_offset(cfg: ControllerConfig, offset: f64) -> SimResult {
 fn feedback_laws_remove_an_initial_carriage_offset_the_feedforward_keeps() {
     let offset = 5e-3;
     let k_end = 300; // 0.9 s, before the first move starts at 1 s
-    let ff = rest_from_offset(
-        ControllerConfig {
-            law: HorizontalLaw::FeedforwardOnly,
-            ..ControllerConfig::paper()
-        },
-        offset,
-    );
+    let ff = rest_from_offset(paper_with(HorizontalLaw::FeedforwardOnly), offset);
     let e_ff = (ff.y_K[k_end] - ff.y_Kd[k_end]).abs();
     assert!(
         (e_ff - offset).abs() < 1e-4,
