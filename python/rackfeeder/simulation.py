@@ -133,9 +133,7 @@ class AdaptationSettings:
     the prior, within ``min_factor``..``max_factor`` times the nominal m_K; else the prior
     stays. ``filter_factor`` sets the low-pass corner (multiple of the nominal
     first mode at kappa = 0.5); ``prior_weight`` the prior's weight (samples of
-    a 1 m/s^2 acceleration). ``cautious_eta`` (None = off): the MPC's step width
-    until the first estimate is accepted, ``eta`` from then on.
-    ``SimResult.m_K_model`` records the model's m_K.
+    a 1 m/s^2 acceleration). ``SimResult.m_K_model`` records the model's m_K.
     """
 
     enabled: bool = _A["enabled"]
@@ -146,7 +144,6 @@ class AdaptationSettings:
     max_rel_std_error: float = _A["max_rel_std_error"]
     min_samples: int = _A["min_samples"]
     min_excitation: float = _A["min_excitation"]
-    cautious_eta: float | None = _A["cautious_eta"]
 
 
 @dataclass(frozen=True)

@@ -166,30 +166,13 @@ impl ControlLoop {
         } else {
             None
         };
-        let mut l = ControlLoop {
+        Ok(ControlLoop {
             ctrl,
             est,
             last_estimate: StateMeasurement::default(),
             adapter,
             lags,
-        };
-        l.set_step_width()?;
-        Ok(l)
-    }
-
-    /// The MPC's step width: `cfg.adaptation.cautious_eta` (if set, with
-    /// adaptation on) until the adaptation has accepted its first estimate,
-    /// the configured `eta` from then on. Allocation-free.
-    fn set_step_width(&mut self) -> Result<(), ControlError> {
-        let cfg = self.ctrl.config();
-        let eta = match (&self.adapter, cfg.adaptation.cautious_eta) {
-            (Some(a), Some(cautious)) if a.counts().0 == 0 => cautious,
-            _ => cfg.eta,
-        };
-        if self.ctrl.eta() != eta {
-            self.ctrl.set_eta(eta)?;
-        }
-        Ok(())
+        })
     }
 
     /// The controller.
@@ -459,7 +442,7 @@ impl ControlLoop {
         if let Some(est) = a.sample(t, state.y_S, state.v_1, state.x_K / p.l) {
             self.set_model(p.with("m_K", est.m_K)?)?;
         }
-        self.set_step_width()
+        Ok(())
     }
 
     /// Feeds the drive-lag estimate with this cycle's measured positions

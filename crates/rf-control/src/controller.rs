@@ -269,24 +269,6 @@ impl Controller {
         Ok(())
     }
 
-    /// The step width η the MPC uses now (the configured `eta` unless
-    /// [`Controller::set_eta`] changed it).
-    pub fn eta(&self) -> f64 {
-        self.mpc.config().eta
-    }
-
-    /// Runs the MPC with the step width `eta` from the next cycle (the
-    /// configuration's `eta` stays what it was); allocation-free. An `eta`
-    /// outside (0, 1] is an error and changes nothing.
-    pub fn set_eta(&mut self, eta: f64) -> Result<(), ControlError> {
-        let cfg = mpc_core::MpcConfig {
-            eta,
-            ..*self.mpc.config()
-        };
-        self.mpc.set_config(cfg)?;
-        Ok(())
-    }
-
     /// Resets the warm start (e.g. when the controller is switched on).
     pub fn reset(&mut self) {
         self.started = false;

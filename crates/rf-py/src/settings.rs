@@ -110,24 +110,11 @@ fn settings_to_py<'py>(py: Python<'py>, v: &impl Serialize) -> PyResult<Bound<'p
     let (serde_json::Value::Object(names), toml::Value::Table(values)) = (names, values) else {
         return Err(bad("not a struct".into()));
     };
-    table_to_py(py, &names, &values)
-}
-
-/// The fields `names` (nested tables included) with their values, None for
-/// a field TOML cannot hold (an unset `Option`).
-fn table_to_py<'py>(
-    py: Python<'py>,
-    names: &serde_json::Map<String, serde_json::Value>,
-    values: &toml::Table,
-) -> PyResult<Bound<'py, PyAny>> {
     let d = PyDict::new(py);
-    for (name, sub) in names {
-        match (values.get(name), sub) {
-            (Some(toml::Value::Table(t)), serde_json::Value::Object(n)) => {
-                d.set_item(name, table_to_py(py, n, t)?)?
-            }
-            (Some(x), _) => d.set_item(name, toml_to_py(py, x)?)?,
-            (None, _) => d.set_item(name, py.None())?,
+    for name in names.keys() {
+        match values.get(name) {
+            Some(x) => d.set_item(name, toml_to_py(py, x)?)?,
+            None => d.set_item(name, py.None())?,
         }
     }
     Ok(d.into_any())

@@ -269,15 +269,6 @@ impl<const N: usize> TerminalMpc<N> {
         &self.config
     }
 
-    /// Replaces the configuration (e.g. another step width η between
-    /// samples); the horizon and every buffer stay, nothing is allocated.
-    /// An invalid `config` is an error and changes nothing.
-    pub fn set_config(&mut self, config: MpcConfig) -> Result<(), MpcError> {
-        config.validate()?;
-        self.config = config;
-        Ok(())
-    }
-
     /// The horizon M.
     pub fn horizon(&self) -> usize {
         self.horizon

@@ -30,10 +30,6 @@ pub struct AdaptationSettings {
     /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
     /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
     pub min_excitation: f64,
-    /// Step width η of (31) the MPC uses until the first estimate is
-    /// accepted (the model is still the nominal or announced one), in
-    /// (0, 1]; then the configured `eta`. None: `eta` throughout.
-    pub cautious_eta: Option<f64>,
 }
 
 impl Default for AdaptationSettings {
@@ -47,7 +43,6 @@ impl Default for AdaptationSettings {
             max_rel_std_error: 0.05,
             min_samples: 100,
             min_excitation: 0.5,
-            cautious_eta: None,
         }
     }
 }
@@ -92,11 +87,6 @@ impl AdaptationSettings {
                 self.min_excitation,
                 "finite and >= 0",
             );
-        }
-        if let Some(eta) = self.cautious_eta {
-            if !(eta.is_finite() && eta > 0.0 && eta <= 1.0) {
-                return bad("adaptation.cautious_eta", eta, "finite and in (0, 1]");
-            }
         }
         Ok(())
     }
