@@ -87,7 +87,9 @@ NOTES = [
     "help it, and no tuning of M, eta, mu and the observer noise found keeps it within "
     "4 mm at m_K x 2 (the worst held-out first-move errors are in the tables above). "
     "With the payload announced the first move's error is smaller but still above "
-    "1.5 mm where E and T_1y are off. A two-mode prediction model is not done.",
+    "1.5 mm where E and T_1y are off. A step-width (or mu) schedule until the first "
+    "estimate does not help either (see 'The first move' below). A two-mode prediction "
+    "model is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
     "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), trained on both truth plants "
     "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
