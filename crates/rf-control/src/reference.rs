@@ -125,7 +125,9 @@ impl Reference {
     /// the same values as computing them afresh, in a fraction of the time).
     pub fn recompute(&mut self, p: &Params, cfg: &ControllerConfig) -> Result<(), ControlError> {
         let model = DesignModel::new(*p, cfg.cage_inertia);
-        let mut last: Option<(f64, DesiredStateMap, Option<PlannedModel>)> = None;
+        // The map of (48)-(53) is needed only for an unshaped plan.
+        let unshaped = cfg.shaper == ShaperKind::None;
+        let mut last: Option<(f64, Option<DesiredStateMap>, Option<PlannedModel>)> = None;
         for k in 0..self.y.len() {
             let x_K = self.x[k][0];
             let kappa = x_K / p.l;
@@ -139,7 +141,11 @@ impl Reference {
             let (map, ab) = match last {
                 Some((kl, map, ab)) if kl.to_bits() == kappa.to_bits() => (map, ab),
                 _ => {
-                    let map = model.desired_state_map(kappa)?;
+                    let map = if unshaped {
+                        Some(model.desired_state_map(kappa)?)
+                    } else {
+                        None
+                    };
                     let ab = if self.a_d.is_empty() {
                         None
                     } else {
@@ -155,11 +161,12 @@ impl Reference {
                     (map, ab)
                 }
             };
-            let (u_d, x_d) = if cfg.shaper == ShaperKind::None {
-                let d = map.eval(&self.y[k]);
-                (d.u_d, d.x_d)
-            } else {
-                carriage_reference(&self.y[k], p.T_1y)
+            let (u_d, x_d) = match &map {
+                Some(map) => {
+                    let d = map.eval(&self.y[k]);
+                    (d.u_d, d.x_d)
+                }
+                None => carriage_reference(&self.y[k], p.T_1y),
             };
             self.kappa[k] = kappa;
             self.u_d[k] = u_d;
