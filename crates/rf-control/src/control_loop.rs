@@ -256,21 +256,20 @@ impl ControlLoop {
         }
         let told = u.params;
         u.params = old;
+        let mut model = told;
         if let (Some(a), Some(w)) = (&mut self.adapter, &mut u.windows) {
             // The new plan's moves; its m_K (the announced payload) is the
             // prior, corrected by what was learned so far.
             a.swap_moves(w);
-            let m = a.announce(told.m_K);
-            if m != told.m_K {
-                self.set_model(told.with("m_K", m)?)?;
-            }
+            model = model.with("m_K", a.announce(told.m_K))?;
         }
         if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
             // The new plan keeps the lags learned so far.
-            let p = *self.ctrl.params();
-            if (p.T_1y, p.T_1x) != (t_y, t_x) {
-                self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
-            }
+            model = model.with("T_1y", t_y)?.with("T_1x", t_x)?;
+        }
+        // One model update (a reference recompute) for both corrections.
+        if model != told {
+            self.set_model(model)?;
         }
         Ok(())
     }

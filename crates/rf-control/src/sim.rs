@@ -147,8 +147,8 @@ fn run<P: Plant>(
             // The payload told to the controller (with adaptation: its prior).
             ctrl.set_params(p)?;
         }
-        r.m_K_model.push(ctrl.controller().params().m_K);
         let model = ctrl.controller().params();
+        r.m_K_model.push(model.m_K);
         r.T_1y_model.push(model.T_1y);
         r.T_1x_model.push(model.T_1x);
         let s = sample.truth;
