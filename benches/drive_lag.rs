@@ -7,35 +7,15 @@
 //! `cargo bench -p rf-benches --bench drive_lag -- --measurement-time 3`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use rf_benches::closed_loop::paper;
+use rf_benches::closed_loop::{loop_at_sample, paper};
 use rf_control::drive_lag::DriveLagSettings;
-use rf_control::{ControlLoop, ControllerConfig, Input, Measurement};
-use rf_model::plant::{DesignPlant, Plant};
+use rf_control::{ControlLoop, ControllerConfig, Input};
 use std::hint::black_box;
 
-/// The loop after `k` cycles of the paper scenario on the design plant, and
-/// the frame of cycle `k`.
+/// The loop after `k` cycles of the paper scenario on the design plant
+/// (the plant's m_K nominal), and the frame of cycle `k`.
 fn at_sample(cfg: ControllerConfig, k: usize) -> (ControlLoop, Input) {
-    let (p, traj) = paper();
-    let mut lp = ControlLoop::new(p, cfg, &traj, 0).expect("loop");
-    let mut plant = DesignPlant::new(p, 0.0, traj.x[0][0], 4).expect("plant");
-    let frame = |plant: &DesignPlant, k: usize| {
-        let s = plant.state();
-        Input::Sensors(Measurement {
-            y_S: s.y_S,
-            x_K: s.x_K,
-            v_1_gauge: s.v_1,
-            t: k as f64 * rf_model::TS_DEFAULT,
-        })
-    };
-    for i in 0..k {
-        let c = lp.cycle(i, &frame(&plant, i)).expect("cycle");
-        plant
-            .step(c.v_S, c.v_K, rf_model::TS_DEFAULT)
-            .expect("step");
-    }
-    let input = frame(&plant, k);
-    (lp, input)
+    loop_at_sample(cfg, paper().0.m_K, k)
 }
 
 fn cycle(c: &mut Criterion) {
