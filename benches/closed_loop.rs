@@ -52,7 +52,8 @@ fn cycle(c: &mut Criterion) {
 /// M = 50) with and without the online adaptation, on a plant with a 1.5 x
 /// cage: a cycle in the middle of the first move (the estimator's update
 /// only) and the cycle that closes the first move's window and applies its
-/// estimate (`set_params`: the reference recomputed in place).
+/// estimate (`set_params`: the reference and the modal observer's beam
+/// models recomputed in place); the same with E estimated as well.
 fn adaptive_loop(c: &mut Criterion) {
     let mut g = c.benchmark_group("control_loop");
     let robust = ControllerConfig::robust();
@@ -63,6 +64,17 @@ fn adaptive_loop(c: &mut Criterion) {
         },
         ..robust
     };
+    // E estimated too, applied also during the move (the lab rig's choice of
+    // benches/adaptation_choice.py).
+    let joint = ControllerConfig {
+        adaptation: AdaptationSettings {
+            in_motion: true,
+            stiffness: true,
+            max_kappa: 0.85,
+            ..adaptive.adaptation
+        },
+        ..adaptive
+    };
     let (p, traj) = paper();
     let m_k = 1.5 * p.m_K;
     let close =
@@ -71,6 +83,8 @@ fn adaptive_loop(c: &mut Criterion) {
         ("robust_k500", robust, 500),
         ("robust_adaptive_k500", adaptive, 500),
         ("robust_adaptive_window_close", adaptive, close),
+        ("robust_joint_k500", joint, 500),
+        ("robust_joint_window_close", joint, close),
     ] {
         let (ctrl, m) = loop_at_sample(cfg, m_k, k);
         g.bench_function(name, |b| {

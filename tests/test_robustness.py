@@ -307,3 +307,54 @@ def test_pinned_corners_n6_and_announced(
     runs = evaluate(p, c, [factors], scen, [3], b, plant=plant, backend="serial", design=design)
     assert all(r.verdict.bounded for r in runs)
     assert all(r.verdict.passes for r in runs) == passes, [r.verdict for r in runs]
+
+
+def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
+    """The adaptation chosen on the training sample (benches/adaptation_choice.py:
+    applied during the move, E estimated jointly, samples above kappa 0.85 left
+    out) against the per-move m_K estimate of the tuned file, at held-out
+    corners of docs/robustness.md (paper scenario, noise seed 1, rig noise,
+    one-sample delay): the worst corner's first move falls from about 12 mm to
+    within the 4 mm bound on N = 3 (not on N = 6: about 4.4 mm), and the model
+    ends near the plant's m_K and E."""
+    from pathlib import Path
+
+    from rackfeeder.runconfig import load_run
+    from rackfeeder.sweep.cases import scaled_params
+    from rackfeeder.tuning.study import RIG_PLANT
+
+    run = load_run(Path(__file__).resolve().parent.parent / "docs" / "robustness" / "lab_rig.toml")
+    p, tuned = run["params"], run["controller"]
+    chosen = dataclasses.replace(
+        tuned,
+        adaptation=dataclasses.replace(
+            tuned.adaptation, in_motion=True, stiffness=True, max_kappa=0.85
+        ),
+    )
+    traj = rf.scenarios.paper(p)
+
+    def sim(cfg: rf.ControllerConfig, factors: dict[str, float], modes: int) -> rf.SimResult:
+        plant = scaled_params(p, "point", factors)
+        pl = dataclasses.replace(RIG_PLANT, modes=modes)
+        return rf.simulate(traj, params=p, controller=cfg, plant_params=plant, plant=pl, seed=1)
+
+    worst = {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}
+    plant = scaled_params(p, "point", worst)
+    old, new = sim(tuned, worst, 3), sim(chosen, worst, 3)
+    assert old.moves[0].max_abs_e_y > 10e-3
+    assert new.moves[0].max_abs_e_y < 4e-3
+    assert max(m.max_abs_e_y for m in new.moves[1:]) < 1.5e-3
+    assert max(m.max_abs_e_y_rest for m in new.moves) < 0.05e-3
+    assert new.m_K_model is not None and new.E_model is not None
+    assert abs(new.m_K_model[-1] / plant.m_K - 1.0) < 0.08
+    assert abs(new.E_model[-1] / plant.E - 1.0) < 0.08
+    # The per-move estimate without E ends on an effective m_K that absorbs E.
+    assert old.E_model is not None and np.all(old.E_model == p.E)
+    six = sim(chosen, worst, 6)
+    assert 4e-3 < six.moves[0].max_abs_e_y < 5e-3
+    assert all(m.max_abs_e_y < 1.5e-3 for m in six.moves[1:])
+    # The light, stiff, fast corner: better than the per-move estimate everywhere.
+    light = {"m_K": 0.75, "E": 1.1, "T_1y": 0.8, "T_1x": 0.9}
+    a, b = sim(tuned, light, 3), sim(chosen, light, 3)
+    assert all(y.max_abs_e_y < x.max_abs_e_y for x, y in zip(a.moves, b.moves, strict=True))
+    assert b.moves[0].max_abs_e_y < 2.5e-3

@@ -148,7 +148,8 @@ class SimResult:
     ``moves`` one :class:`MoveMetrics` per move; ``m_K_model`` [kg] the cage
     mass of the controller's design model per sample (payload scheduling,
     online adaptation); ``T_1y_model``, ``T_1x_model`` [s] its drive lags per
-    sample (online drive-lag estimate).
+    sample (online drive-lag estimate); ``E_model`` [Pa] its Young's modulus
+    per sample (online stiffness estimate).
     """
 
     t: FloatArray
@@ -171,6 +172,7 @@ class SimResult:
     m_K_model: FloatArray | None = None
     T_1y_model: FloatArray | None = None
     T_1x_model: FloatArray | None = None
+    E_model: FloatArray | None = None
     estimator_time: FloatArray | None = None
     controller_time: FloatArray | None = None
 

@@ -133,7 +133,12 @@ class AdaptationSettings:
     the prior, within ``min_factor``..``max_factor`` times the nominal m_K; else the prior
     stays. ``filter_factor`` sets the low-pass corner (multiple of the nominal
     first mode at kappa = 0.5); ``prior_weight`` the prior's weight (samples of
-    a 1 m/s^2 acceleration). ``SimResult.m_K_model`` records the model's m_K.
+    a 1 m/s^2 acceleration). With ``in_motion`` the estimate is also applied
+    once during a move, as soon as it first becomes valid. With ``stiffness``
+    the beam's Young's modulus E is estimated jointly (plausible within
+    ``min_stiffness_factor``..``max_stiffness_factor`` times the nominal E).
+    Samples with the cage above ``max_kappa`` (height ratio) are not used.
+    ``SimResult.m_K_model`` records the model's m_K.
     """
 
     enabled: bool = _A["enabled"]
@@ -144,6 +149,11 @@ class AdaptationSettings:
     max_rel_std_error: float = _A["max_rel_std_error"]
     min_samples: int = _A["min_samples"]
     min_excitation: float = _A["min_excitation"]
+    in_motion: bool = _A["in_motion"]
+    stiffness: bool = _A["stiffness"]
+    min_stiffness_factor: float = _A["min_stiffness_factor"]
+    max_stiffness_factor: float = _A["max_stiffness_factor"]
+    max_kappa: float = _A["max_kappa"]
 
 
 @dataclass(frozen=True)

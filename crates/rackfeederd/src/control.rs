@@ -230,6 +230,8 @@ pub fn status(s: &Shared) -> Value {
         "adaptation": {
             "m_K_model": f64::from_bits(s.m_K_model.load(Relaxed)),
             "m_K_raw": f64::from_bits(s.m_K_raw.load(Relaxed)),
+            "E_model": f64::from_bits(s.E_model.load(Relaxed)),
+            "E_raw": f64::from_bits(s.E_raw.load(Relaxed)),
             "last": AdaptState::from_u8(s.adapt.load(Relaxed)).name(),
             "accepted": s.adapt_accepted.load(Relaxed),
             "fallbacks": s.adapt_fallbacks.load(Relaxed),

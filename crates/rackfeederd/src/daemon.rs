@@ -300,6 +300,11 @@ impl Daemon {
         s.m_K_model
             .store(ctrl.controller().params().m_K.to_bits(), Relaxed);
         s.m_K_raw.store(self.m_K_raw().to_bits(), Relaxed);
+        s.E_model
+            .store(ctrl.controller().params().E.to_bits(), Relaxed);
+        let e_raw = ctrl.adapter().and_then(|a| a.last_estimate());
+        s.E_raw
+            .store(e_raw.map_or(f64::NAN, |e| e.raw_E).to_bits(), Relaxed);
         s.adapt.store(AdaptState::of(ctrl) as u8, Relaxed);
         let (accepted, fallbacks) = ctrl.adapter().map_or((0, 0), |a| a.counts());
         s.adapt_accepted.store(accepted, Relaxed);

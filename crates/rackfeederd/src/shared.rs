@@ -62,6 +62,10 @@ pub struct Shared {
     /// with an accepted estimate and with the prior kept.
     pub m_K_model: AtomicU64,
     pub m_K_raw: AtomicU64,
+    /// The model's Young's modulus and the last raw estimate of it \[Pa\]
+    /// (f64 bits; the raw value is the prior while E is not estimated).
+    pub E_model: AtomicU64,
+    pub E_raw: AtomicU64,
     pub adapt: AtomicU8,
     pub adapt_accepted: AtomicU64,
     pub adapt_fallbacks: AtomicU64,
@@ -101,6 +105,8 @@ impl Shared {
             pos_x: z(),
             m_K_model: AtomicU64::new(f64::NAN.to_bits()),
             m_K_raw: AtomicU64::new(f64::NAN.to_bits()),
+            E_model: AtomicU64::new(f64::NAN.to_bits()),
+            E_raw: AtomicU64::new(f64::NAN.to_bits()),
             adapt: AtomicU8::new(0),
             adapt_accepted: z(),
             adapt_fallbacks: z(),

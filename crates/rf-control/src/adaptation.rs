@@ -29,7 +29,7 @@
 
 use crate::error::ControlError;
 pub use crate::settings::AdaptationSettings;
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use rf_model::coefficients::{d22, k22, m12, m22, ritz_at_cage};
 use rf_model::{CageInertia, Params};
 
@@ -42,11 +42,19 @@ pub struct CageMassEstimate {
     pub raw: f64,
     /// Standard error of `raw` \[kg\] (∞ while unexcited).
     pub std_error: f64,
+    /// Young's modulus to use \[Pa\]: the estimate if valid and estimated
+    /// (`stiffness` on), else the prior.
+    pub E: f64,
+    /// The least-squares value of E, valid or not \[Pa\] (the prior with
+    /// `stiffness` off, NaN before any data).
+    pub raw_E: f64,
+    /// Standard error of `raw_E` \[Pa\] (0 with `stiffness` off, ∞ while unexcited).
+    pub std_error_E: f64,
     /// Samples since the last reset.
     pub samples: usize,
     /// ∫ ÿ_S² dt of the filtered carriage acceleration since the last reset \[m²/s³\].
     pub excitation: f64,
-    /// Whether `m_K` is the estimate (true) or the fallback prior (false).
+    /// Whether `m_K` (and `E`) are the estimate (true) or the fallback prior (false).
     pub valid: bool,
 }
 
@@ -110,13 +118,17 @@ pub struct CageMassEstimator {
     settings: AdaptationSettings,
     f_y: Filtered,
     f_v: Filtered,
-    /// κ one sample back (aligned with the centred differences).
-    kappa_prev: f64,
-    prior: f64,
-    weight: f64,
-    s_pp: f64,
-    s_pb: f64,
-    s_bb: f64,
+    /// κ through the same filter, so that the row's coefficients are taken
+    /// at the height the filtered signals lag to (the filter delays by about
+    /// 2/ω_f, which biases the joint fit of m_K and E on a moving cage).
+    f_k: Filtered,
+    /// Prior of θ = (m_K / m_K,nom, E / E_nom).
+    prior: Vector2<f64>,
+    /// Weights of the prior on θ.
+    weight: Vector2<f64>,
+    /// Σ r rᵀ of r = (φ̃, ψ̃, b₀): the normalised regressors of θ and the
+    /// part of the row free of m_K and E.
+    gram: Matrix3<f64>,
     s_aa: f64,
     n: usize,
     started: bool,
@@ -145,7 +157,16 @@ impl CageMassEstimator {
         let omega = 2.0 * std::f64::consts::PI * f1 * settings.filter_factor;
         // The prior counts as `prior_weight` samples of the regressor of a
         // 1 m/s² filtered carriage acceleration at κ = 0.5 (φ = v̄₁(κl) ÿ_S).
-        let scale = ritz_at_cage(0.5).powi(2);
+        // E's prior counts as many samples of its regressor at the quasi-static
+        // deflection M21/K22 of a 1 m/s² carriage acceleration at κ = 0.5.
+        let raw = nominal.raw();
+        let k_e = 3.0 * raw.E * raw.I_zB / raw.l.powi(3);
+        let quasi_static = k_e * m12(&raw, 0.5) / k22(&raw, 0.5);
+        let weight = settings.prior_weight
+            * Vector2::new(
+                (nominal.m_K * ritz_at_cage(0.5)).powi(2),
+                quasi_static.powi(2),
+            );
         let mut e = CageMassEstimator {
             nominal,
             cage,
@@ -153,12 +174,10 @@ impl CageMassEstimator {
             settings,
             f_y: Filtered::new(omega, ts),
             f_v: Filtered::new(omega, ts),
-            kappa_prev: 0.0,
-            prior: nominal.m_K,
-            weight: settings.prior_weight * scale,
-            s_pp: 0.0,
-            s_pb: 0.0,
-            s_bb: 0.0,
+            f_k: Filtered::new(omega, ts),
+            prior: Vector2::new(1.0, 1.0),
+            weight,
+            gram: Matrix3::zeros(),
             s_aa: 0.0,
             n: 0,
             started: false,
@@ -185,14 +204,26 @@ impl CageMassEstimator {
     }
 
     /// Forgets the data (the filters keep running: no start-up transient on
-    /// a moving signal); the prior becomes `prior` or the nominal m_K.
+    /// a moving signal); the prior of m_K becomes `prior` or the nominal m_K
+    /// (E's prior stays, see [`CageMassEstimator::set_stiffness_prior`]).
     pub fn reset(&mut self, prior: Option<f64>) {
-        self.prior = prior.unwrap_or(self.nominal.m_K);
-        self.s_pp = 0.0;
-        self.s_pb = 0.0;
-        self.s_bb = 0.0;
+        self.prior[0] = prior.unwrap_or(self.nominal.m_K) / self.nominal.m_K;
+        self.gram = Matrix3::zeros();
         self.s_aa = 0.0;
         self.n = 0;
+    }
+
+    /// E's prior \[Pa\] (the nominal E at first); with `stiffness` off the
+    /// value E is held at in the regression. Keeps the data.
+    pub fn set_stiffness_prior(&mut self, E: f64) {
+        self.prior[1] = E / self.nominal.E;
+    }
+
+    /// The plausible range of E \[Pa\].
+    pub fn stiffness_range(&self) -> (f64, f64) {
+        let e = self.nominal.E;
+        let s = &self.settings;
+        (s.min_stiffness_factor * e, s.max_stiffness_factor * e)
     }
 
     /// The plausible range of m_K \[kg\].
@@ -217,18 +248,30 @@ impl CageMassEstimator {
         if !self.started {
             self.f_y.reset(y_S);
             self.f_v.reset(v_1);
-            self.kappa_prev = kappa;
+            self.f_k.reset(kappa);
             self.started = true;
         }
         let (_, _, y_dd) = self.f_y.step(y_S);
         let (v, v_d, v_dd) = self.f_v.step(v_1);
-        let kappa = std::mem::replace(&mut self.kappa_prev, kappa);
+        // Centred like the differences: one sample back.
+        let (kappa, _, _) = self.f_k.step(kappa);
+        let kappa = kappa.clamp(0.0, 1.0);
         if !accumulate {
             return;
         }
+        if kappa > self.settings.max_kappa {
+            return;
+        }
         let p = self.nominal.raw();
-        let without = rf_model::RawParams { m_K: 0.0, ..p };
-        let one = rf_model::RawParams { m_K: 1.0, ..p };
+        let without = rf_model::RawParams {
+            m_K: 0.0,
+            E: 0.0,
+            ..p
+        };
+        let one = rf_model::RawParams {
+            m_K: 1.0,
+            ..without
+        };
         let (c_m, c_M, c_K) = (
             m22(&without, kappa, self.cage),
             m12(&without, kappa),
@@ -237,42 +280,85 @@ impl CageMassEstimator {
         let g_m = m22(&one, kappa, self.cage) - c_m;
         let g_M = m12(&one, kappa) - c_M;
         let g_K = c_K - k22(&one, kappa);
-        let b = c_M * y_dd + c_m * v_dd + d22(&p) * v_d + c_K * v;
+        // D22 and K22's bending term per unit E (eqs. 6, 7).
+        let e_one = rf_model::RawParams { E: 1.0, ..without };
+        let (h_D, h_K) = (d22(&e_one), k22(&e_one, kappa) - c_K);
+        let b = c_M * y_dd + c_m * v_dd + c_K * v;
         let phi = g_M * y_dd + g_m * v_dd - g_K * v;
-        self.s_pp += phi * phi;
-        self.s_pb += phi * b;
-        self.s_bb += b * b;
+        let psi = h_D * v_d + h_K * v;
+        let r = Vector3::new(phi * p.m_K, psi * p.E, b);
+        self.gram += r * r.transpose();
         self.s_aa += y_dd * y_dd * self.ts;
         self.n += 1;
     }
 
     /// The estimate, or the prior if unexcited or implausible.
+    ///
+    /// With `stiffness` off, θ₂ = E / E_nom is held at its prior and only m_K
+    /// is fitted; on, both. The standard errors are those of the least
+    /// squares without the prior (residual variance times (Σ r rᵀ)⁻¹).
     pub fn estimate(&self) -> CageMassEstimate {
-        let denom = self.weight + self.s_pp;
-        let raw = if denom > 0.0 {
-            (self.weight * self.prior - self.s_pb) / denom
+        let g = &self.gram;
+        let (m_nom, e_nom) = (self.nominal.m_K, self.nominal.E);
+        let dof = self.n as f64 - if self.settings.stiffness { 2.0 } else { 1.0 };
+        let (theta, std) = if self.settings.stiffness {
+            let s = Matrix2::new(g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]);
+            let s_b = Vector2::new(g[(0, 2)], g[(1, 2)]);
+            let a = s + Matrix2::from_diagonal(&self.weight);
+            let rhs = self.weight.component_mul(&self.prior) - s_b;
+            let theta = a
+                .try_inverse()
+                .map_or(Vector2::repeat(f64::NAN), |ai| ai * rhs);
+            let std = match s.try_inverse() {
+                Some(si) if dof > 1.0 && s.determinant() > 0.0 => {
+                    let sse = (g[(2, 2)] - s_b.dot(&(si * s_b))).max(0.0);
+                    let var = sse / dof;
+                    Vector2::new((var * si[(0, 0)]).sqrt(), (var * si[(1, 1)]).sqrt())
+                }
+                _ => Vector2::repeat(f64::INFINITY),
+            };
+            (theta, std)
         } else {
-            f64::NAN
+            // b + θ₂ ψ̃ with θ₂ at its prior; one regressor.
+            let e = self.prior[1];
+            let s_pb = g[(0, 2)] + e * g[(0, 1)];
+            let s_bb = g[(2, 2)] + 2.0 * e * g[(1, 2)] + e * e * g[(1, 1)];
+            let (w, s_pp) = (self.weight[0], g[(0, 0)]);
+            let denom = w + s_pp;
+            let m = if denom > 0.0 {
+                (w * self.prior[0] - s_pb) / denom
+            } else {
+                f64::NAN
+            };
+            let std = if dof > 1.0 && s_pp > 0.0 {
+                let ls = -s_pb / s_pp;
+                let sse = (s_bb + 2.0 * ls * s_pb + ls * ls * s_pp).max(0.0);
+                (sse / dof / s_pp).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            (Vector2::new(m, e), Vector2::new(std, 0.0))
         };
-        // Residual variance of b + m φ at the least-squares m (without prior).
-        let std_error = if self.n > 2 && self.s_pp > 0.0 {
-            let ls = -self.s_pb / self.s_pp;
-            let sse = (self.s_bb + 2.0 * ls * self.s_pb + ls * ls * self.s_pp).max(0.0);
-            (sse / (self.n - 1) as f64 / self.s_pp).sqrt()
-        } else {
-            f64::INFINITY
-        };
+        let (raw, raw_E) = (theta[0] * m_nom, theta[1] * e_nom);
         let (lo, hi) = self.range();
-        let valid = raw.is_finite()
+        let (lo_e, hi_e) = self.stiffness_range();
+        let rel = self.settings.max_rel_std_error;
+        let valid = theta.iter().all(|x| x.is_finite())
             && self.n >= self.settings.min_samples
             && self.s_aa >= self.settings.min_excitation
-            && std_error <= self.settings.max_rel_std_error * self.prior
+            && std[0] <= rel * self.prior[0]
+            && std[1] <= rel * self.prior[1]
             && raw >= lo
-            && raw <= hi;
+            && raw <= hi
+            && (!self.settings.stiffness || (raw_E >= lo_e && raw_E <= hi_e));
+        let prior = (self.prior[0] * m_nom, self.prior[1] * e_nom);
         CageMassEstimate {
-            m_K: if valid { raw } else { self.prior },
+            m_K: if valid { raw } else { prior.0 },
             raw,
-            std_error,
+            std_error: std[0] * m_nom,
+            E: if valid { raw_E } else { prior.1 },
+            raw_E,
+            std_error_E: std[1] * e_nom,
             samples: self.n,
             excitation: self.s_aa,
             valid,
@@ -282,10 +368,13 @@ impl CageMassEstimator {
     /// The design parameters with the present estimate of m_K (the nominal
     /// ones with the prior while the estimate is not valid).
     pub fn params(&self) -> Params {
-        let m = self.estimate().m_K;
-        // Within the plausible range (checked in `estimate` or on the prior),
-        // so the change validates; fall back to the nominal set otherwise.
-        self.nominal.with("m_K", m).unwrap_or(self.nominal)
+        let e = self.estimate();
+        // Within the plausible ranges (checked in `estimate` or on the
+        // priors), so the change validates; fall back to the nominal set otherwise.
+        self.nominal
+            .with("m_K", e.m_K)
+            .and_then(|p| p.with("E", e.E))
+            .unwrap_or(self.nominal)
     }
 }
 
@@ -311,10 +400,14 @@ pub struct MoveAdapter {
     /// The m_K the controller was last told (the nominal one at first) \[kg\].
     told: f64,
     applied: f64,
+    /// The E the controller's model uses now \[Pa\].
+    applied_E: f64,
     /// The estimate at the end of the last window (None before any).
     last: Option<CageMassEstimate>,
     accepted: u64,
     fallbacks: u64,
+    /// Whether the present window applied an estimate during the move.
+    applied_in_window: bool,
 }
 
 impl MoveAdapter {
@@ -333,16 +426,19 @@ impl MoveAdapter {
             });
         }
         let windows = MoveAdapter::windows(moves, settle);
-        let applied = est.estimate().m_K;
+        let e = est.estimate();
+        let applied = e.m_K;
         Ok(MoveAdapter {
             est,
             windows,
             next: 0,
             told: applied,
             applied,
+            applied_E: e.E,
             last: None,
             accepted: 0,
             fallbacks: 0,
+            applied_in_window: false,
         })
     }
 
@@ -372,6 +468,7 @@ impl MoveAdapter {
     /// start); the applied value stays the prior. Allocation-free.
     pub fn rewind(&mut self) {
         self.next = 0;
+        self.applied_in_window = false;
         self.est.reset(Some(self.applied));
     }
 
@@ -395,16 +492,27 @@ impl MoveAdapter {
     }
 
     /// One sample at time `t` with the measured carriage position `y_S`, the
-    /// gauge deflection `v_1` and `kappa`; returns the design parameters to
-    /// hand the controller when a window closes with a valid estimate that
-    /// differs from the one applied. Allocates nothing.
-    pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<Params> {
+    /// gauge deflection `v_1` and `kappa`; returns the (m_K \[kg\], E \[Pa\])
+    /// to give the controller's model when a window closes (or, with
+    /// `in_motion`, a move's estimate first becomes valid) with a valid
+    /// estimate that differs from the one applied. Allocates nothing.
+    pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<(f64, f64)> {
         let &(t0, t1) = self.windows.get(self.next)?;
         if t < t1 {
             self.est.observe(y_S, v_1, kappa, t >= t0);
-            return None;
+            if !(self.est.settings.in_motion && t >= t0) || self.applied_in_window {
+                return None;
+            }
+            let e = self.est.estimate();
+            if !e.valid {
+                return None;
+            }
+            // Once per move: the data go on accumulating towards the window's estimate.
+            self.applied_in_window = true;
+            return self.apply(&e);
         }
         self.next += 1;
+        self.applied_in_window = false;
         let e = self.est.estimate();
         self.last = Some(e);
         if e.valid {
@@ -412,16 +520,28 @@ impl MoveAdapter {
         } else {
             self.fallbacks += 1;
         }
-        let out = if e.valid && e.m_K != self.applied {
-            self.applied = e.m_K;
-            Some(self.est.params())
-        } else {
-            None
-        };
-        // The applied value is the prior of the next move (within range by construction).
-        let prior = self.applied;
-        self.est.reset(Some(prior));
+        let out = if e.valid { self.apply(&e) } else { None };
+        // The applied values are the priors of the next move (within range by construction).
+        self.est.reset(Some(self.applied));
+        self.est.set_stiffness_prior(self.applied_E);
         out
+    }
+
+    /// Takes the valid estimate `e` as the applied values; returns them if they changed.
+    fn apply(&mut self, e: &CageMassEstimate) -> Option<(f64, f64)> {
+        let changed = (e.m_K, e.E) != (self.applied, self.applied_E);
+        (self.applied, self.applied_E) = (e.m_K, e.E);
+        changed.then_some((e.m_K, e.E))
+    }
+
+    /// Whether E is estimated (`stiffness` on).
+    pub fn learns_stiffness(&self) -> bool {
+        self.est.settings.stiffness
+    }
+
+    /// The Young's modulus the controller's model uses now \[Pa\].
+    pub fn applied_E(&self) -> f64 {
+        self.applied_E
     }
 
     /// The cage mass the controller's model uses now \[kg\].

@@ -206,6 +206,10 @@ impl ControlLoop {
         if let Some(a) = &mut self.adapter {
             let m = a.announce(params.m_K);
             params = params.with("m_K", m)?;
+            if a.learns_stiffness() {
+                // The learned E carries over like the lags.
+                params = params.with("E", a.applied_E())?;
+            }
         }
         if let Some(l) = &self.lags {
             let (t_y, t_x) = l.applied();
@@ -215,12 +219,12 @@ impl ControlLoop {
     }
 
     /// The design parameters of the controller and the observer (the modal
-    /// observer takes only the drive lags: its beam models stay).
+    /// observer rebuilds its beam models for a new m_K or E in place).
     fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
         match &mut self.est {
             Estimator::Kalman(k) => k.set_params(params)?,
-            Estimator::Modal(k) => k.set_lags(&params)?,
+            Estimator::Modal(k) => k.set_params(&params)?,
             _ => {}
         }
         Ok(())
@@ -262,6 +266,9 @@ impl ControlLoop {
             // prior, corrected by what was learned so far.
             a.swap_moves(w);
             model = model.with("m_K", a.announce(told.m_K))?;
+            if a.learns_stiffness() {
+                model = model.with("E", a.applied_E())?;
+            }
         }
         if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
             // The new plan keeps the lags learned so far.
@@ -438,8 +445,8 @@ impl ControlLoop {
         };
         let p = *self.ctrl.params();
         let t = self.ctrl.reference().time(k);
-        if let Some(est) = a.sample(t, state.y_S, state.v_1, state.x_K / p.l) {
-            self.set_model(p.with("m_K", est.m_K)?)?;
+        if let Some((m_K, E)) = a.sample(t, state.y_S, state.v_1, state.x_K / p.l) {
+            self.set_model(p.with("m_K", m_K)?.with("E", E)?)?;
         }
         Ok(())
     }

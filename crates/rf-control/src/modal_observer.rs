@@ -96,6 +96,14 @@ pub struct ModalFilter {
     grid: Vec<GridModel>,
     /// The lag-independent beam rows at each grid point.
     beams: Vec<BeamRows>,
+    /// The beam matrices at each grid point, linear in (m_K, E).
+    lin: Vec<BeamLinear>,
+    /// The (m_K \[kg\], E \[Pa\]) at which `lin` is expanded.
+    expanded_at: (f64, f64),
+    /// The (m_K, E) the grid's models are built for.
+    m_K_E: (f64, f64),
+    /// The Ritz functions at the tip.
+    phi_l: V3,
     /// The carriage lag the grid's models are discretised with \[s\].
     T_1y: f64,
     ts: f64,
@@ -106,51 +114,108 @@ pub struct ModalFilter {
 /// The multi-mode Kalman filter with delay compensation.
 pub type ModalKalmanObserver = DelayedKalman<ModalFilter, NZ>;
 
+type V3 = SVector<f64, OBS_MODES>;
+
+/// The truth plant's beam matrices at one κ (mass M_qq, coupling M_qy,
+/// stiffness K, damping D), all linear in m_K and E (eqs. 5-7 with N Ritz
+/// functions): M_qq and M_qy in m_K, K in m_K (geometric stiffness) and E,
+/// D = k_d K_el in E.
+#[derive(Debug, Clone, Copy)]
+struct Beam {
+    m_qq: M3,
+    m_qy: V3,
+    k: M3,
+    d: M3,
+}
+
+impl Beam {
+    fn of(plant: &TruthPlant, kappa: f64) -> Result<Beam, ControlError> {
+        let m = plant.matrices(kappa)?;
+        Ok(Beam {
+            m_qq: M3::from_fn(|i, j| m.m_qq[(i, j)]),
+            m_qy: V3::from_fn(|i, _| m.m_qy[i]),
+            k: M3::from_fn(|i, j| m.k[(i, j)]),
+            d: M3::from_fn(|i, j| m.d[(i, j)]),
+        })
+    }
+
+    fn axpy(&self, a: f64, other: &Beam) -> Beam {
+        Beam {
+            m_qq: self.m_qq + other.m_qq * a,
+            m_qy: self.m_qy + other.m_qy * a,
+            k: self.k + other.k * a,
+            d: self.d + other.d * a,
+        }
+    }
+
+    fn scaled(&self, a: f64) -> Beam {
+        Beam {
+            m_qq: self.m_qq * a,
+            m_qy: self.m_qy * a,
+            k: self.k * a,
+            d: self.d * a,
+        }
+    }
+}
+
+/// The beam matrices at one κ as functions of (m_K, E): the value at the
+/// design point and the slopes per kg and per Pa.
+#[derive(Debug, Clone, Copy)]
+struct BeamLinear {
+    at: Beam,
+    per_kg: Beam,
+    per_pa: Beam,
+}
+
+impl BeamLinear {
+    fn beam(&self, d_m: f64, d_e: f64) -> Beam {
+        self.at.axpy(d_m, &self.per_kg).axpy(d_e, &self.per_pa)
+    }
+}
+
+fn singular(what: &'static str) -> ControlError {
+    ControlError::Model(rf_model::ModelError::Singular(what))
+}
+
+/// The observer's model at one κ from the beam matrices: the beam rows and
+/// their discretisation with the carriage lag T_1y, and the projection on the
+/// lowest clamped-carriage mode scaled to the one-mode tip deflection.
+/// Fixed-size arithmetic: allocates nothing.
 fn model_at(
-    plant: &TruthPlant,
-    p: &Params,
-    kappa: f64,
+    b: &Beam,
+    phi_l: &V3,
+    T_1y: f64,
     ts: f64,
 ) -> Result<(GridModel, BeamRows), ControlError> {
-    let m = plant.matrices(kappa)?;
-    let n = OBS_MODES;
-    let mqq_inv = m
+    let mqq_inv = b
         .m_qq
-        .clone()
         .try_inverse()
-        .ok_or(rf_model::ModelError::Singular("beam mass matrix"))?;
-    let mi_my = &mqq_inv * &m.m_qy;
-    let mi_k = &mqq_inv * &m.k;
-    let mi_d = &mqq_inv * &m.d;
+        .ok_or_else(|| singular("beam mass matrix"))?;
     let beam = BeamRows {
-        mi_my: SVector::from_fn(|i, _| mi_my[i]),
-        mi_k: M3::from_fn(|i, j| mi_k[(i, j)]),
-        mi_d: M3::from_fn(|i, j| mi_d[(i, j)]),
+        mi_my: mqq_inv * b.m_qy,
+        mi_k: mqq_inv * b.k,
+        mi_d: mqq_inv * b.d,
     };
-    let (f, g) = discretise(&beam, p.T_1y, ts);
+    let (f, g) = discretise(&beam, T_1y, ts);
     // Lowest clamped-carriage mode ψ of (K, M_qq) by a Cholesky reduction.
-    let chol = m
+    let chol = b
         .m_qq
-        .clone()
         .cholesky()
-        .ok_or(rf_model::ModelError::Singular(
-            "beam mass matrix (Cholesky)",
-        ))?;
+        .ok_or_else(|| singular("beam mass matrix (Cholesky)"))?;
     let l_inv = chol
         .l()
         .try_inverse()
-        .ok_or(rf_model::ModelError::Singular("Cholesky factor"))?;
-    let c = &l_inv * &m.k * l_inv.transpose();
+        .ok_or_else(|| singular("Cholesky factor"))?;
+    let c = l_inv * b.k * l_inv.transpose();
     let eig = nalgebra::SymmetricEigen::new(c);
-    let imin = (0..n)
+    let imin = (0..OBS_MODES)
         .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
         .unwrap_or(0);
-    let psi: nalgebra::DVector<f64> = l_inv.transpose() * eig.eigenvectors.column(imin);
-    let phi_l = plant.basis().eval(0, p.l);
-    let tip: f64 = (0..n).map(|i| psi[i] * phi_l[i]).sum();
-    let m_psi = &m.m_qq * &psi;
+    let psi: V3 = l_inv.transpose() * eig.eigenvectors.column(imin);
+    let tip = psi.dot(phi_l);
+    let m_psi = b.m_qq * psi;
     let norm = psi.dot(&m_psi);
-    let r = SVector::<f64, OBS_MODES>::from_fn(|i, _| tip * m_psi[i] / norm);
+    let r = m_psi * (tip / norm);
     Ok((GridModel { f, g, r }, beam))
 }
 
@@ -166,23 +231,49 @@ impl ModalKalmanObserver {
     ) -> Result<Self, ControlError> {
         check_settings(&tuning, delay)?;
         let vertical = VerticalKalman::new(&p, ts, &tuning)?;
-        let plant = TruthPlant::new(
-            p,
-            TruthConfig {
-                modes: OBS_MODES,
-                ..TruthConfig::default()
-            },
-            0.0,
-            0.0,
-        )?;
-        let (grid, beams) = (0..KAPPA_GRID)
-            .map(|j| model_at(&plant, &p, j as f64 / (KAPPA_GRID - 1) as f64, ts))
-            .collect::<Result<(Vec<_>, Vec<_>), _>>()?;
+        let plant_for = |q: Params| {
+            TruthPlant::new(
+                q,
+                TruthConfig {
+                    modes: OBS_MODES,
+                    ..TruthConfig::default()
+                },
+                0.0,
+                0.0,
+            )
+        };
+        // The beam matrices are linear in m_K and E: two more plants give the slopes.
+        let (d_m, d_e) = (-0.5 * p.m_K, 0.1 * p.E);
+        let plant = plant_for(p)?;
+        let lighter = plant_for(p.with("m_K", p.m_K + d_m)?)?;
+        let stiffer = plant_for(p.with("E", p.E + d_e)?)?;
+        let phi_l_d = plant.basis().eval(0, p.l);
+        let phi_l = V3::from_fn(|i, _| phi_l_d[i]);
+        let mut lin = Vec::with_capacity(KAPPA_GRID);
+        let mut grid = Vec::with_capacity(KAPPA_GRID);
+        let mut beams = Vec::with_capacity(KAPPA_GRID);
+        for j in 0..KAPPA_GRID {
+            let kappa = j as f64 / (KAPPA_GRID - 1) as f64;
+            let at = Beam::of(&plant, kappa)?;
+            let slope = |b: Beam, d: f64| at.scaled(-1.0).axpy(1.0, &b).scaled(1.0 / d);
+            lin.push(BeamLinear {
+                at,
+                per_kg: slope(Beam::of(&lighter, kappa)?, d_m),
+                per_pa: slope(Beam::of(&stiffer, kappa)?, d_e),
+            });
+            let (g, b) = model_at(&at, &phi_l, p.T_1y, ts)?;
+            grid.push(g);
+            beams.push(b);
+        }
         let c2 = plant.basis().eval(2, 0.0);
         let h_gauge = SVector::<f64, OBS_MODES>::from_fn(|i, _| c2[i] / c2[0]);
         let model = ModalFilter {
             grid,
             beams,
+            lin,
+            expanded_at: (p.m_K, p.E),
+            m_K_E: (p.m_K, p.E),
+            phi_l,
             T_1y: p.T_1y,
             ts,
             l: p.l,
@@ -199,6 +290,10 @@ impl ModalKalmanObserver {
         let (mine, theirs) = (&mut self.model, &mut other.model);
         std::mem::swap(&mut mine.grid, &mut theirs.grid);
         std::mem::swap(&mut mine.beams, &mut theirs.beams);
+        std::mem::swap(&mut mine.lin, &mut theirs.lin);
+        std::mem::swap(&mut mine.expanded_at, &mut theirs.expanded_at);
+        std::mem::swap(&mut mine.m_K_E, &mut theirs.m_K_E);
+        std::mem::swap(&mut mine.phi_l, &mut theirs.phi_l);
         std::mem::swap(&mut mine.T_1y, &mut theirs.T_1y);
         std::mem::swap(&mut mine.h_gauge, &mut theirs.h_gauge);
         std::mem::swap(&mut mine.l, &mut theirs.l);
@@ -218,6 +313,36 @@ impl ModalKalmanObserver {
             m.T_1y = p.T_1y;
         }
         Ok(())
+    }
+
+    /// Takes the design parameters `p`: the cage mass m_K and Young's
+    /// modulus E (e.g. online estimates) for the beam models, the drive lags
+    /// as in [`ModalKalmanObserver::set_lags`]; keeps the estimate. A change
+    /// of m_K or E rebuilds the grid's models in place from the matrices'
+    /// linear expansion ([`KAPPA_GRID`] fixed-size inverses, eigenproblems and
+    /// matrix exponentials); the other parameters stay those the filter was
+    /// built for. Allocation-free; on error nothing changes.
+    pub fn set_params(&mut self, p: &Params) -> Result<(), ControlError> {
+        let m = &mut self.model;
+        if (p.m_K, p.E) == m.m_K_E {
+            return self.set_lags(p);
+        }
+        let (m0, e0) = m.expanded_at;
+        let rebuild = |m: &mut ModalFilter, (m_K, E): (f64, f64), T_1y: f64| {
+            for ((g, b), lin) in m.grid.iter_mut().zip(m.beams.iter_mut()).zip(&m.lin) {
+                (*g, *b) = model_at(&lin.beam(m_K - m0, E - e0), &m.phi_l, T_1y, m.ts)?;
+            }
+            Ok::<(), ControlError>(())
+        };
+        if let Err(e) = rebuild(m, (p.m_K, p.E), p.T_1y) {
+            // The models it was built for rebuild as before.
+            let (old, T_1y) = (m.m_K_E, m.T_1y);
+            rebuild(m, old, T_1y)?;
+            return Err(e);
+        }
+        m.m_K_E = (p.m_K, p.E);
+        m.T_1y = p.T_1y;
+        self.set_vertical_lag(p)
     }
 }
 

@@ -54,6 +54,9 @@ pub struct SimResult {
     pub T_1y_model: Vec<f64>,
     /// The cage's drive lag T_1x of the design model at each sample \[s\].
     pub T_1x_model: Vec<f64>,
+    /// The beam's Young's modulus of the design model at each sample \[Pa\]
+    /// (changes with the online stiffness estimate).
+    pub E_model: Vec<f64>,
 }
 
 /// Runs the closed loop over the whole trajectory against the configured
@@ -139,6 +142,7 @@ fn run<P: Plant>(
     r.m_K_model.reserve_exact(n);
     r.T_1y_model.reserve_exact(n);
     r.T_1x_model.reserve_exact(n);
+    r.E_model.reserve_exact(n);
 
     for k in 0..n {
         let t = traj.t[k];
@@ -151,6 +155,7 @@ fn run<P: Plant>(
         r.m_K_model.push(model.m_K);
         r.T_1y_model.push(model.T_1y);
         r.T_1x_model.push(model.T_1x);
+        r.E_model.push(model.E);
         let s = sample.truth;
         let reference = ctrl.controller().reference();
         let c2 = rf_model::matrices::ritz_at_cage((s.x_K / plant.length()).clamp(0.0, 1.0));

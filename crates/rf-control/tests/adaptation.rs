@@ -37,8 +37,13 @@ fn command(t: f64, v: f64) -> f64 {
 }
 
 /// Drives `plant` for `seconds`, the cage moving between 0.3 l and 0.8 l,
-/// feeding the (noisy) measurements to `est`.
-fn drive<P: Plant>(plant: &mut P, est: &mut CageMassEstimator, seconds: f64, noise: Option<u64>) {
+/// feeding the (noisy) measurements to `est`; returns the κ fed.
+fn drive<P: Plant>(
+    plant: &mut P,
+    est: &mut CageMassEstimator,
+    seconds: f64,
+    noise: Option<u64>,
+) -> Vec<f64> {
     let l = plant.length();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(noise.unwrap_or(0));
     let (n_y, n_v) = (
@@ -46,6 +51,7 @@ fn drive<P: Plant>(plant: &mut P, est: &mut CageMassEstimator, seconds: f64, noi
         Normal::new(0.0, 20e-6).unwrap(),
     );
     let steps = (seconds / TS) as usize;
+    let mut kappas = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * TS;
         let x_target = l * (0.55 + 0.25 * (0.3 * t).sin());
@@ -58,7 +64,9 @@ fn drive<P: Plant>(plant: &mut P, est: &mut CageMassEstimator, seconds: f64, noi
             None => (0.0, 0.0),
         };
         est.update(s.y_S + ey, s.v_1 + ev, s.x_K / l);
+        kappas.push(s.x_K / l);
     }
+    kappas
 }
 
 /// An estimator with the energy-consistent cage term and default settings.
@@ -157,8 +165,27 @@ fn falls_back_to_the_prior_when_unexcited_and_takes_an_announced_payload() {
 fn settings_are_validated_by_field() {
     let p = Params::lab_rig();
     type Edit = fn(&mut AdaptationSettings);
-    let cases: [(Edit, &str); 6] = [
+    let cases: [(Edit, &str); 13] = [
         (|s| s.min_excitation = -1.0, "adaptation.min_excitation"),
+        (
+            |s| s.min_stiffness_factor = 0.0,
+            "adaptation.min_stiffness_factor",
+        ),
+        (
+            |s| s.min_stiffness_factor = 1.0,
+            "adaptation.min_stiffness_factor",
+        ),
+        (
+            |s| s.max_stiffness_factor = 1.0,
+            "adaptation.max_stiffness_factor",
+        ),
+        (
+            |s| s.max_stiffness_factor = f64::INFINITY,
+            "adaptation.max_stiffness_factor",
+        ),
+        (|s| s.max_kappa = 0.0, "adaptation.max_kappa"),
+        (|s| s.max_kappa = 1.01, "adaptation.max_kappa"),
+        (|s| s.max_kappa = f64::NAN, "adaptation.max_kappa"),
         (|s| s.filter_factor = 0.0, "adaptation.filter_factor"),
         (|s| s.min_factor = 1.2, "adaptation.min_factor"),
         (|s| s.max_factor = 0.9, "adaptation.max_factor"),
@@ -175,6 +202,19 @@ fn settings_are_validated_by_field() {
         }
     }
     assert!(CageMassEstimator::new(p, CageInertia::FromEnergy, 0.0, Default::default()).is_err());
+    // The ends of the new fields' ranges that are allowed.
+    let edits: [Edit; 3] = [
+        |s| s.max_kappa = 1.0,
+        |s| s.max_kappa = 1e-3,
+        |s| (s.min_stiffness_factor, s.max_stiffness_factor) = (0.99, 1.01),
+    ];
+    for edit in edits {
+        let s = edited(edit);
+        assert!(
+            CageMassEstimator::new(p, CageInertia::FromEnergy, TS, s).is_ok(),
+            "{s:?}"
+        );
+    }
 }
 
 #[test]
@@ -219,7 +259,7 @@ fn the_move_adapter_applies_an_estimate_per_move_without_allocating() {
             plant.step(command(t, 1.5), 0.0, TS).unwrap();
             let s = plant.state();
             if let Some(p) = ad.sample(t, s.y_S, s.v_1, s.x_K / nominal.l) {
-                applied.push((t, p.m_K));
+                applied.push((t, p.0));
             }
         }
     });
@@ -279,4 +319,202 @@ fn an_announced_cage_mass_is_the_prior_with_the_learned_correction() {
     // Rewinding keeps the applied value as the prior.
     ad.rewind();
     assert_eq!(ad.estimator().estimate().m_K, hi - 0.1);
+}
+
+/// The lab rig with m_K × `fm` and E × `fe`.
+#[allow(non_snake_case)]
+fn with_m_K_E(fm: f64, fe: f64) -> Params {
+    let p = Params::lab_rig();
+    p.with("m_K", fm * p.m_K)
+        .and_then(|q| q.with("E", fe * q.E))
+        .unwrap()
+}
+
+/// Settings with the stiffness estimate on or off.
+fn joint(stiffness: bool) -> AdaptationSettings {
+    AdaptationSettings {
+        stiffness,
+        ..AdaptationSettings::default()
+    }
+}
+
+/// The relative errors of the estimate `e` in m_K and E against `truth`.
+fn errors(e: &rf_control::adaptation::CageMassEstimate, truth: &Params) -> (f64, f64) {
+    ((e.m_K / truth.m_K - 1.0).abs(), (e.E / truth.E - 1.0).abs())
+}
+
+#[test]
+fn the_joint_fit_recovers_cage_mass_and_stiffness_of_the_design_model() {
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 0.9);
+    let new_plant = || DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+    let new_est = |s| CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+    // The cage parked at half height: measured 0.32 % in m_K, 0.17 % in E.
+    let mut plant = new_plant();
+    let mut est = new_est(joint(true));
+    for k in 0..(8.0 / TS) as usize {
+        plant.step(command(k as f64 * TS, 1.5), 0.0, TS).unwrap();
+        let s = plant.state();
+        est.update(s.y_S, s.v_1, s.x_K / nominal.l);
+    }
+    let e = est.estimate();
+    let (em, ee) = errors(&e, &truth);
+    assert!(e.valid && em < 0.006 && ee < 0.003, "parked: {e:?}");
+    // The moving cage (`drive`): within 1 % (κ filtered like the signals).
+    let mut est = new_est(joint(true));
+    drive(&mut new_plant(), &mut est, 8.0, None);
+    let e = est.estimate();
+    let (em, ee) = errors(&e, &truth);
+    println!(
+        "joint, moving cage: m_K {:+.3} %, E {:+.3} %",
+        100.0 * em,
+        100.0 * ee
+    );
+    assert!(e.valid && em < 0.01 && ee < 0.01, "moving: {e:?}");
+    assert_eq!((e.m_K, e.E), (e.raw, e.raw_E));
+    assert!(e.std_error > 0.0 && e.std_error_E > 0.0, "{e:?}");
+    // With sensor noise (measured within 2 % / 1.3 % for these seeds).
+    for seed in [1, 2, 3] {
+        let mut est = new_est(joint(true));
+        drive(&mut new_plant(), &mut est, 8.0, Some(seed));
+        let e = est.estimate();
+        let (en, een) = errors(&e, &truth);
+        assert!(e.valid && en < 0.03 && een < 0.02, "seed {seed}: {e:?}");
+    }
+    // m_K alone with E held at the nominal value absorbs the 10 % of E
+    // (measured +18 %): the joint fit is what removes that bias.
+    let mut est = new_est(joint(false));
+    drive(&mut new_plant(), &mut est, 8.0, None);
+    let m = est.estimate();
+    let (em_only, _) = errors(&m, &truth);
+    assert!(m.valid && m.E == nominal.E && m.std_error_E == 0.0, "{m:?}");
+    assert!(
+        em_only > 0.1 && em_only > 5.0 * em,
+        "m_K only {m:?}, joint {e:?}"
+    );
+}
+
+#[test]
+fn an_implausible_stiffness_falls_back_to_the_priors() {
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 1.3);
+    let run = |max_stiffness_factor: f64| {
+        let s = AdaptationSettings {
+            max_stiffness_factor,
+            ..joint(true)
+        };
+        let mut est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        drive(
+            &mut DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap(),
+            &mut est,
+            8.0,
+            None,
+        );
+        est
+    };
+    // Within the default range (× 1.4) the estimate is taken.
+    let e = run(1.4).estimate();
+    assert!(e.valid && (e.E / truth.E - 1.0).abs() < 0.025, "{e:?}");
+    // Above × 1.2: the raw values are reported, the priors used.
+    let est = run(1.2);
+    let e = est.estimate();
+    assert!(!e.valid, "{e:?}");
+    assert!(e.raw_E > est.stiffness_range().1, "{e:?}");
+    assert!((e.raw_E / truth.E - 1.0).abs() < 0.025, "{e:?}");
+    assert!((e.raw / truth.m_K - 1.0).abs() < 0.04, "{e:?}");
+    assert_eq!((e.m_K, e.E), (nominal.m_K, nominal.E));
+    assert_eq!(est.params(), nominal);
+    assert_eq!(est.stiffness_range(), (0.7 * nominal.E, 1.2 * nominal.E));
+}
+
+#[test]
+fn samples_above_max_kappa_are_not_used() {
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 1.0);
+    let run = |max_kappa: f64| {
+        let s = AdaptationSettings {
+            max_kappa,
+            ..AdaptationSettings::default()
+        };
+        let mut est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        let mut plant = DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+        let kappas = drive(&mut plant, &mut est, 8.0, None);
+        (est.estimate(), kappas)
+    };
+    let (all, kappas) = run(1.0);
+    let lowest = kappas.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(all.valid && all.samples == kappas.len(), "{all:?}");
+    // Below the cage's whole range: no sample, the prior.
+    let (none, _) = run(0.9 * lowest);
+    assert_eq!(none.samples, 0);
+    assert!(!none.valid && none.m_K == nominal.m_K, "{none:?}");
+    assert_eq!(none.excitation, 0.0);
+    // Within the range: about the samples at or below it (the estimator's κ
+    // is low-passed like the signals, so its crossings lag by a few samples).
+    let (part, _) = run(0.55);
+    let below = kappas.iter().filter(|&&k| k <= 0.55).count();
+    assert!(part.samples > 0 && part.samples < kappas.len(), "{part:?}");
+    assert!(
+        part.samples.abs_diff(below) * 10 <= below,
+        "{} vs {below}",
+        part.samples
+    );
+    assert!(part.excitation < all.excitation);
+    assert_ne!(part.raw, all.raw);
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn in_motion_the_move_adapter_applies_once_before_arrival_without_allocating() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 1.0);
+    // Two moves of the `command` profile: [0, 2] s and [4, 6] s, 0.5 s settling.
+    let moves = [(0.0, 2.0), (4.0, 6.0)];
+    for in_motion in [false, true] {
+        let s = AdaptationSettings {
+            in_motion,
+            ..AdaptationSettings::default()
+        };
+        let est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        let mut ad = MoveAdapter::new(est, moves, 0.5).unwrap();
+        let mut plant = DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+        let mut applied = Vec::with_capacity(8);
+        let (_, n) = count_allocations(|| {
+            for k in 0..(8.0 / TS) as usize {
+                let t = k as f64 * TS;
+                plant.step(command(t, 1.5), 0.0, TS).unwrap();
+                let s = plant.state();
+                if let Some(u) = ad.sample(t, s.y_S, s.v_1, s.x_K / nominal.l) {
+                    applied.push((t, u));
+                }
+            }
+        });
+        assert_eq!(n, 0, "in_motion {in_motion}: {n} allocations");
+        for &(_, (m_K, E)) in &applied {
+            assert!((m_K / truth.m_K - 1.0).abs() < 0.05, "{applied:?}");
+            assert_eq!(E, nominal.E, "stiffness off: E stays");
+        }
+        let at_end = |t: f64, w: (f64, f64)| (t - (w.1 + 0.5)).abs() < TS + 1e-12;
+        if in_motion {
+            // Per window: one update during the move, then the window's own.
+            assert_eq!(applied.len(), 4, "{applied:?}");
+            for (i, w) in moves.iter().enumerate() {
+                let (mid, end) = (applied[2 * i].0, applied[2 * i + 1].0);
+                assert!(mid >= w.0 && mid < w.1, "window {i}: {applied:?}");
+                assert!(at_end(end, *w), "window {i}: {applied:?}");
+            }
+            // The window's estimate (all its data) is the closer one.
+            let err = |m: f64| (m - truth.m_K).abs();
+            assert!(err(applied[1].1 .0) <= err(applied[0].1 .0), "{applied:?}");
+        } else {
+            assert_eq!(applied.len(), 2, "{applied:?}");
+            for (&(t, _), w) in applied.iter().zip(&moves) {
+                assert!(at_end(t, *w), "{applied:?}");
+            }
+        }
+        assert_eq!(ad.counts(), (2, 0));
+        let &(_, (m_K, E)) = applied.last().unwrap();
+        assert_eq!((ad.applied_m_K(), ad.applied_E()), (m_K, E));
+    }
 }

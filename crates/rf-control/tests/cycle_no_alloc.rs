@@ -231,3 +231,102 @@ fn timed_cycles_on_a_shaped_plan_allocate_nothing() {
     assert_eq!(n, 0, "{n} allocations in the timed loop");
     assert_eq!(timed, run(false).0);
 }
+
+/// A change of the model: (t, m_K, E, whether the plan moves).
+type Change = (f64, f64, f64, bool);
+
+/// The loop with the in-motion joint adaptation of m_K and E (cage below
+/// 0.9 l) and the modal Kalman observer on the truth plant (m_K × 1.5,
+/// E × 0.9) with rig noise: the commands' bits, the model's changes and
+/// the allocations of all cycles.
+fn adaptive_truth_cycles() -> (Vec<u64>, Vec<Change>, u64) {
+    use rf_control::{AdaptationSettings, ControlLoop, Input};
+    use rf_model::sensors::{SensorConfig, SensorInput, Sensors};
+    use rf_model::{TruthConfig, TruthPlant};
+    let p = Params::lab_rig();
+    let truth = p
+        .with("m_K", 1.5 * p.m_K)
+        .and_then(|q| q.with("E", 0.9 * p.E))
+        .unwrap();
+    let cfg = ControllerConfig {
+        adaptation: AdaptationSettings {
+            enabled: true,
+            in_motion: true,
+            stiffness: true,
+            max_kappa: 0.9,
+            ..AdaptationSettings::default()
+        },
+        ..ControllerConfig::robust()
+    };
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let mut lp = ControlLoop::new(p, cfg, &traj, 1).unwrap();
+    let mut plant =
+        TruthPlant::new(truth, TruthConfig::default(), traj.y[0][0], traj.x[0][0]).unwrap();
+    let input = |pl: &TruthPlant| SensorInput::new(&pl.state(), pl.gauge_deflection());
+    let sensor_cfg = SensorConfig {
+        delay_steps: 1,
+        seed: 3,
+        ..SensorConfig::default()
+    };
+    let mut sensors = Sensors::new(sensor_cfg, &input(&plant), 0.0).unwrap();
+    let mut out = Vec::with_capacity(2 * traj.len());
+    let mut changes = Vec::new();
+    let mut model = (p.m_K, p.E);
+    let mut n = 0;
+    for k in 0..traj.len() {
+        let m = sensors.sample(&input(&plant), traj.t[k]);
+        let (c, a) = count_allocations(|| lp.cycle(k, &Input::Sensors(m)));
+        n += a;
+        let c = c.unwrap();
+        out.push(c.v_S.to_bits());
+        out.push(c.v_K.to_bits());
+        let q = lp.controller().params();
+        if (q.m_K, q.E) != model {
+            model = (q.m_K, q.E);
+            let moving = !lp.controller().reference().rests(k);
+            changes.push((traj.t[k], q.m_K, q.E, moving));
+        }
+        plant.step(c.v_S, c.v_K, 0.003).unwrap();
+    }
+    (out, changes, n)
+}
+
+#[test]
+fn in_motion_joint_adaptation_on_the_truth_plant_allocates_nothing_and_is_bit_identical() {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, 0.003).unwrap();
+    let (a, changes, n) = adaptive_truth_cycles();
+    assert_eq!(
+        n, 0,
+        "{n} allocations in the cycles, estimates applied included"
+    );
+    // Per move at most one update before arrival, and at least one in all,
+    // with both m_K and E estimated.
+    let moves = traj.moves();
+    let during = |i: usize| {
+        let (t0, t1) = (moves[i].t_start, moves[i].t_end);
+        changes.iter().filter(move |c| c.0 >= t0 && c.0 < t1)
+    };
+    assert!(
+        (0..moves.len()).all(|i| during(i).count() <= 1),
+        "{changes:?}"
+    );
+    let mid: Vec<_> = (0..moves.len()).flat_map(during).collect();
+    assert!(!mid.is_empty(), "no update during a move: {changes:?}");
+    for &&(t, m, e, moving) in &mid {
+        assert!(moving, "{t}");
+        assert!(m != p.m_K && e != p.E, "{changes:?}");
+    }
+    // Both end closer to the plant's (m_K × 1.5, E × 0.9) than the nominal ones.
+    let &(_, m, e, _) = changes.last().unwrap();
+    assert!((m - 1.5 * p.m_K).abs() < 0.5 * p.m_K, "{changes:?}");
+    assert!((e - 0.9 * p.E).abs() < 0.1 * p.E, "{changes:?}");
+    let (b, changes_b, _) = adaptive_truth_cycles();
+    assert_eq!(a, b, "the commands of two runs differ");
+    let bits = |c: &[Change]| {
+        c.iter()
+            .map(|&(t, m, e, _)| (t.to_bits(), m.to_bits(), e.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&changes), bits(&changes_b));
+}

@@ -499,3 +499,82 @@ fn a_lag_switched_off_is_estimated_but_stays_nominal() {
         }
     }
 }
+
+/// The outputs of `obs` fed the measurements and commands of the lag test
+/// above for 400 steps.
+fn modal_outputs(obs: &mut rf_control::modal_observer::ModalKalmanObserver) -> Vec<[f64; 6]> {
+    use rf_control::Measurement;
+    (0..400)
+        .map(|k| {
+            let m = Measurement {
+                y_S: 1e-3 * k as f64,
+                x_K: 0.2 + 2e-4 * k as f64,
+                v_1_gauge: 1e-4 * (0.1 * k as f64).sin(),
+                t: k as f64 * TS,
+            };
+            let out = obs.update(&m).unwrap().to_array();
+            let (v_S, v_K) = command(k);
+            obs.record_input(v_S, v_K);
+            out
+        })
+        .collect()
+}
+
+/// The largest deviation of each output of `a` from `b`, relative to its
+/// largest magnitude in `b`.
+fn relative_deviation(a: &[[f64; 6]], b: &[[f64; 6]]) -> [f64; 6] {
+    std::array::from_fn(|i| {
+        let dev = a.iter().zip(b).map(|(x, y)| (x[i] - y[i]).abs());
+        let scale = b.iter().map(|y| y[i].abs()).fold(0.0, f64::max);
+        dev.fold(0.0, f64::max) / scale
+    })
+}
+
+fn bits(trace: &[[f64; 6]]) -> Vec<[u64; 6]> {
+    trace.iter().map(|x| x.map(f64::to_bits)).collect()
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn the_modal_observer_takes_new_beam_parameters_in_place_as_if_built_for_them() {
+    use rf_control::modal_observer::ModalKalmanObserver;
+    use rf_control::KalmanTuning;
+    let p = Params::lab_rig();
+    let tuning = KalmanTuning::default();
+    let new_one = |q: Params| ModalKalmanObserver::new(q, TS, tuning, 1).unwrap();
+    let built_for_p = modal_outputs(&mut new_one(p));
+    for (m_K, E, T_1y, T_1x) in [
+        (1.5, 0.9, 1.2, 0.9),
+        (0.6, 1.3, 1.0, 1.0),
+        (2.5, 0.75, 0.8, 1.1),
+    ] {
+        let q = with_lags(T_1y, T_1x)
+            .with("m_K", m_K * p.m_K)
+            .and_then(|q| q.with("E", E * p.E))
+            .unwrap();
+        let mut moved = new_one(p);
+        let (r, n) = count_allocations(|| moved.set_params(&q));
+        r.unwrap();
+        assert_eq!(n, 0, "{n} allocations in set_params");
+        let fresh = modal_outputs(&mut new_one(q));
+        // The linear expansion rounds differently: measured ≤ 5e-14.
+        let dev = relative_deviation(&modal_outputs(&mut moved), &fresh);
+        assert!(dev.iter().all(|d| *d < 5e-12), "{q:?}: {dev:?}");
+        // The parameters matter: the observer built for p is far off.
+        let off = relative_deviation(&built_for_p, &fresh);
+        assert!(off[1] > 0.1, "{q:?}: {off:?}");
+        // Back at the parameters it was built for: bit-identical to a new one.
+        let mut back = new_one(p);
+        back.set_params(&q).unwrap();
+        back.set_params(&p).unwrap();
+        assert_eq!(bits(&modal_outputs(&mut back)), bits(&built_for_p));
+        // The same m_K and E with new lags: set_lags, bit for bit.
+        let lags = with_lags(T_1y, T_1x);
+        let (mut a, mut b) = (new_one(p), new_one(p));
+        let (r, n) = count_allocations(|| a.set_params(&lags));
+        r.unwrap();
+        assert_eq!(n, 0);
+        b.set_lags(&lags).unwrap();
+        assert_eq!(bits(&modal_outputs(&mut a)), bits(&modal_outputs(&mut b)));
+    }
+}

@@ -71,12 +71,13 @@ fn digest(r: &SimResult) -> u64 {
 /// became a setting (the MPC and the `mpc = false` feedforward inline in
 /// `Controller::cycle`). They change only if the controller's numbers do,
 /// or if the simulated plant's (then re-record them from the commit before
-/// and compare again).
+/// and compare again). The robust row was re-recorded when the modal
+/// observer's κ grid moved to fixed-size arithmetic (rounding only).
 #[test]
 fn mpc_and_feedforward_through_the_seam_reproduce_their_rows_bit_for_bit() {
     let robust = on_mismatched_truth(ControllerConfig::robust());
     assert_eq!(robust.u_y.len(), 4129);
-    assert_eq!(digest(&robust), 0x3d5a_a42a_872d_cd70, "robust MPC row");
+    assert_eq!(digest(&robust), 0x6a65_eb21_b017_e955, "robust MPC row");
     let ff = |base| ControllerConfig {
         law: HorizontalLaw::FeedforwardOnly,
         ..base

@@ -24,7 +24,7 @@ pub fn sim_result_dict<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'p
     let out = PyDict::new(py);
     let signals = named!(r.{
         t, y_K, y_Kd, x_K, x_Kd, y_S, v_1, v_1d, y_K_dot, x_K_dot, u_y, u_x, u_d, m_K_model,
-        T_1y_model, T_1x_model
+        T_1y_model, T_1x_model, E_model
     });
     for (name, v) in signals {
         out.set_item(name, PyArray1::from_slice(py, v))?;

@@ -30,6 +30,21 @@ pub struct AdaptationSettings {
     /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
     /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
     pub min_excitation: f64,
+    /// Also apply the estimate during a move, once, as soon as it first
+    /// becomes valid (off: only when the move's window closes, after arrival).
+    pub in_motion: bool,
+    /// Also estimate the beam's Young's modulus E (jointly with m_K; off:
+    /// E stays the design value).
+    pub stiffness: bool,
+    /// Lower end of the plausible E, a factor of the nominal value \[-\] (in (0, 1)).
+    pub min_stiffness_factor: f64,
+    /// Upper end of the plausible E, a factor of the nominal value \[-\] (> 1).
+    pub max_stiffness_factor: f64,
+    /// Samples with the cage above this height ratio κ are not used \[-\]
+    /// (in (0, 1]; 1 uses all). Near the tip the one-mode row fits the
+    /// multi-mode beam worst, and estimates from there bias the model at
+    /// the other heights.
+    pub max_kappa: f64,
 }
 
 impl Default for AdaptationSettings {
@@ -43,6 +58,11 @@ impl Default for AdaptationSettings {
             max_rel_std_error: 0.05,
             min_samples: 100,
             min_excitation: 0.5,
+            in_motion: false,
+            stiffness: false,
+            min_stiffness_factor: 0.7,
+            max_stiffness_factor: 1.4,
+            max_kappa: 1.0,
         }
     }
 }
@@ -66,6 +86,16 @@ impl AdaptationSettings {
         }
         if !(hi.is_finite() && hi > 1.0) {
             return bad("adaptation.max_factor", hi, "finite and > 1");
+        }
+        let (lo, hi) = (self.min_stiffness_factor, self.max_stiffness_factor);
+        if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
+            return bad("adaptation.min_stiffness_factor", lo, "in (0, 1)");
+        }
+        if !(hi.is_finite() && hi > 1.0) {
+            return bad("adaptation.max_stiffness_factor", hi, "finite and > 1");
+        }
+        if !(self.max_kappa > 0.0 && self.max_kappa <= 1.0) {
+            return bad("adaptation.max_kappa", self.max_kappa, "in (0, 1]");
         }
         if !(self.prior_weight.is_finite() && self.prior_weight >= 0.0) {
             return bad(
