@@ -4,10 +4,14 @@ sample and reported on held-out points: the tuned configuration of each machine
 
     python benches/adaptation_choice.py [--workers 2] [--machines lab_rig industrial_mast]
 
-Candidates: the per-move estimate of the tuned files (m_K applied 0.5 s after
-each arrival); applied also during the move (``in_motion``); with E estimated
+Candidates: the per-move estimate (m_K applied 0.5 s after each arrival);
+applied also 1 or 3 times during the move (``in_motion``); with E estimated
 jointly (``stiffness``); with the samples above a cage height ratio left out
-(``max_kappa`` 0.95 / 0.9 / 0.85 / 0.8). Training: the box's corners shrunk to
+(``max_kappa`` 0.9 / 0.8); with a lower excitation threshold
+(``min_excitation`` 0.1 / 0.02 m^2/s^3: the industrial scenario's slow y moves
+stay below the default 0.5). With ``--write`` the chosen settings replace
+``[controller.adaptation]`` of each machine's run file (``benches/robustness.py``
+then tunes with them). Training: the box's corners shrunk to
 80 % towards the centre and 4 random points (rng seed 0), noise seed 0, truth
 plants N = 3 and N = 6, both scenarios of each machine. Each machine gets the
 candidate of the smallest worst training score on its own training sample
@@ -29,7 +33,7 @@ from pathlib import Path
 
 import rackfeeder as rf
 from rackfeeder.runconfig import load_run
-from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios
+from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios, run_toml
 from rackfeeder.tuning.study import ISSUE_BOX, RIG_PLANT, held_out_points, points
 
 TUNED = Path(__file__).resolve().parent.parent / "docs" / "robustness"
@@ -37,14 +41,34 @@ LIMITS = {"lab_rig": rf.Limits.paper, "industrial_mast": rf.Limits.industrial}
 PLANTS = {n: dataclasses.replace(RIG_PLANT, modes=n) for n in (3, 6)}
 
 #: name -> changes to the tuned file's AdaptationSettings.
+PER_MOVE = {
+    "in_motion": 0,
+    "stiffness": False,
+    "max_kappa": 1.0,
+    "min_excitation": rf.AdaptationSettings().min_excitation,
+}
 CANDIDATES: dict[str, dict[str, object]] = {
-    "per move (tuned files)": {"in_motion": False, "stiffness": False, "max_kappa": 1.0},
-    "in motion": {"in_motion": True},
-    "in motion, max_kappa 0.9": {"in_motion": True, "max_kappa": 0.9},
-    "in motion + E": {"in_motion": True, "stiffness": True},
+    "per move": PER_MOVE,
+    **{f"in motion x{n}": {**PER_MOVE, "in_motion": n} for n in (1, 3)},
     **{
-        f"in motion + E, max_kappa {k}": {"in_motion": True, "stiffness": True, "max_kappa": k}
-        for k in (0.95, 0.9, 0.85, 0.8)
+        f"in motion x3 + E, max_kappa {k}": {
+            **PER_MOVE,
+            "in_motion": 3,
+            "stiffness": True,
+            "max_kappa": k,
+        }
+        for k in (1.0, 0.9, 0.8)
+    },
+    **{
+        f"in motion x3{e}, min_excitation {x}": {
+            **PER_MOVE,
+            "in_motion": 3,
+            "stiffness": bool(e),
+            "max_kappa": 0.8 if e else 1.0,
+            "min_excitation": x,
+        }
+        for e in ("", " + E, max_kappa 0.8")
+        for x in (0.1, 0.02)
     },
 }
 
@@ -116,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--machines", nargs="+", default=list(LIMITS), choices=list(LIMITS))
+    ap.add_argument("--write", action="store_true", help="write the choice into the run files")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     train = points(ISSUE_BOX, "train", samples=4, seed=0)
@@ -140,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines.append("")
     for m in args.machines:
         lines += [f"### Held out: {m}", "", *HEADER]
-        for name in dict.fromkeys(["per move (tuned files)", chosen[m]]):
+        for name in dict.fromkeys(["per move", chosen[m]]):
             cfg = _variant(tuned[m], CANDIDATES[name])
             lines.append(_row(name, _runs(m, cfg, held, [1, 2], args.workers)))
             lines.append(
@@ -157,6 +182,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"Wall clock {time.perf_counter() - t0:.0f} s (--workers {args.workers})."
     )
     print("\n".join(lines))
+    if args.write:
+        for m, c in chosen.items():
+            path = TUNED / f"{m}.toml"
+            run = load_run(path)
+            path.write_text(run_toml(run["params"], _variant(run["controller"], CANDIDATES[c])))
     return 0
 
 

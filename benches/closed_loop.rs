@@ -68,7 +68,7 @@ fn adaptive_loop(c: &mut Criterion) {
     // benches/adaptation_choice.py).
     let joint = ControllerConfig {
         adaptation: AdaptationSettings {
-            in_motion: true,
+            in_motion: 2,
             stiffness: true,
             max_kappa: 0.85,
             ..adaptive.adaptation

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import rackfeeder as rf
+from rackfeeder.runconfig import load_run
 from rackfeeder.tuning import (
     OBSERVER_NOISE,
     RIG_PLANT,
@@ -56,6 +57,9 @@ CONTROLLER_3 = dataclasses.replace(ROW_3D, horizon=36, eta=0.15, mu=1e-7)
 ADAPTIVE = dataclasses.replace(ROW_3D, adaptation=rf.AdaptationSettings(enabled=True))
 
 
+#: Everything in the output file from this line on is kept as it is.
+KEEP = "<!-- The sections below are not written by benches/robustness.py. -->"
+
 NOTES = [
     "## Method and limits",
     "",
@@ -64,53 +68,62 @@ NOTES = [
     "M21 y_S'' + m22 v_1'' + D22 v_1' + K22 v_1 = 0, which is linear in m_K; the signals "
     "are the observer's carriage position and first-Ritz-coordinate estimate (the raw "
     "gauge biased the estimate by about +30 %: the foot strain also sees the higher "
-    "modes), low-passed and differentiated by central differences. Each move's data "
+    "modes), low-passed and differentiated by central differences; with `stiffness` "
+    "the beam's E is fitted jointly (the row is linear in E too). Each move's data "
     "give one estimate, applied (`set_params`) 0.5 s after arrival (or at the end of the "
-    "plan) if valid (enough samples and carriage acceleration, standard error < 5 % of "
-    "the prior, within 0.5-3 x nominal), else the prior stays; the next move starts from "
-    "it as prior. It runs inside `rf_control::ControlLoop`, so `rf.simulate` and the "
+    "plan) and, with `in_motion` = n, up to n times during the move, if valid (enough "
+    "samples and carriage acceleration, standard errors < 5 % of the priors, within "
+    "0.5-3 x nominal m_K and 0.7-1.4 x nominal E), else the prior stays; the next move "
+    "starts from it as prior. The controller's model and the modal observer's beam "
+    "model take it. It runs inside `rf_control::ControlLoop`, so `rf.simulate` and the "
     "daemon run the same code (bit-identical, crates/rackfeederd/tests/sim_backend.rs); "
-    "the daemon's telemetry (`m_K_model`, `m_K_raw`, `adapt`) and its `status` "
-    "(`adaptation`) show the estimate. Allocation-free and deterministic (tests in "
-    "crates/rf-control/tests/adaptation.rs, adaptive_loop.rs and "
-    "crates/rackfeederd/tests/no_alloc.rs).",
+    "the daemon's telemetry (`m_K_model`, `m_K_raw`, `E_model`, `adapt`) and its "
+    "`status` (`adaptation`) show the estimate. Allocation-free and deterministic "
+    "(tests in crates/rf-control/tests/adaptation.rs, adaptive_loop.rs, cycle_no_alloc.rs "
+    "and crates/rackfeederd/tests/no_alloc.rs). Which of these each machine's run file "
+    "uses was chosen on the training sample by `benches/adaptation_choice.py` (section "
+    "below); the search here keeps them.",
     "- **Announced payload**: an m_K told to the controller (a scheduled payload change "
     "in simulation, an order's `payload_kg` in the daemon) becomes the prior plus the "
     "correction learned so far (applied - told). In the tables, 'payload announced' "
     "gives the controller the plant's m_K from the start (the same load on every move), "
     "with adaptation on; the bound is 1.5 mm in every move (the issue's), scaled on the "
     "industrial mast like the others.",
-    "- The estimate is an *effective* m_K: it absorbs the E and T_1y mismatch (at m_K x 2, "
-    "E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). Estimating E jointly "
-    "(the row is linear in E too) is not done.",
-    "- The **first move** is run on the nominal (or announced) model: adaptation cannot "
-    "help it, and no tuning of M, eta, mu and the observer noise found keeps it within "
-    "4 mm at m_K x 2 (the worst held-out first-move errors are in the tables above). "
-    "With the payload announced the first move's error is smaller but still above "
-    "1.5 mm where E and T_1y are off. A step-width (or mu) schedule until the first "
-    "estimate does not help either (see 'The first move' below). A two-mode prediction "
-    "model is not done.",
+    "- Without `stiffness` the estimate is an *effective* m_K: it absorbs the E and T_1y "
+    "mismatch (at m_K x 2, E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). "
+    "The industrial mast's run file does not estimate E (it diverged on its training "
+    "sample).",
+    "- The **first move**: without `in_motion` it runs on the nominal (or announced) "
+    "model, and no tuning of M, eta, mu and the observer noise kept it within 4 mm at "
+    "m_K x 2; with the estimate applied during the move it comes close (tables above) but "
+    "not everywhere. A step-width (or mu) schedule until the first estimate does not "
+    "help (see 'The first move' below). A two-mode prediction model is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
     "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), trained on both truth plants "
     "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
     "training points; the held-out points and seeds are never used in the search. "
     "The score is the worst bound ratio, which the first move dominates, so Fig. 8 "
     "hardly steers the choice.",
-    "- **`ControllerConfig.robust()` is unchanged**: the lab rig's tune result tracks "
-    "better than row 3d on the held-out points (tables above) but damps Fig. 8 more "
-    "slowly, so it is not better on every held-out figure; the tuned run file "
-    "`docs/robustness/lab_rig.toml` is the configuration to use where tracking matters "
-    "more than disturbance rejection.",
-    "- **N = 6 on the industrial mast** diverges at the heavy, soft, slow corner (m_K x 2, "
-    "E x 0.9, T_1y x 1.2, T_1x x 1.1: 8 of 132 held-out runs) with the tuned configuration "
-    "and with row 3d alike; with the payload announced it stays bounded there. Not solved.",
+    "- **`ControllerConfig.robust()` and the lab rig's tune result**: with the run "
+    "file's adaptation the search returns robust()'s own M, eta, mu and observer noise "
+    "(candidate 0 scores best on the training sample, Fig. 8 included), so the tune "
+    "result is robust() plus the `[controller.adaptation]` of "
+    "`docs/robustness/lab_rig.toml`. The preset itself keeps the adaptation off: it is "
+    "row 3d of the comparisons, where every law gets the same fixed model.",
+    "- **N = 6 on the industrial mast**: row 3d diverges at the heavy, soft, slow corner "
+    "(m_K x 2, E x 0.9, T_1y x 1.2, T_1x x 1.1) in the first move, before any estimate is "
+    "valid. The industrial tune with the run file's adaptation keeps every held-out run "
+    "within the bounds, that corner included (its training sample does not reach the "
+    "corner); the price is Fig. 8, which it damps more slowly than row 3d (tables above).",
     "- **Cycle cost** (Criterion, `cargo bench -p rf-benches --bench closed_loop -- "
     "control_loop --measurement-time 3 --warm-up-time 1`, shared machine): the control "
-    "loop of row 3d (modal Kalman observer, M = 50) 2.46 us per cycle mid-move, 2.54 us "
-    "with adaptation on; the cycle that applies an estimate (once per move: `set_params` "
-    "recomputes the reference in place) 333 us, 11 % of t_s. `rf.simulate`'s per-cycle "
-    "times on the N = 3 truth plant (paper scenario, m_K x 1.5): p50 1.4-1.5 us and p99 "
-    "1.8-2.1 us with and without adaptation.",
+    "loop of row 3d (modal Kalman observer, M = 50) 2.83 us per cycle mid-move, 3.37 us "
+    "with the per-move adaptation, 3.19 us with in_motion + stiffness; a cycle that "
+    "applies an estimate (`set_params` recomputes the reference and the modal "
+    "observer's 51 beam models in place) 634-641 us, 21 % of t_s, up to in_motion + 1 "
+    "times per move. `rf.simulate`'s per-cycle times on the N = 3 truth plant (paper "
+    "scenario, m_K x 1.5): p50 1.4-1.5 us and p99 1.8-2.1 us with and without "
+    "adaptation (measured before the observer followed the model).",
     "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
     "`rackfeeder demo`); the daemon's observer runs before (idle), which the simulation "
     "does not model.",
@@ -210,7 +223,18 @@ def tuned_section(
     toml_path: Path,
 ) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
-    res = tune(p, rf.tuning.ISSUE_BOX, limits=limits, budget=budget, workers=workers, **TUNE)
+    # The adaptation settings of the machine's run file (benches/adaptation_choice.py
+    # --write chooses them on the training sample); the search keeps them.
+    adaptation = load_run(toml_path)["controller"].adaptation if toml_path.exists() else None
+    res = tune(
+        p,
+        rf.tuning.ISSUE_BOX,
+        limits=limits,
+        budget=budget,
+        workers=workers,
+        adaptation=adaptation,
+        **TUNE,
+    )
     dt = time.perf_counter() - t0
     res.write_toml(toml_path)
     s = res.held_out_summary()
@@ -421,7 +445,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "",
         *NOTES,
     ]
-    out.write_text("\n".join(lines))
+    # The sections after the marker (other benches' write-ups) are kept.
+    old = out.read_text() if out.exists() else ""
+    tail = old[old.find(KEEP) :] if KEEP in old else KEEP + "\n"
+    out.write_text("\n".join(lines) + "\n" + tail)
     print(out.read_text())
     return 0
 

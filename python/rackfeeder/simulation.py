@@ -133,8 +133,9 @@ class AdaptationSettings:
     the prior, within ``min_factor``..``max_factor`` times the nominal m_K; else the prior
     stays. ``filter_factor`` sets the low-pass corner (multiple of the nominal
     first mode at kappa = 0.5); ``prior_weight`` the prior's weight (samples of
-    a 1 m/s^2 acceleration). With ``in_motion`` the estimate is also applied
-    once during a move, as soon as it first becomes valid. With ``stiffness``
+    a 1 m/s^2 acceleration). With ``in_motion`` = n > 0 the estimate is also
+    applied up to n times during a move: as soon as it becomes valid, then at
+    least ``min_samples`` samples apart. With ``stiffness``
     the beam's Young's modulus E is estimated jointly (plausible within
     ``min_stiffness_factor``..``max_stiffness_factor`` times the nominal E).
     Samples with the cage above ``max_kappa`` (height ratio) are not used.
@@ -149,7 +150,7 @@ class AdaptationSettings:
     max_rel_std_error: float = _A["max_rel_std_error"]
     min_samples: int = _A["min_samples"]
     min_excitation: float = _A["min_excitation"]
-    in_motion: bool = _A["in_motion"]
+    in_motion: int = _A["in_motion"]
     stiffness: bool = _A["stiffness"]
     min_stiffness_factor: float = _A["min_stiffness_factor"]
     max_stiffness_factor: float = _A["max_stiffness_factor"]

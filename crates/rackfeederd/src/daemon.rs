@@ -225,7 +225,7 @@ impl Daemon {
         // The model this cycle's command is computed with (an estimate
         // applied by this cycle shows from the next one, as in rf_control's
         // SimResult.m_K_model).
-        let m_K_model = self.engine.control_loop().controller().params().m_K;
+        let model = *self.engine.control_loop().controller().params();
         let mut out = self.engine.step(&reading, missed);
         if swapped {
             out.flags |= crate::engine::flags::PARAMS_SWAPPED;
@@ -274,8 +274,9 @@ impl Daemon {
             v_1_hat: out.est[1],
             y_S_dot_hat: out.est[2],
             v_1_dot_hat: out.est[3],
-            m_K_model,
+            m_K_model: model.m_K,
             m_K_raw: self.m_K_raw(),
+            E_model: model.E,
             adapt: AdaptState::of(self.engine.control_loop()) as u8,
         };
         if self.telemetry.push(rec).is_err() {

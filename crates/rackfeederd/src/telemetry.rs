@@ -83,6 +83,9 @@ record! {
         /// value at the end of the last move's window) \[kg\]; NaN before any
         /// or with adaptation off.
         pub m_K_raw: f64,
+        /// The beam's Young's modulus of the controller's design model in
+        /// this cycle \[Pa\] (changes with the online stiffness estimate).
+        pub E_model: f64,
         /// What became of it ([`AdaptState`](crate::state::AdaptState) code):
         /// 0 none yet / off, 1 accepted, 2 fallback (prior kept).
         pub adapt: u8,
@@ -190,6 +193,7 @@ mod tests {
             v_1_dot_hat: 1e21,
             m_K_model: 12.5,
             m_K_raw: f64::NAN,
+            E_model: 7e10,
             adapt: 2,
         };
         let mut line = String::new();
@@ -198,7 +202,7 @@ mod tests {
             line,
             "7,0.021,-1,3,0.30000000000000004,-1e-300,5e-324,1.0,-0.0,\
              1.7976931348623157e308,2.5,-2.5,0.3333333333333333,-12,34,5,6,8,\
-             18446744073709551615,NaN,inf,-inf,1e21,12.5,NaN,2\n"
+             18446744073709551615,NaN,inf,-inf,1e21,12.5,NaN,70000000000.0,2\n"
         );
         let back = read_csv(&format!("{}\n{line}", COLUMNS.join(","))).unwrap();
         let bits = |r: &Record| {

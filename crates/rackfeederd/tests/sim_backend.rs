@@ -201,6 +201,28 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     compare_with_simulate(&dir, &cfg);
 }
 
+/// Runs `cfg` with the fast clock and checks it against `rf_control::simulate`
+/// bit for bit, the model's m_K and E per cycle included.
+fn run_adaptive(
+    cfg: &rackfeederd::DaemonConfig,
+    dir: &std::path::Path,
+) -> (
+    rackfeederd::config::Prepared,
+    Vec<rackfeederd::telemetry::Record>,
+) {
+    let p = cfg.prepare().unwrap();
+    let s = run(cfg, &fast()).unwrap();
+    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
+    let n = compare_with_simulate(dir, cfg);
+    let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
+    let recs = read_telemetry(dir);
+    for (k, r) in recs.iter().enumerate().take(n) {
+        assert_eq!(r.m_K_model.to_bits(), sim.m_K_model[k].to_bits(), "k = {k}");
+        assert_eq!(r.E_model.to_bits(), sim.E_model[k].to_bits(), "k = {k}");
+    }
+    (p, recs)
+}
+
 /// Row 3d (the `robust` preset) with the online adaptation on the truth
 /// plant with a heavier cage: two paper moves, so that the estimate of the
 /// first updates the model for the second.
@@ -217,21 +239,9 @@ fn fast_with_online_adaptation_matches_simulate_bit_identically() {
         &first_move_toml(ADAPTIVE).replace("moves = 1", "moves = 2"),
         &dir,
     );
-    let p = cfg.prepare().unwrap();
+    let (p, recs) = run_adaptive(&cfg, &dir);
     assert!(p.ctrl.adaptation.enabled);
     assert_eq!(p.traj.moves().len(), 2);
-    let s = run(&cfg, &fast()).unwrap();
-    assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
-    let n = compare_with_simulate(&dir, &cfg);
-    let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
-    let recs = read_telemetry(&dir);
-    for (k, r) in recs.iter().enumerate().take(n) {
-        assert_eq!(
-            r.m_K_model.to_bits(),
-            sim.m_K_model[k].to_bits(),
-            "m_K_model at k = {k}"
-        );
-    }
     // The model starts nominal and is updated once the first move's window
     // closes (0.5 s after arrival) with an accepted estimate, towards the
     // plant's heavier cage.
@@ -246,4 +256,28 @@ fn fast_with_online_adaptation_matches_simulate_bit_identically() {
     assert_eq!(after.adapt, 1, "{after:?}");
     assert!(after.m_K_raw > nominal, "{after:?}");
     assert_eq!(after.m_K_model.to_bits(), after.m_K_raw.to_bits());
+}
+
+/// As above with the estimate applied during the moves and E estimated too,
+/// on a plant with a heavier cage and a softer beam.
+#[test]
+#[allow(non_snake_case)]
+fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
+    let dir = tmpdir("fast-adaptive-joint");
+    let toml = ADAPTIVE
+        .replace(
+            "enabled = true\n",
+            "enabled = true\nin_motion = 2\nstiffness = true\nmax_kappa = 0.85\n",
+        )
+        .replace("m_K = 9.0\n", "m_K = 9.0\nE = 6.3e10\n");
+    let cfg = config(
+        &first_move_toml(&toml).replace("moves = 1", "moves = 2"),
+        &dir,
+    );
+    let (p, recs) = run_adaptive(&cfg, &dir);
+    assert!(p.ctrl.adaptation.stiffness && p.ctrl.adaptation.in_motion == 2);
+    // The model's E moves during the first move, towards the softer beam.
+    let first_end = (p.traj.moves()[0].t_end / 0.003) as usize;
+    let during = &recs[first_end - 1];
+    assert!(during.E_model < p.params.E, "{during:?}");
 }

@@ -407,7 +407,9 @@ pub struct MoveAdapter {
     accepted: u64,
     fallbacks: u64,
     /// Whether the present window applied an estimate during the move.
-    applied_in_window: bool,
+    applied_in_window: usize,
+    /// The estimator's sample count at the last in-move update.
+    samples_at_update: usize,
 }
 
 impl MoveAdapter {
@@ -438,7 +440,8 @@ impl MoveAdapter {
             last: None,
             accepted: 0,
             fallbacks: 0,
-            applied_in_window: false,
+            applied_in_window: 0,
+            samples_at_update: 0,
         })
     }
 
@@ -468,7 +471,7 @@ impl MoveAdapter {
     /// start); the applied value stays the prior. Allocation-free.
     pub fn rewind(&mut self) {
         self.next = 0;
-        self.applied_in_window = false;
+        self.applied_in_window = 0;
         self.est.reset(Some(self.applied));
     }
 
@@ -494,25 +497,32 @@ impl MoveAdapter {
     /// One sample at time `t` with the measured carriage position `y_S`, the
     /// gauge deflection `v_1` and `kappa`; returns the (m_K \[kg\], E \[Pa\])
     /// to give the controller's model when a window closes (or, with
-    /// `in_motion`, a move's estimate first becomes valid) with a valid
+    /// `in_motion` > 0, during a move, see [`AdaptationSettings::in_motion`]) with a valid
     /// estimate that differs from the one applied. Allocates nothing.
     pub fn sample(&mut self, t: f64, y_S: f64, v_1: f64, kappa: f64) -> Option<(f64, f64)> {
         let &(t0, t1) = self.windows.get(self.next)?;
         if t < t1 {
             self.est.observe(y_S, v_1, kappa, t >= t0);
-            if !(self.est.settings.in_motion && t >= t0) || self.applied_in_window {
+            let set = &self.est.settings;
+            if t < t0 || self.applied_in_window >= set.in_motion {
                 return None;
             }
+            // Consecutive in-move updates at least `min_samples` apart.
             let e = self.est.estimate();
-            if !e.valid {
+            if !e.valid
+                || (self.applied_in_window > 0
+                    && e.samples < self.samples_at_update + set.min_samples)
+            {
                 return None;
             }
-            // Once per move: the data go on accumulating towards the window's estimate.
-            self.applied_in_window = true;
+            let n = e.samples;
+            // The data go on accumulating towards the window's estimate.
+            self.applied_in_window += 1;
+            self.samples_at_update = n;
             return self.apply(&e);
         }
         self.next += 1;
-        self.applied_in_window = false;
+        self.applied_in_window = 0;
         let e = self.est.estimate();
         self.last = Some(e);
         if e.valid {

@@ -465,13 +465,13 @@ fn samples_above_max_kappa_are_not_used() {
 
 #[test]
 #[allow(non_snake_case)]
-fn in_motion_the_move_adapter_applies_once_before_arrival_without_allocating() {
+fn in_motion_the_move_adapter_applies_before_arrival_without_allocating() {
     use rf_control::adaptation::MoveAdapter;
     let nominal = Params::lab_rig();
     let truth = with_m_K_E(1.5, 1.0);
     // Two moves of the `command` profile: [0, 2] s and [4, 6] s, 0.5 s settling.
     let moves = [(0.0, 2.0), (4.0, 6.0)];
-    for in_motion in [false, true] {
+    for in_motion in [0, 1, 2] {
         let s = AdaptationSettings {
             in_motion,
             ..AdaptationSettings::default()
@@ -496,17 +496,30 @@ fn in_motion_the_move_adapter_applies_once_before_arrival_without_allocating() {
             assert_eq!(E, nominal.E, "stiffness off: E stays");
         }
         let at_end = |t: f64, w: (f64, f64)| (t - (w.1 + 0.5)).abs() < TS + 1e-12;
-        if in_motion {
-            // Per window: one update during the move, then the window's own.
-            assert_eq!(applied.len(), 4, "{applied:?}");
+        if in_motion > 0 {
+            // Per window: `in_motion` updates during the move, at least
+            // `min_samples` apart, then the window's own.
+            let per = in_motion + 1;
+            assert_eq!(applied.len(), 2 * per, "{applied:?}");
             for (i, w) in moves.iter().enumerate() {
-                let (mid, end) = (applied[2 * i].0, applied[2 * i + 1].0);
-                assert!(mid >= w.0 && mid < w.1, "window {i}: {applied:?}");
-                assert!(at_end(end, *w), "window {i}: {applied:?}");
+                let ts: Vec<f64> = applied[per * i..per * (i + 1)]
+                    .iter()
+                    .map(|a| a.0)
+                    .collect();
+                for (j, &mid) in ts[..in_motion].iter().enumerate() {
+                    assert!(mid >= w.0 && mid < w.1, "window {i}: {applied:?}");
+                    if j > 0 {
+                        assert!(mid - ts[j - 1] >= s.min_samples as f64 * TS - 1e-9);
+                    }
+                }
+                assert!(at_end(ts[in_motion], *w), "window {i}: {applied:?}");
             }
             // The window's estimate (all its data) is the closer one.
             let err = |m: f64| (m - truth.m_K).abs();
-            assert!(err(applied[1].1 .0) <= err(applied[0].1 .0), "{applied:?}");
+            assert!(
+                err(applied[per - 1].1 .0) <= err(applied[0].1 .0),
+                "{applied:?}"
+            );
         } else {
             assert_eq!(applied.len(), 2, "{applied:?}");
             for (&(t, _), w) in applied.iter().zip(&moves) {

@@ -251,7 +251,7 @@ fn adaptive_truth_cycles() -> (Vec<u64>, Vec<Change>, u64) {
     let cfg = ControllerConfig {
         adaptation: AdaptationSettings {
             enabled: true,
-            in_motion: true,
+            in_motion: 2,
             stiffness: true,
             max_kappa: 0.9,
             ..AdaptationSettings::default()
@@ -300,7 +300,7 @@ fn in_motion_joint_adaptation_on_the_truth_plant_allocates_nothing_and_is_bit_id
         n, 0,
         "{n} allocations in the cycles, estimates applied included"
     );
-    // Per move at most one update before arrival, and at least one in all,
+    // Per move at most `in_motion` updates before arrival, and at least one in all,
     // with both m_K and E estimated.
     let moves = traj.moves();
     let during = |i: usize| {
@@ -308,7 +308,7 @@ fn in_motion_joint_adaptation_on_the_truth_plant_allocates_nothing_and_is_bit_id
         changes.iter().filter(move |c| c.0 >= t0 && c.0 < t1)
     };
     assert!(
-        (0..moves.len()).all(|i| during(i).count() <= 1),
+        (0..moves.len()).all(|i| during(i).count() <= 2),
         "{changes:?}"
     );
     let mid: Vec<_> = (0..moves.len()).flat_map(during).collect();

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from rackfeeder._rackfeeder import Limits, Params, Trajectory
-from rackfeeder.simulation import ControllerConfig, PlantConfig
+from rackfeeder.simulation import AdaptationSettings, ControllerConfig, PlantConfig
 from rackfeeder.sweep.runner import Backend
 from rackfeeder.tuning import study
 from rackfeeder.tuning.criteria import Bounds
@@ -44,7 +44,7 @@ from rackfeeder.tuning.study import (
     points,
 )
 
-__all__ = ["OBSERVER_NOISE", "Candidate", "TuneResult", "tune"]
+__all__ = ["OBSERVER_NOISE", "Candidate", "TuneResult", "run_toml", "tune"]
 
 #: The Kalman noise levels ``tune(observer_noise=True)`` searches (the
 #: measurement noise levels are the sensors' and stay).
@@ -78,39 +78,42 @@ class TuneResult:
         return study.summary(self.held_out)
 
     def to_toml(self) -> str:
-        """A run file in the daemon's config schema (``rackfeeder simulate --config``
-        and ``rackfeederd --config`` read it): the nominal parameters as
-        ``[params]`` and the chosen controller as ``preset = "robust"`` plus the
-        keys that differ from that preset."""
-        lines = ["# rackfeeder tune: the controller for the nominal parameters below", ""]
-        lines.append("[params]")
-        lines += [f"{k} = {v!r}" for k, v in self.nominal.to_dict().items()]
-        preset = dataclasses.asdict(ControllerConfig.robust())
-        chosen = dataclasses.asdict(self.controller)
-        if chosen["ts"] != preset["ts"]:
-            raise ValueError(
-                f"to_toml: ts = {chosen['ts']} s differs from the daemon's period; "
-                "write [rt] period_us by hand"
-            )
-        lines += ["", "[controller]", 'preset = "robust"']
-        tables: list[str] = []
-        for k, v in chosen.items():
-            if v == preset[k]:
-                continue
-            if isinstance(v, dict):
-                tables += ["", f"[controller.{k}]"]
-                tables += [
-                    f"{kk} = {_toml_value(vv)}" for kk, vv in v.items() if vv != preset[k][kk]
-                ]
-            elif v is None:
-                raise ValueError(f"to_toml: controller.{k} = None differs from the preset")
-            else:
-                lines.append(f"{k} = {_toml_value(v)}")
-        return "\n".join(lines + tables) + "\n"
+        """:func:`run_toml` of the nominal parameters and the chosen controller."""
+        return run_toml(self.nominal, self.controller)
 
     def write_toml(self, path: str | Path) -> None:
         """Writes :meth:`to_toml` to ``path``."""
         Path(path).write_text(self.to_toml())
+
+
+def run_toml(nominal: Params, controller: ControllerConfig) -> str:
+    """A run file in the daemon's config schema (``rackfeeder simulate --config``
+    and ``rackfeederd --config`` read it): ``nominal`` as ``[params]`` and
+    ``controller`` as ``preset = "robust"`` plus the keys that differ from that
+    preset."""
+    lines = ["# rackfeeder tune: the controller for the nominal parameters below", ""]
+    lines.append("[params]")
+    lines += [f"{k} = {v!r}" for k, v in nominal.to_dict().items()]
+    preset = dataclasses.asdict(ControllerConfig.robust())
+    chosen = dataclasses.asdict(controller)
+    if chosen["ts"] != preset["ts"]:
+        raise ValueError(
+            f"to_toml: ts = {chosen['ts']} s differs from the daemon's period; "
+            "write [rt] period_us by hand"
+        )
+    lines += ["", "[controller]", 'preset = "robust"']
+    tables: list[str] = []
+    for k, v in chosen.items():
+        if v == preset[k]:
+            continue
+        if isinstance(v, dict):
+            tables += ["", f"[controller.{k}]"]
+            tables += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items() if vv != preset[k][kk]]
+        elif v is None:
+            raise ValueError(f"to_toml: controller.{k} = None differs from the preset")
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines + tables) + "\n"
 
 
 def _toml_value(v: Any) -> str:
@@ -175,6 +178,7 @@ def tune(
     limits: Limits | None = None,
     base: ControllerConfig | None = None,
     adaptive: bool = False,
+    adaptation: AdaptationSettings | None = None,
     horizon: tuple[int, int] | None = None,
     eta: tuple[float, float] = (0.1, 1.0),
     log10_mu: tuple[float, float] = (-9.0, -3.0),
@@ -200,7 +204,8 @@ def tune(
     for ``limits`` (default ``Limits.paper()``); ``base`` (default
     :func:`~rackfeeder.tuning.study.machine_controller`) is candidate 0 and
     gives every setting not searched; ``adaptive`` switches the online
-    cage-mass adaptation on in every candidate; ``horizon`` defaults to 0.25-0.6 first-
+    cage-mass adaptation on in every candidate (``adaptation``: with these
+    settings instead of the base's); ``horizon`` defaults to 0.25-0.6 first-
     mode periods (kappa = 0.5) in samples; ``bounds`` to
     ``Bounds.for_machine(nominal, limits)``. ``plants`` (default ``[plant]``):
     the plant settings every candidate is trained and held out on (e.g. the
@@ -222,6 +227,8 @@ def tune(
     if budget < 1:
         raise ValueError(f"budget = {budget!r}: expected at least 1 candidate")
     base = base if base is not None else study.machine_controller(nominal, limits)
+    if adaptation is not None:
+        base = dataclasses.replace(base, adaptation=adaptation)
     if adaptive:
         base = dataclasses.replace(
             base, adaptation=dataclasses.replace(base.adaptation, enabled=True)

@@ -30,9 +30,11 @@ pub struct AdaptationSettings {
     /// excited it: ∫ ÿ_S² dt since the last reset at least this \[m²/s³\]
     /// (0.5 = half a second at 1 m/s² RMS; ≥ 0).
     pub min_excitation: f64,
-    /// Also apply the estimate during a move, once, as soon as it first
-    /// becomes valid (off: only when the move's window closes, after arrival).
-    pub in_motion: bool,
+    /// How many times the estimate is also applied during a move: the first
+    /// as soon as it becomes valid, each further one at least `min_samples`
+    /// samples after the last (0: only when the move's window closes, after
+    /// arrival).
+    pub in_motion: usize,
     /// Also estimate the beam's Young's modulus E (jointly with m_K; off:
     /// E stays the design value).
     pub stiffness: bool,
@@ -58,7 +60,7 @@ impl Default for AdaptationSettings {
             max_rel_std_error: 0.05,
             min_samples: 100,
             min_excitation: 0.5,
-            in_motion: false,
+            in_motion: 0,
             stiffness: false,
             min_stiffness_factor: 0.7,
             max_stiffness_factor: 1.4,
