@@ -204,7 +204,9 @@ class ControllerConfig:
     oscillates or diverges on the truth plant with model error: use
     ``robust()`` there (docs/settings.md).
 
-    ``ts`` [s] sampling time; ``horizon`` M [samples]; ``mu`` regularisation of
+    ``ts`` [s] sampling time; ``horizon`` M [samples]; ``rest_horizon`` the
+    MPC's horizon while the plan rests over the whole of M (0: M always;
+    needs ``warm_start`` "reference"); ``mu`` regularisation of
     (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
     ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
     bounds on v_S with ``bounds`` "penalty" ((40)-(41) with ``penalty_weight``,
@@ -246,6 +248,7 @@ class ControllerConfig:
 
     ts: float = _C["ts"]
     horizon: int = _C["horizon"]
+    rest_horizon: int = _C["rest_horizon"]
     mu: float = _C["mu"]
     eta: float = _C["eta"]
     armijo: bool = _C["armijo"]

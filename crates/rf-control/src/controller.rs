@@ -152,8 +152,18 @@ pub struct Controller {
     lqr: Option<LqrPreview>,
     /// The QP-MPC (with `law = qp_mpc` only).
     qp: Option<QpMpcLaw>,
+    /// The MPC on the rest horizon (`rest_horizon` in 1..M only).
+    rest: Option<RestMpc>,
     /// The flatness law's integral of the carriage position error \[m s\].
     integral: f64,
+}
+
+/// The terminal-state MPC on the shorter horizon used while the plan rests.
+#[derive(Debug, Clone)]
+struct RestMpc {
+    mpc: TerminalMpc<4>,
+    model: LtvModel<4>,
+    v: Vec<f64>,
 }
 
 impl Controller {
@@ -180,6 +190,14 @@ impl Controller {
             },
             qp: match cfg.law {
                 HorizontalLaw::QpMpc => Some(QpMpcLaw::new(&params, &cfg)?),
+                _ => None,
+            },
+            rest: match cfg.rest_horizon {
+                r if r > 0 && r < m && cfg.law == HorizontalLaw::Mpc => Some(RestMpc {
+                    mpc: TerminalMpc::new(r, cfg.mpc_config())?,
+                    model: LtvModel::new(r)?,
+                    v: vec![0.0; r],
+                }),
                 _ => None,
             },
             integral: 0.0,
@@ -295,20 +313,28 @@ impl Controller {
         let mut info = None;
         let mut qp_info = None;
         let v_S_raw = match cfg.law {
+            HorizontalLaw::Mpc
+                if self.rest.is_some() && (k.saturating_sub(m)..=k + m).all(|i| r.rests(i)) =>
+            {
+                // The plan rests over the whole horizon: the shorter one.
+                let rest = self.rest.as_mut().ok_or(ControlError::InvalidConfig {
+                    field: "rest_horizon",
+                    value: f64::NAN,
+                    rule: "prepared at construction",
+                })?;
+                let n = cfg.rest_horizon;
+                set_model(&mut rest.model, r, p, cfg, k, n, meas)?;
+                let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
+                // At rest x_d is constant, so the paper's and the blended target agree.
+                let u_init = &r.u_d[k..k + n];
+                let step = rest
+                    .mpc
+                    .step(&rest.model, &x0, u_init, &r.x_d[k + n], &mut rest.v)?;
+                info = Some(step);
+                rest.v[0]
+            }
             HorizontalLaw::Mpc => {
-                let kappa = measured_kappa(meas, p)?;
-                match cfg.scheduling {
-                    Scheduling::Frozen => {
-                        let (a, b) =
-                            discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
-                        self.model.set_all(&a, &b);
-                    }
-                    Scheduling::Planned => {
-                        for i in 0..m {
-                            self.model.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
-                        }
-                    }
-                }
+                set_model(&mut self.model, r, p, cfg, k, m, meas)?;
                 let x0 = Vector4::new(meas.y_S, meas.v_1, meas.y_S_dot, meas.v_1_dot);
                 let x_d = match cfg.reference {
                     ReferenceMethod::Blended if r.anchor_weight[k] > 0.0 => {
@@ -404,6 +430,32 @@ impl Controller {
             qp: qp_info,
         })
     }
+}
+
+/// Sets the `n` stages of the prediction model from sample `k`: at the
+/// measured κ (frozen) or along the plan (planned).
+fn set_model(
+    model: &mut LtvModel<4>,
+    r: &Reference,
+    p: &Params,
+    cfg: &ControllerConfig,
+    k: usize,
+    n: usize,
+    meas: &StateMeasurement,
+) -> Result<(), ControlError> {
+    let kappa = measured_kappa(meas, p)?;
+    match cfg.scheduling {
+        Scheduling::Frozen => {
+            let (a, b) = discrete_model(p, kappa, cfg.ts, cfg.discretization, cfg.cage_inertia)?;
+            model.set_all(&a, &b);
+        }
+        Scheduling::Planned => {
+            for i in 0..n {
+                model.set_stage(i, &r.a_d[k + i], &r.b_d[k + i])?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The reference state x_r,0 … x_r,M over the window from sample `k`: x_d,

@@ -237,3 +237,81 @@ fn fig8_disturbance_is_damped_by_control() {
     );
     assert!(late > 0.05 * v0);
 }
+
+/// With `rest_horizon` the controller acts as the horizon-M controller except
+/// while the plan has rested for M samples and rests for M more, where it is
+/// the controller with horizon `rest_horizon` (same reference, same state):
+/// both bit for bit, on a disturbed state at rest and in motion.
+#[test]
+fn the_rest_horizon_is_the_shorter_controller_only_deep_in_a_rest() {
+    use rf_control::{Controller, StateMeasurement};
+    let traj = paper();
+    let p = Params::lab_rig();
+    let base = ControllerConfig::robust();
+    let (m, r) = (base.horizon, 20);
+    let cfg = |horizon, rest_horizon| ControllerConfig {
+        horizon,
+        rest_horizon,
+        ..base
+    };
+    let mut sched = Controller::new(p, cfg(m, r), &traj).unwrap();
+    let mut long = Controller::new(p, cfg(m, 0), &traj).unwrap();
+    let mut short = Controller::new(p, cfg(r, 0), &traj).unwrap();
+    let (mut deep, mut differ, mut other) = (0, 0, 0);
+    for k in 0..sched.samples() {
+        let x_d = sched.reference().x_d[k];
+        let xr = sched.reference().x[k];
+        // A deflection the MPC has to work against.
+        let meas = StateMeasurement {
+            y_S: x_d[0],
+            v_1: x_d[1] + 1e-3 * (0.05 * k as f64).sin(),
+            y_S_dot: x_d[2],
+            v_1_dot: x_d[3],
+            x_K: xr[0],
+            x_K_dot: xr[1],
+        };
+        let rests = |i: usize| sched.reference().rests(i);
+        let in_rest = (k.saturating_sub(m)..=k + m).all(rests);
+        let (a, b, c) = (
+            sched.cycle(k, &meas).unwrap(),
+            long.cycle(k, &meas).unwrap(),
+            short.cycle(k, &meas).unwrap(),
+        );
+        let expected = if in_rest { c.v_S } else { b.v_S };
+        assert_eq!(
+            a.v_S.to_bits(),
+            expected.to_bits(),
+            "k = {k}, rest {in_rest}"
+        );
+        if in_rest {
+            deep += 1;
+            differ += usize::from(b.v_S != c.v_S);
+        } else {
+            other += 1;
+        }
+    }
+    assert!(deep > 100 && other > 100, "{deep} / {other}");
+    // The two horizons do act differently there.
+    assert!(differ * 10 > deep * 9, "{differ} of {deep}");
+}
+
+#[test]
+fn a_rest_horizon_longer_than_the_horizon_or_with_shift_is_refused() {
+    use rf_control::{Controller, WarmStart};
+    let traj = paper();
+    let p = Params::lab_rig();
+    for cfg in [
+        ControllerConfig {
+            rest_horizon: 36,
+            ..ControllerConfig::default()
+        },
+        ControllerConfig {
+            rest_horizon: 10,
+            warm_start: WarmStart::Shift,
+            ..ControllerConfig::default()
+        },
+    ] {
+        let e = Controller::new(p, cfg, &traj).unwrap_err().to_string();
+        assert!(e.contains("rest_horizon"), "{e}");
+    }
+}

@@ -45,6 +45,7 @@ fn control_cycles_allocate_nothing() {
         config(|c| c.law = HorizontalLaw::LqrPreview),
         config(|c| (c.law, c.reference) = (HorizontalLaw::LqrPreview, ReferenceMethod::Blended)),
         config(|c| c.law = HorizontalLaw::Flatness2Dof),
+        config(|c| c.rest_horizon = 20),
     ] {
         let (_, n) = closed_loop_cycles(cfg);
         assert_eq!(n, 0, "{cfg:?}: {n} allocations in the control loop");

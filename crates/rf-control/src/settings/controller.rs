@@ -92,6 +92,10 @@ pub struct ControllerConfig {
     pub ts: f64,
     /// Prediction horizon M \[samples\] (T_P = M t_s).
     pub horizon: usize,
+    /// The MPC's horizon while the plan rests over the whole horizon M
+    /// (disturbance rejection at rest, Fig. 8) \[samples\]; 0: M always. In
+    /// 1..=M with `warm_start = "reference"`.
+    pub rest_horizon: usize,
     /// Regularisation μ of (29).
     pub mu: f64,
     /// Step width η of (31), in (0, 1].
@@ -160,6 +164,7 @@ impl Default for ControllerConfig {
         ControllerConfig {
             ts: rf_model::TS_DEFAULT,
             horizon: 35,
+            rest_horizon: 0,
             mu: 1e-9,
             eta: mpc.eta,
             armijo: false,
@@ -247,6 +252,20 @@ impl ControllerConfig {
         }
         if !(1..=MAX_HORIZON).contains(&self.horizon) {
             return Err(bad("horizon", self.horizon as f64, "in 1..=1000 samples"));
+        }
+        if self.rest_horizon > self.horizon {
+            return Err(bad(
+                "rest_horizon",
+                self.rest_horizon as f64,
+                "0 or in 1..=horizon samples",
+            ));
+        }
+        if self.rest_horizon > 0 && self.warm_start == WarmStart::Shift {
+            return Err(bad(
+                "rest_horizon",
+                self.rest_horizon as f64,
+                "0 with warm_start = \"shift\"",
+            ));
         }
         if !(self.K_R.is_finite() && self.K_R >= 0.0) {
             return Err(bad("K_R", self.K_R, "finite and >= 0 1/s"));
