@@ -117,15 +117,14 @@ def _runs(
 def _row(name: str, runs: Sequence[Run]) -> str:
     v = [r.verdict for r in runs]
     worst = max(runs, key=lambda r: r.verdict.score)
-    where = ", ".join(f"{k} x {f:.3g}" for k, f in worst.factors.items())
     return (
         f"| {name} | {sum(x.passes for x in v)} / {len(v)} | {sum(x.bounded for x in v)} / "
         f"{len(v)} | {1e3 * statistics.median(x.first_move for x in v):.2f} / "
         f"{1e3 * max(x.first_move for x in v):.2f} | "
         f"{1e3 * statistics.median(x.later_moves for x in v):.2f} / "
         f"{1e3 * max(x.later_moves for x in v):.2f} | {1e3 * max(x.rest for x in v):.3f} | "
-        f"{1e3 * max(x.e_x for x in v):.2f} | {worst.verdict.score:.2f} at {where} "
-        f"({worst.scenario}, seed {worst.seed}, N = {worst.plant.modes}) |"
+        f"{1e3 * max(x.e_x for x in v):.2f} | {worst.verdict.score:.2f} at "
+        f"{worst.where()}, N = {worst.plant.modes} |"
     )
 
 

@@ -39,14 +39,13 @@ def _row(name: str, runs: Sequence[Run], direct: tuple[float, float, float]) -> 
     rest = max(x.rest for x in v)
     e_x = max(x.e_x for x in v)
     worst = max(runs, key=lambda r: r.verdict.score)
-    where = ", ".join(f"{k} x {f:.3g}" for k, f in worst.factors.items())
     return (
         f"| {name} | {sum(x.passes for x in v)} / {len(v)} | {sum(x.bounded for x in v)} / "
         f"{len(v)} | {1e3 * statistics.median(x.first_move for x in v):.2f} / "
         f"{1e3 * first:.2f} | {1e3 * statistics.median(x.later_moves for x in v):.2f} / "
         f"{1e3 * later:.2f} | {1e3 * rest:.3f} | {1e3 * e_x:.2f} / {1e3 * direct[0]:.2f} | "
         f"{100 * direct[1]:.2f} / {100 * direct[2]:.2f} | {worst.verdict.score:.2f} at "
-        f"{where} ({worst.scenario}, seed {worst.seed}) |"
+        f"{worst.where()} |"
     )
 
 

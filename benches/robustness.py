@@ -135,11 +135,6 @@ def _mm(x: float) -> str:
     return f"{1e3 * x:.2f}" if x < 1.0 else "diverges"
 
 
-def _where(r: Run) -> str:
-    f = ", ".join(f"{k} x {v:.3g}" for k, v in r.factors.items())
-    return f"{f} ({r.scenario}, seed {r.seed})"
-
-
 def issue_table(workers: int | None) -> list[str]:
     p = rf.Params.lab_rig()
     paper = {"paper": rf.scenarios.paper(p)}
@@ -170,7 +165,7 @@ def issue_table(workers: int | None) -> list[str]:
         out.append(
             f"| {name} | {s2['passes']} / {s2['n']} | {s['passes']} / {s['n']} "
             f"| {s['bounded']} / {s['n']} | {_mm(s['median_motion'])} "  # type: ignore[arg-type]
-            f"| {_mm(worst.verdict.motion)} at {_where(worst)} |"
+            f"| {_mm(worst.verdict.motion)} at {worst.where()} |"
         )
     return out
 
@@ -263,7 +258,7 @@ def tuned_section(
         f"| meets every bound | {s['passes']} / {s['n']} |",
         f"| bounded | {s['bounded']} / {s['n']} |",
         f"| median max\\|e_y\\| motion | {_mm(s['median_motion'])} mm |",  # type: ignore[arg-type]
-        f"| worst score (1 = at a bound) | {worst.verdict.score:.2f} at {_where(worst)}, "
+        f"| worst score (1 = at a bound) | {worst.verdict.score:.2f} at {worst.where()}, "
         f"N = {worst.plant.modes} |",
         f"| worst: first / later / rest / e_x [mm] | {_mm(worst.verdict.first_move)} / "
         f"{_mm(worst.verdict.later_moves)} / {1e3 * worst.verdict.rest:.3f} / "
@@ -298,7 +293,7 @@ def _box_row(what: str, runs: Sequence[Run], bound: str) -> str:
     return (
         f"| {what} | {bound} | {s['passes']} / {s['n']} | {s['bounded']} / {s['n']} "
         f"| {_mm(s['median_motion'])} | {v.score:.2f}: {_mm(v.first_move)} / "  # type: ignore[arg-type]
-        f"{_mm(v.later_moves)} / {1e3 * v.rest:.3f} / {_mm(v.e_x)} at {_where(worst)} |"
+        f"{_mm(v.later_moves)} / {1e3 * v.rest:.3f} / {_mm(v.e_x)} at {worst.where()} |"
     )
 
 

@@ -406,7 +406,7 @@ pub struct MoveAdapter {
     last: Option<CageMassEstimate>,
     accepted: u64,
     fallbacks: u64,
-    /// Whether the present window applied an estimate during the move.
+    /// Estimates the present window applied during the move.
     applied_in_window: usize,
     /// The estimator's sample count at the last in-move update.
     samples_at_update: usize,
@@ -507,18 +507,18 @@ impl MoveAdapter {
             if t < t0 || self.applied_in_window >= set.in_motion {
                 return None;
             }
-            // Consecutive in-move updates at least `min_samples` apart.
-            let e = self.est.estimate();
-            if !e.valid
-                || (self.applied_in_window > 0
-                    && e.samples < self.samples_at_update + set.min_samples)
-            {
+            // Consecutive in-move updates at least `min_samples` apart (checked
+            // before the estimate is solved for).
+            if self.applied_in_window > 0 && self.est.n < self.samples_at_update + set.min_samples {
                 return None;
             }
-            let n = e.samples;
+            let e = self.est.estimate();
+            if !e.valid {
+                return None;
+            }
             // The data go on accumulating towards the window's estimate.
             self.applied_in_window += 1;
-            self.samples_at_update = n;
+            self.samples_at_update = e.samples;
             return self.apply(&e);
         }
         self.next += 1;

@@ -202,20 +202,26 @@ impl ControlLoop {
     /// model takes that corrected value. With the drive-lag estimate, the
     /// lags in use replace theirs.
     pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
-        let mut params = params;
+        let model = self.with_learned(params)?;
+        self.set_model(model)
+    }
+
+    /// The parameters `told` to the controller with what was learned so far:
+    /// with adaptation, m_K the announced value plus the learned correction
+    /// (the estimator's new prior, see [`MoveAdapter::announce`]) and the
+    /// learned E; with the drive-lag estimate, the lags in use.
+    fn with_learned(&mut self, told: Params) -> Result<Params, ControlError> {
+        let mut model = told;
         if let Some(a) = &mut self.adapter {
-            let m = a.announce(params.m_K);
-            params = params.with("m_K", m)?;
+            model = model.with("m_K", a.announce(told.m_K))?;
             if a.learns_stiffness() {
-                // The learned E carries over like the lags.
-                params = params.with("E", a.applied_E())?;
+                model = model.with("E", a.applied_E())?;
             }
         }
-        if let Some(l) = &self.lags {
-            let (t_y, t_x) = l.applied();
-            params = params.with("T_1y", t_y)?.with("T_1x", t_x)?;
+        if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
+            model = model.with("T_1y", t_y)?.with("T_1x", t_x)?;
         }
-        self.set_model(params)
+        Ok(model)
     }
 
     /// The design parameters of the controller and the observer (the modal
@@ -260,21 +266,13 @@ impl ControlLoop {
         }
         let told = u.params;
         u.params = old;
-        let mut model = told;
         if let (Some(a), Some(w)) = (&mut self.adapter, &mut u.windows) {
-            // The new plan's moves; its m_K (the announced payload) is the
-            // prior, corrected by what was learned so far.
+            // The new plan's moves; its m_K (the announced payload) becomes
+            // the prior, corrected by what was learned so far.
             a.swap_moves(w);
-            model = model.with("m_K", a.announce(told.m_K))?;
-            if a.learns_stiffness() {
-                model = model.with("E", a.applied_E())?;
-            }
         }
-        if let Some((t_y, t_x)) = self.lags.as_ref().map(DriveLagAdapter::applied) {
-            // The new plan keeps the lags learned so far.
-            model = model.with("T_1y", t_y)?.with("T_1x", t_x)?;
-        }
-        // One model update (a reference recompute) for both corrections.
+        let model = self.with_learned(told)?;
+        // One model update (a reference recompute) for all corrections.
         if model != told {
             self.set_model(model)?;
         }

@@ -255,7 +255,7 @@ impl ModalKalmanObserver {
         for j in 0..KAPPA_GRID {
             let kappa = j as f64 / (KAPPA_GRID - 1) as f64;
             let at = Beam::of(&plant, kappa)?;
-            let slope = |b: Beam, d: f64| at.scaled(-1.0).axpy(1.0, &b).scaled(1.0 / d);
+            let slope = |b: Beam, d: f64| b.axpy(-1.0, &at).scaled(1.0 / d);
             lin.push(BeamLinear {
                 at,
                 per_kg: slope(Beam::of(&lighter, kappa)?, d_m),

@@ -159,6 +159,12 @@ class Run:
     verdict: Verdict
     plant: PlantConfig = RIG_PLANT
 
+    def where(self) -> str:
+        """The box point, scenario and seed as the docs' tables print them:
+        ``m_K x 2, E x 0.9, ... (paper, seed 1)``."""
+        f = ", ".join(f"{k} x {v:.3g}" for k, v in self.factors.items())
+        return f"{f} ({self.scenario}, seed {self.seed})"
+
 
 def evaluate(
     nominal: Params,
