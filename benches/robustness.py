@@ -41,6 +41,7 @@ from rackfeeder.tuning import (
     held_out_points,
     machine_controller,
     machine_scenarios,
+    payload_told,
     summary,
     tune,
 )
@@ -74,7 +75,11 @@ NOTES = [
     "plan) and, with `in_motion` = n, up to n times during the move, if valid (enough "
     "samples and carriage acceleration, standard errors < 5 % of the priors, within "
     "0.5-3 x nominal m_K and 0.7-1.4 x nominal E), else the prior stays; the next move "
-    "starts from it as prior. The controller's model and the modal observer's beam "
+    "starts from it as m_K's prior, while E's prior is the nominal E in every move "
+    "(weighted `stiffness_prior_factor` times m_K's: a prior carried from move to move "
+    "let the biased joint fit drift, see below). Before any estimate or told payload "
+    "the model runs on the prior `prior_factor` x the nominal m_K (the nominal m_K is "
+    "the light end of the box). The controller's model and the modal observer's beam "
     "model take it. It runs inside `rf_control::ControlLoop`, so `rf.simulate` and the "
     "daemon run the same code (bit-identical, crates/rackfeederd/tests/sim_backend.rs); "
     "the daemon's telemetry (`m_K_model`, `m_K_raw`, `E_model`, `adapt`) and its "
@@ -84,26 +89,32 @@ NOTES = [
     "uses was chosen on the training sample by `benches/adaptation_choice.py` (section "
     "below); the search here keeps them.",
     "- **Announced payload**: an m_K told to the controller (a scheduled payload change "
-    "in simulation, an order's `payload_kg` in the daemon) becomes the prior plus the "
-    "correction learned so far (applied - told). In the tables, 'payload announced' "
-    "gives the controller the plant's m_K from the start (the same load on every move), "
-    "with adaptation on; the bound is 1.5 mm in every move (the issue's), scaled on the "
+    "in simulation, an order's `payload_kg` > 0 in the daemon) becomes the prior plus the "
+    "correction learned so far (applied - told); before any estimate it replaces the "
+    "`prior_factor` shift, and an order with no payload (0 kg) keeps it (unknown load). "
+    "In the tables, 'payload announced' gives the controller the plant's m_K from the "
+    "start (the same load on every move; `tuning.payload_told`: no prior shift), with "
+    "adaptation on; the bound is 1.5 mm in every move (the issue's), scaled on the "
     "industrial mast like the others.",
     "- Without `stiffness` the estimate is an *effective* m_K: it absorbs the E and T_1y "
     "mismatch (at m_K x 2, E x 0.9, T_1y x 1.2 it settles near 14.6 kg for a true 12 kg). "
-    "The industrial mast's run file does not estimate E (it diverged on its training "
-    "sample).",
-    "- The **first move**: without `in_motion` it runs on the nominal (or announced) "
-    "model, and no tuning of M, eta, mu and the observer noise kept it within 4 mm at "
-    "m_K x 2; with the estimate applied during the move it comes close (tables above) but "
-    "not everywhere. A step-width (or mu) schedule until the first estimate does not "
-    "help (see 'The first move' below). A two-mode prediction model is not done.",
+    "With it, the one-mode row still misfits a beam with higher modes: on the six-mode "
+    "truth plant at m_K x 2, E x 0.9 the joint fit leans along the direction the row "
+    "cannot tell apart (m_K -25 %, E -15 % after four moves when E's prior followed the "
+    "last estimate; with the nominal E as prior, weighted x30, within -13 % / -5 %), and a "
+    "model with such values tracks worse than the plant's own parameters.",
+    "- The **first move**: it runs on the prior (or announced) model until the first "
+    "in-move estimate is valid (about 0.3-0.5 s in); no tuning of M, eta, mu and the "
+    "observer noise kept it within 4 mm at m_K x 2 on the nominal model, the in-move "
+    "estimate and the prior inside the box bring it close (tables above). A step-width "
+    "(or mu) schedule until the first estimate does not help (see 'The first move' "
+    "below). A two-mode prediction model is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
     "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), trained on both truth plants "
     "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
     "training points; the held-out points and seeds are never used in the search. "
-    "The score is the worst bound ratio, which the first move dominates, so Fig. 8 "
-    "hardly steers the choice.",
+    "The score is the worst bound ratio over both; on the lab rig the first move and "
+    "Fig. 8 are about equally binding (1.13), on the industrial mast Fig. 8 is what binds.",
     "- **`ControllerConfig.robust()` and the lab rig's tune result**: with the run "
     "file's adaptation the search returns robust()'s own M, eta, mu and observer noise "
     "(candidate 0 scores best on the training sample, Fig. 8 included), so the tune "
@@ -112,9 +123,12 @@ NOTES = [
     "row 3d of the comparisons, where every law gets the same fixed model.",
     "- **N = 6 on the industrial mast**: row 3d diverges at the heavy, soft, slow corner "
     "(m_K x 2, E x 0.9, T_1y x 1.2, T_1x x 1.1) in the first move, before any estimate is "
-    "valid. The industrial tune with the run file's adaptation keeps every held-out run "
-    "within the bounds, that corner included (its training sample does not reach the "
-    "corner); the price is Fig. 8, which it damps more slowly than row 3d (tables above).",
+    "valid. The industrial tune with the run file's adaptation (E estimated, m_K prior "
+    "x1.2) keeps every held-out run within the bounds, that corner included (its "
+    "training sample does not reach the corner), and damps Fig. 8 in time everywhere "
+    "held out (a longer budget than before, 24 candidates, found M = 160, eta = 0.97, "
+    "mu = 2e-4); with the payload announced 4 of the N = 6 runs miss the scaled 1.5 mm "
+    "by up to 2 %.",
     "- **Cycle cost** (Criterion, `cargo bench -p rf-benches --bench closed_loop -- "
     "control_loop --measurement-time 3 --warm-up-time 1`, shared machine): the control "
     "loop of row 3d (modal Kalman observer, M = 50) 2.83 us per cycle mid-move, 3.37 us "
@@ -325,18 +339,10 @@ def acceptance_section(
     b = res.bounds
     # The payload announced: 1.5 mm on the lab rig, the same share (3/4) of
     # the later-move bound on another machine.
-    told = dataclasses.replace(b, first_move=0.75 * b.later_moves, later_moves=0.75 * b.later_moves)
+    c_told, design_told, told = payload_told(p, res.controller, b)
     ann = {
         pl.modes: evaluate(
-            p,
-            res.controller,
-            held,
-            scen,
-            seeds,
-            told,
-            plant=pl,
-            workers=workers,
-            design=lambda pp: p.replace(m_K=pp.m_K),
+            p, c_told, held, scen, seeds, told, plant=pl, workers=workers, design=design_told
         )
         for pl in PLANTS
     }

@@ -53,6 +53,7 @@ from rackfeeder.tuning import (  # noqa: E402
     Bounds,
     evaluate,
     machine_controller,
+    payload_told,
     points,
     static_deflection,
     verdict,
@@ -270,7 +271,7 @@ def test_disturbance_settling_is_the_fig8_run_of_each_point() -> None:
     assert runs[1].settling_time == pytest.approx(r.t[late[-1] + 1] - 1.0)
 
 
-_ANNOUNCED_WORST = {"m_K": 2.0, "E": 1.1, "T_1y": 0.8, "T_1x": 0.9}
+_ANNOUNCED_WORST = {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}
 
 
 @pytest.mark.parametrize(
@@ -300,11 +301,9 @@ def test_pinned_corners_n6_and_announced(
     p, c = run["params"], run["controller"]
     lim = getattr(rf.Limits, limits)()
     b = Bounds.for_machine(p, lim)
+    design = None
     if announced:
-        b = dataclasses.replace(
-            b, first_move=0.75 * b.later_moves, later_moves=0.75 * b.later_moves
-        )
-    design = (lambda pp: p.replace(m_K=pp.m_K)) if announced else None
+        c, design, b = payload_told(p, c, b)
     plant = dataclasses.replace(RIG_PLANT, modes=modes)
     scen = machine_scenarios(p, lim)
     runs = evaluate(p, c, [factors], scen, [3], b, plant=plant, backend="serial", design=design)
@@ -314,7 +313,8 @@ def test_pinned_corners_n6_and_announced(
 
 def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     """The lab rig's run file (adaptation applied during the move, E estimated
-    jointly, samples above kappa 0.8 left out: benches/adaptation_choice.py)
+    jointly with its prior at the nominal E, samples above kappa 0.8 left out:
+    benches/adaptation_choice.py)
     against the same controller with the per-move m_K estimate only, at held-out
     corners of docs/robustness.md (paper scenario, noise seed 1, rig noise,
     one-sample delay): the worst corner's first move falls from about 15 mm
@@ -346,8 +346,8 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     old, new = sim(per_move, worst, 3), sim(chosen, worst, 3)
     assert old.moves[0].max_abs_e_y > 10e-3
     assert new.moves[0].max_abs_e_y < 0.5 * old.moves[0].max_abs_e_y
-    # Later moves about 1.3-2.1 mm (the third move's 2.1 mm is over the 2 mm bound).
-    assert max(m.max_abs_e_y for m in new.moves[1:]) < 2.5e-3
+    # Later moves 1.2-1.8 mm, within the 2 mm bound (E's prior at the nominal E).
+    assert max(m.max_abs_e_y for m in new.moves[1:]) < 2.0e-3
     assert max(m.max_abs_e_y_rest for m in new.moves) < 0.05e-3
     assert new.m_K_model is not None and new.E_model is not None
     assert abs(new.m_K_model[-1] / plant.m_K - 1.0) < 0.1
@@ -360,3 +360,40 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     a, b = sim(per_move, light, 3), sim(chosen, light, 3)
     assert b.moves[0].max_abs_e_y < 0.6 * a.moves[0].max_abs_e_y
     assert max(m.max_abs_e_y for m in b.moves) < max(m.max_abs_e_y for m in a.moves)
+
+
+def test_payload_told_turns_the_prior_shift_off_and_tightens_the_bounds() -> None:
+    p = rf.Params.lab_rig()
+    c = rf.ControllerConfig.robust()
+    c = dataclasses.replace(
+        c, adaptation=dataclasses.replace(c.adaptation, enabled=True, prior_factor=1.35)
+    )
+    b = Bounds.for_machine(p, rf.Limits.paper())
+    told_c, design, told_b = payload_told(p, c, b)
+    assert told_c.adaptation.prior_factor == 1.0 and told_c.adaptation.enabled
+    assert dataclasses.replace(told_c, adaptation=c.adaptation) == c
+    heavy = p.replace(m_K=2.0 * p.m_K, E=0.9 * p.E)
+    assert design(heavy) == p.replace(m_K=heavy.m_K)
+    assert told_b.first_move == told_b.later_moves == pytest.approx(1.5e-3)
+    assert told_b.rest == b.rest
+
+
+def test_the_adaptations_prior_is_the_model_simulate_starts_on() -> None:
+    p = rf.Params.lab_rig()
+    base = rf.ControllerConfig.robust()
+    ad = dataclasses.replace(base.adaptation, enabled=True, prior_factor=1.35)
+    traj = rf.scenarios.paper(p)
+    from rackfeeder.tuning import RIG_PLANT
+
+    c = dataclasses.replace(base, adaptation=ad)
+    r = rf.simulate(traj, params=p, controller=c, plant=RIG_PLANT, seed=1)
+    assert r.m_K_model is not None
+    assert r.m_K_model[0] == 1.35 * p.m_K
+    # The plant is the nominal one: the first move's estimates bring the model
+    # back (measured within 1.2 %).
+    assert np.all(r.m_K_model[: int(1.0 / 0.003)] == 1.35 * p.m_K)
+    assert abs(r.m_K_model[-1] / p.m_K - 1.0) < 0.03
+    for field, value in [("prior_factor", "0.3"), ("stiffness_prior_factor", "-1")]:
+        bad = dataclasses.replace(ad, **{field: float(value)})
+        with pytest.raises(ValueError, match=f"adaptation.{field} = {value} "):
+            rf.simulate(traj, params=p, controller=dataclasses.replace(base, adaptation=bad))

@@ -132,12 +132,15 @@ class AdaptationSettings:
     (integral of its square), a standard error below ``max_rel_std_error`` of
     the prior, within ``min_factor``..``max_factor`` times the nominal m_K; else the prior
     stays. ``filter_factor`` sets the low-pass corner (multiple of the nominal
-    first mode at kappa = 0.5); ``prior_weight`` the prior's weight (samples of
+    first mode at kappa = 0.5); ``prior_factor`` the m_K prior (times the
+    nominal) until an estimate or a payload replaces it, which the model
+    starts on; ``prior_weight`` the prior's weight (samples of
     a 1 m/s^2 acceleration). With ``in_motion`` = n > 0 the estimate is also
     applied up to n times during a move: as soon as it becomes valid, then at
     least ``min_samples`` samples apart. With ``stiffness``
     the beam's Young's modulus E is estimated jointly (plausible within
-    ``min_stiffness_factor``..``max_stiffness_factor`` times the nominal E).
+    ``min_stiffness_factor``..``max_stiffness_factor`` times the nominal E;
+    its prior weighs ``stiffness_prior_factor`` times as much as m_K's).
     Samples with the cage above ``max_kappa`` (height ratio) are not used.
     ``SimResult.m_K_model`` records the model's m_K.
     """
@@ -146,6 +149,7 @@ class AdaptationSettings:
     filter_factor: float = _A["filter_factor"]
     min_factor: float = _A["min_factor"]
     max_factor: float = _A["max_factor"]
+    prior_factor: float = _A["prior_factor"]
     prior_weight: float = _A["prior_weight"]
     max_rel_std_error: float = _A["max_rel_std_error"]
     min_samples: int = _A["min_samples"]
@@ -154,6 +158,7 @@ class AdaptationSettings:
     stiffness: bool = _A["stiffness"]
     min_stiffness_factor: float = _A["min_stiffness_factor"]
     max_stiffness_factor: float = _A["max_stiffness_factor"]
+    stiffness_prior_factor: float = _A["stiffness_prior_factor"]
     max_kappa: float = _A["max_kappa"]
 
 

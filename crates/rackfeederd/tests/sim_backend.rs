@@ -258,8 +258,9 @@ fn fast_with_online_adaptation_matches_simulate_bit_identically() {
     assert_eq!(after.m_K_model.to_bits(), after.m_K_raw.to_bits());
 }
 
-/// As above with the estimate applied during the moves and E estimated too,
-/// on a plant with a heavier cage and a softer beam.
+/// As above with the estimate applied during the moves and E estimated too
+/// (the m_K prior shifted, E's prior weighted), on a plant with a heavier
+/// cage and a softer beam.
 #[test]
 #[allow(non_snake_case)]
 fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
@@ -267,7 +268,8 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
     let toml = ADAPTIVE
         .replace(
             "enabled = true\n",
-            "enabled = true\nin_motion = 2\nstiffness = true\nmax_kappa = 0.85\n",
+            "enabled = true\nin_motion = 2\nstiffness = true\nmax_kappa = 0.85\n\
+             prior_factor = 1.2\nstiffness_prior_factor = 5.0\n",
         )
         .replace("m_K = 9.0\n", "m_K = 9.0\nE = 6.3e10\n");
     let cfg = config(
@@ -276,6 +278,8 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
     );
     let (p, recs) = run_adaptive(&cfg, &dir);
     assert!(p.ctrl.adaptation.stiffness && p.ctrl.adaptation.in_motion == 2);
+    // The model starts on the prior (1.2 x the nominal m_K), not the nominal.
+    assert_eq!(recs[0].m_K_model, 1.2 * p.params.m_K);
     // The model's E moves during the first move, towards the softer beam.
     let first_end = (p.traj.moves()[0].t_end / 0.003) as usize;
     let during = &recs[first_end - 1];

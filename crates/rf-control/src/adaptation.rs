@@ -158,14 +158,15 @@ impl CageMassEstimator {
         // The prior counts as `prior_weight` samples of the regressor of a
         // 1 m/s² filtered carriage acceleration at κ = 0.5 (φ = v̄₁(κl) ÿ_S).
         // E's prior counts as many samples of its regressor at the quasi-static
-        // deflection M21/K22 of a 1 m/s² carriage acceleration at κ = 0.5.
+        // deflection M21/K22 of a 1 m/s² carriage acceleration at κ = 0.5,
+        // times `stiffness_prior_factor`.
         let raw = nominal.raw();
         let k_e = 3.0 * raw.E * raw.I_zB / raw.l.powi(3);
         let quasi_static = k_e * m12(&raw, 0.5) / k22(&raw, 0.5);
         let weight = settings.prior_weight
             * Vector2::new(
                 (nominal.m_K * ritz_at_cage(0.5)).powi(2),
-                quasi_static.powi(2),
+                settings.stiffness_prior_factor * quasi_static.powi(2),
             );
         let mut e = CageMassEstimator {
             nominal,
@@ -205,18 +206,12 @@ impl CageMassEstimator {
 
     /// Forgets the data (the filters keep running: no start-up transient on
     /// a moving signal); the prior of m_K becomes `prior` or the nominal m_K
-    /// (E's prior stays, see [`CageMassEstimator::set_stiffness_prior`]).
+    /// times `prior_factor` (E's prior is always the nominal E).
     pub fn reset(&mut self, prior: Option<f64>) {
-        self.prior[0] = prior.unwrap_or(self.nominal.m_K) / self.nominal.m_K;
+        self.prior[0] = prior.map_or(self.settings.prior_factor, |m| m / self.nominal.m_K);
         self.gram = Matrix3::zeros();
         self.s_aa = 0.0;
         self.n = 0;
-    }
-
-    /// E's prior \[Pa\] (the nominal E at first); with `stiffness` off the
-    /// value E is held at in the regression. Keeps the data.
-    pub fn set_stiffness_prior(&mut self, E: f64) {
-        self.prior[1] = E / self.nominal.E;
     }
 
     /// The plausible range of E \[Pa\].
@@ -399,6 +394,8 @@ pub struct MoveAdapter {
     next: usize,
     /// The m_K the controller was last told (the nominal one at first) \[kg\].
     told: f64,
+    /// Whether an estimate has been applied since construction.
+    learned: bool,
     applied: f64,
     /// The E the controller's model uses now \[Pa\].
     applied_E: f64,
@@ -429,12 +426,13 @@ impl MoveAdapter {
         }
         let windows = MoveAdapter::windows(moves, settle);
         let e = est.estimate();
-        let applied = e.m_K;
+        let (applied, m_nom) = (e.m_K, est.nominal.m_K);
         Ok(MoveAdapter {
             est,
             windows,
             next: 0,
-            told: applied,
+            told: m_nom,
+            learned: false,
             applied,
             applied_E: e.E,
             last: None,
@@ -479,11 +477,24 @@ impl MoveAdapter {
     /// announced with the next move, cage included): the data so far are
     /// forgotten and the prior becomes `m_told` plus the correction learned
     /// so far (applied − told), or `m_told` alone if that sum lies outside
-    /// the plausible range. Returns the cage mass the controller's model
+    /// the plausible range. Before any estimate was applied, the nominal m_K
+    /// told keeps the prior `prior_factor` times it (no payload announced
+    /// counts as an unknown one) and any other value is taken as told. Returns the cage mass the controller's model
     /// should use now. Allocation-free.
     pub fn announce(&mut self, m_told: f64) -> f64 {
         let (lo, hi) = self.est.range();
-        let corrected = m_told + (self.applied - self.told);
+        let m_nom = self.est.nominal.m_K;
+        // Before any estimate, the prior's shift (`prior_factor`) stands for
+        // an unknown payload: a payload told replaces it, the nominal m_K
+        // (no payload, or 0 kg) keeps it.
+        let correction = if self.learned {
+            self.applied - self.told
+        } else if m_told == m_nom {
+            m_nom * (self.est.settings.prior_factor - 1.0)
+        } else {
+            0.0
+        };
+        let corrected = m_told + correction;
         self.told = m_told;
         self.applied = if corrected.is_finite() && corrected >= lo && corrected <= hi {
             corrected
@@ -531,14 +542,17 @@ impl MoveAdapter {
             self.fallbacks += 1;
         }
         let out = if e.valid { self.apply(&e) } else { None };
-        // The applied values are the priors of the next move (within range by construction).
+        // The applied m_K is the prior of the next move (within range by
+        // construction); E's prior stays the nominal value: E is the
+        // machine's, and a prior carried from move to move would let a
+        // biased joint fit drift.
         self.est.reset(Some(self.applied));
-        self.est.set_stiffness_prior(self.applied_E);
         out
     }
 
     /// Takes the valid estimate `e` as the applied values; returns them if they changed.
     fn apply(&mut self, e: &CageMassEstimate) -> Option<(f64, f64)> {
+        self.learned = true;
         let changed = (e.m_K, e.E) != (self.applied, self.applied_E);
         (self.applied, self.applied_E) = (e.m_K, e.E);
         changed.then_some((e.m_K, e.E))

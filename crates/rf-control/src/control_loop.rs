@@ -139,8 +139,14 @@ impl ControlLoop {
         traj: &Trajectory,
         delay_steps: usize,
     ) -> Result<Self, ControlError> {
-        let ctrl = Controller::new(params, cfg, traj)?;
         let adapter = adapter(params, &cfg, traj)?;
+        // With adaptation the model starts on the estimator's prior of m_K
+        // (`prior_factor` times the nominal one).
+        let params = match &adapter {
+            Some(a) if a.applied_m_K() != params.m_K => params.with("m_K", a.applied_m_K())?,
+            _ => params,
+        };
+        let ctrl = Controller::new(params, cfg, traj)?;
         let est = match cfg.observer {
             ObserverKind::State => Estimator::State,
             ObserverKind::FiniteDifference => {

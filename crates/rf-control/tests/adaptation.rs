@@ -69,6 +69,32 @@ fn drive<P: Plant>(
     kappas
 }
 
+/// Runs the `command` profile on `plant` for 3 s (one move window of
+/// [0, 2] s closing at 2.5 s), feeding `ad`.
+fn drive_adapter(plant: &mut DesignPlant, ad: &mut rf_control::adaptation::MoveAdapter) {
+    let l = plant.length();
+    for k in 0..(3.0 / TS) as usize {
+        let t = k as f64 * TS;
+        plant.step(command(t, 1.5), 0.0, TS).unwrap();
+        let s = plant.state();
+        ad.sample(t, s.y_S, s.v_1, s.x_K / l);
+    }
+}
+
+/// An estimator with settings `s` after `seconds` of `drive` on the design
+/// plant of `truth` (no noise).
+fn fitted(s: AdaptationSettings, truth: Params, seconds: f64) -> CageMassEstimator {
+    let nominal = Params::lab_rig();
+    let mut est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+    drive(
+        &mut DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap(),
+        &mut est,
+        seconds,
+        None,
+    );
+    est
+}
+
 /// An estimator with the energy-consistent cage term and default settings.
 fn energy_estimator(nominal: Params) -> CageMassEstimator {
     CageMassEstimator::new(nominal, CageInertia::FromEnergy, TS, Default::default()).unwrap()
@@ -165,8 +191,18 @@ fn falls_back_to_the_prior_when_unexcited_and_takes_an_announced_payload() {
 fn settings_are_validated_by_field() {
     let p = Params::lab_rig();
     type Edit = fn(&mut AdaptationSettings);
-    let cases: [(Edit, &str); 13] = [
+    let cases: [(Edit, &str); 17] = [
         (|s| s.min_excitation = -1.0, "adaptation.min_excitation"),
+        (|s| s.prior_factor = 0.49, "adaptation.prior_factor"),
+        (|s| s.prior_factor = f64::NAN, "adaptation.prior_factor"),
+        (
+            |s| s.stiffness_prior_factor = -1.0,
+            "adaptation.stiffness_prior_factor",
+        ),
+        (
+            |s| s.stiffness_prior_factor = f64::INFINITY,
+            "adaptation.stiffness_prior_factor",
+        ),
         (
             |s| s.min_stiffness_factor = 0.0,
             "adaptation.min_stiffness_factor",
@@ -203,7 +239,9 @@ fn settings_are_validated_by_field() {
     }
     assert!(CageMassEstimator::new(p, CageInertia::FromEnergy, 0.0, Default::default()).is_err());
     // The ends of the new fields' ranges that are allowed.
-    let edits: [Edit; 3] = [
+    let edits: [Edit; 5] = [
+        |s| s.prior_factor = 3.0,
+        |s| s.stiffness_prior_factor = 0.0,
         |s| s.max_kappa = 1.0,
         |s| s.max_kappa = 1e-3,
         |s| (s.min_stiffness_factor, s.max_stiffness_factor) = (0.99, 1.01),
@@ -293,12 +331,7 @@ fn an_announced_cage_mass_is_the_prior_with_the_learned_correction() {
     // the learned correction of about +1 kg.
     let plant_p = nominal.with("m_K", nominal.m_K + 3.0).unwrap();
     let mut plant = DesignPlant::new(plant_p, 0.0, 0.5 * nominal.l, 4).unwrap();
-    for k in 0..(3.0 / TS) as usize {
-        let t = k as f64 * TS;
-        plant.step(command(t, 1.5), 0.0, TS).unwrap();
-        let s = plant.state();
-        ad.sample(t, s.y_S, s.v_1, s.x_K / nominal.l);
-    }
+    drive_adapter(&mut plant, &mut ad);
     let learned = ad.applied_m_K();
     assert!(
         (learned - plant_p.m_K).abs() < 0.02 * plant_p.m_K,
@@ -403,14 +436,7 @@ fn an_implausible_stiffness_falls_back_to_the_priors() {
             max_stiffness_factor,
             ..joint(true)
         };
-        let mut est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
-        drive(
-            &mut DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap(),
-            &mut est,
-            8.0,
-            None,
-        );
-        est
+        fitted(s, truth, 8.0)
     };
     // Within the default range (× 1.4) the estimate is taken.
     let e = run(1.4).estimate();
@@ -530,4 +556,123 @@ fn in_motion_the_move_adapter_applies_before_arrival_without_allocating() {
         let &(_, (m_K, E)) = applied.last().unwrap();
         assert_eq!((ad.applied_m_K(), ad.applied_E()), (m_K, E));
     }
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn the_prior_factor_is_the_model_until_a_payload_is_told_or_an_estimate_applied() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let s = AdaptationSettings {
+        prior_factor: 1.35,
+        ..AdaptationSettings::default()
+    };
+    let new_adapter = || {
+        let est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        MoveAdapter::new(est, [(0.0, 2.0)], 0.5).unwrap()
+    };
+    let shifted = 1.35 * nominal.m_K;
+    let mut ad = new_adapter();
+    // Before data: the prior is the fallback and the value applied.
+    let e = ad.estimator().estimate();
+    assert!(!e.valid && e.m_K == shifted && e.E == nominal.E, "{e:?}");
+    assert_eq!(ad.applied_m_K(), shifted);
+    // The plausible range stays the nominal m_K's.
+    assert_eq!(
+        ad.estimator().range(),
+        (0.5 * nominal.m_K, 3.0 * nominal.m_K)
+    );
+    // No payload told (the nominal m_K again) keeps the prior; a payload
+    // told replaces it; told no payload again, the prior is back.
+    assert_eq!(ad.announce(nominal.m_K), shifted);
+    assert_eq!(ad.announce(nominal.m_K + 2.0), nominal.m_K + 2.0);
+    assert_eq!(ad.estimator().estimate().m_K, nominal.m_K + 2.0);
+    assert_eq!(ad.announce(nominal.m_K), shifted);
+    // Once an estimate is applied, a told payload gets the learned correction.
+    let plant_p = nominal.with("m_K", 2.0 * nominal.m_K).unwrap();
+    let mut plant = DesignPlant::new(plant_p, 0.0, 0.5 * nominal.l, 4).unwrap();
+    let mut ad = new_adapter();
+    drive_adapter(&mut plant, &mut ad);
+    let learned = ad.applied_m_K();
+    assert!((learned / plant_p.m_K - 1.0).abs() < 0.02, "{learned}");
+    let told = nominal.m_K + 1.0;
+    assert!((ad.announce(told) - (told + learned - nominal.m_K)).abs() < 1e-12);
+}
+
+#[test]
+#[allow(non_snake_case)]
+fn the_loop_starts_on_the_prior_factor() {
+    use rf_control::{ControlLoop, ControllerConfig};
+    let nominal = Params::lab_rig();
+    let traj =
+        rf_traj::plan_moves(&[[0.2, 0.3], [1.0, 1.2]], &rf_traj::Limits::PAPER, 1.0, TS).unwrap();
+    let cfg = |prior_factor: f64, enabled: bool| ControllerConfig {
+        adaptation: AdaptationSettings {
+            enabled,
+            prior_factor,
+            ..AdaptationSettings::default()
+        },
+        ..ControllerConfig::robust()
+    };
+    let m_K = |c| {
+        *ControlLoop::new(nominal, c, &traj, 1)
+            .unwrap()
+            .controller()
+            .params()
+    };
+    assert_eq!(m_K(cfg(1.35, true)).m_K, 1.35 * nominal.m_K);
+    assert_eq!(m_K(cfg(1.0, true)), nominal);
+    // The prior belongs to the adaptation: off, the model is the nominal one.
+    assert_eq!(m_K(cfg(1.35, false)), nominal);
+    // The daemon's orders: a plan for the nominal parameters (no payload)
+    // keeps the prior, one with a payload takes the told m_K.
+    use rf_control::LoopUpdate;
+    let c = cfg(1.35, true);
+    let mut lp = ControlLoop::new(nominal, c, &traj, 1).unwrap();
+    let mut u = LoopUpdate::new(&traj, nominal, &c, 1).unwrap();
+    lp.apply_update(&mut u).unwrap();
+    assert_eq!(lp.controller().params().m_K, 1.35 * nominal.m_K);
+    let told = nominal.with("m_K", nominal.m_K + 3.0).unwrap();
+    let mut u = LoopUpdate::new(&traj, told, &c, 1).unwrap();
+    lp.apply_update(&mut u).unwrap();
+    assert_eq!(*lp.controller().params(), told);
+}
+
+#[test]
+fn e_prior_is_the_nominal_e_every_move_and_its_weight_pulls_towards_it() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 0.9);
+    let fit = |stiffness_prior_factor: f64, stiffness: bool| {
+        let s = AdaptationSettings {
+            stiffness_prior_factor,
+            prior_weight: 1e3,
+            ..joint(stiffness)
+        };
+        fitted(s, truth, 4.0).estimate()
+    };
+    // A heavier prior on E keeps the estimate of E nearer the nominal E.
+    let e_off = |e: &rf_control::adaptation::CageMassEstimate| (e.raw_E / nominal.E - 1.0).abs();
+    let (light, heavy) = (fit(1.0, true), fit(30.0, true));
+    assert!(e_off(&heavy) < 0.5 * e_off(&light), "{light:?} {heavy:?}");
+    // In the limit, the joint fit is the fit of m_K alone (E held nominal).
+    let (stiff, m_only) = (fit(1e12, true), fit(1.0, false));
+    assert!(e_off(&stiff) < 1e-6, "{stiff:?}");
+    assert!(
+        (stiff.raw / m_only.raw - 1.0).abs() < 1e-6,
+        "{stiff:?} {m_only:?}"
+    );
+    // After a window with a valid estimate of E, the next window's prior of
+    // E is the nominal value again; the model keeps the applied E.
+    let est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, joint(true)).unwrap();
+    let mut ad = MoveAdapter::new(est, [(0.0, 2.0), (4.0, 6.0)], 0.5).unwrap();
+    let mut plant = DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+    drive_adapter(&mut plant, &mut ad);
+    assert!(
+        (ad.applied_E() / truth.E - 1.0).abs() < 0.01,
+        "{}",
+        ad.applied_E()
+    );
+    let next = ad.estimator().estimate();
+    assert!(!next.valid && next.E == nominal.E, "{next:?}");
 }

@@ -37,6 +37,7 @@ __all__ = [
     "held_out_points",
     "machine_controller",
     "machine_scenarios",
+    "payload_told",
     "points",
     "summary",
 ]
@@ -198,6 +199,25 @@ def evaluate(
         Run(f, name, s, verdict(row, bounds), plant)
         for (f, name, s), row in zip(meta, rows, strict=True)
     ]
+
+
+def payload_told(
+    nominal: Params, controller: ControllerConfig, bounds: Bounds
+) -> tuple[ControllerConfig, Callable[[Params], Params], Bounds]:
+    """The case 'payload announced per move': the controller told the plant's
+    m_K from the start. Returns the configuration (the adaptation's prior
+    shift ``prior_factor`` off: a told payload replaces it, as an announced
+    one does in the loop), the ``design`` map for :func:`evaluate`, and the
+    bounds: 3/4 of the later-move bound in every move (1.5 mm on the lab rig)."""
+    ad = dataclasses.replace(controller.adaptation, prior_factor=1.0)
+    told = dataclasses.replace(
+        bounds, first_move=0.75 * bounds.later_moves, later_moves=0.75 * bounds.later_moves
+    )
+    return (
+        dataclasses.replace(controller, adaptation=ad),
+        lambda pp: nominal.replace(m_K=pp.m_K),
+        told,
+    )
 
 
 def summary(runs: Sequence[Run]) -> dict[str, object]:

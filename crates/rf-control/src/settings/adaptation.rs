@@ -18,6 +18,13 @@ pub struct AdaptationSettings {
     pub min_factor: f64,
     /// Upper end of the plausible m_K, a factor of the nominal value \[-\] (> 1).
     pub max_factor: f64,
+    /// The prior of m_K while the controller has neither learned nor been
+    /// told one, a factor of the nominal value \[-\] (within
+    /// `min_factor`..`max_factor`): the model the first move starts on. The
+    /// nominal m_K is often the empty cage, at the light end of what the
+    /// machine carries; a prior inside the range of loads halves the worst
+    /// model error of the first move.
+    pub prior_factor: f64,
     /// Weight of the prior: it counts as `prior_weight` samples of the
     /// regressor of a 1 m/s² carriage acceleration at κ = 0.5 \[-\] (≥ 0).
     pub prior_weight: f64,
@@ -42,6 +49,12 @@ pub struct AdaptationSettings {
     pub min_stiffness_factor: f64,
     /// Upper end of the plausible E, a factor of the nominal value \[-\] (> 1).
     pub max_stiffness_factor: f64,
+    /// Weight of E's prior (the nominal E, every move) as a multiple of
+    /// `prior_weight` \[-\] (≥ 0). A beam's E is known far better than the
+    /// payload, and m_K and E trade off in the one-mode row: on a beam with
+    /// higher modes the joint fit leans along that direction, and a heavier
+    /// prior keeps E near the nominal value unless the data insist.
+    pub stiffness_prior_factor: f64,
     /// Samples with the cage above this height ratio κ are not used \[-\]
     /// (in (0, 1]; 1 uses all). Near the tip the one-mode row fits the
     /// multi-mode beam worst, and estimates from there bias the model at
@@ -56,6 +69,7 @@ impl Default for AdaptationSettings {
             filter_factor: 3.0,
             min_factor: 0.5,
             max_factor: 3.0,
+            prior_factor: 1.0,
             prior_weight: 10.0,
             max_rel_std_error: 0.05,
             min_samples: 100,
@@ -64,6 +78,7 @@ impl Default for AdaptationSettings {
             stiffness: false,
             min_stiffness_factor: 0.7,
             max_stiffness_factor: 1.4,
+            stiffness_prior_factor: 1.0,
             max_kappa: 1.0,
         }
     }
@@ -89,6 +104,13 @@ impl AdaptationSettings {
         if !(hi.is_finite() && hi > 1.0) {
             return bad("adaptation.max_factor", hi, "finite and > 1");
         }
+        if !(self.prior_factor >= lo && self.prior_factor <= hi) {
+            return bad(
+                "adaptation.prior_factor",
+                self.prior_factor,
+                "within min_factor..max_factor",
+            );
+        }
         let (lo, hi) = (self.min_stiffness_factor, self.max_stiffness_factor);
         if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
             return bad("adaptation.min_stiffness_factor", lo, "in (0, 1)");
@@ -103,6 +125,13 @@ impl AdaptationSettings {
             return bad(
                 "adaptation.prior_weight",
                 self.prior_weight,
+                "finite and >= 0",
+            );
+        }
+        if !(self.stiffness_prior_factor.is_finite() && self.stiffness_prior_factor >= 0.0) {
+            return bad(
+                "adaptation.stiffness_prior_factor",
+                self.stiffness_prior_factor,
                 "finite and >= 0",
             );
         }
