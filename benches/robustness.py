@@ -1,6 +1,7 @@
 """The robustness study: writes docs/robustness.md (and the tuned run files).
 
-    python benches/robustness.py [--budget 32] [--industrial-budget 12] [--workers 2]
+    python benches/robustness.py [--budget 32] [--industrial-budget 24] [--rest-horizons 0.7]
+        [--workers 2]
                                  [--out docs/robustness.md]
 
 1. The issue's table on the 36-machine box (m_K x {0.75, 1, 1.5, 2}, E x {0.9,
@@ -110,25 +111,34 @@ NOTES = [
     "(or mu) schedule until the first estimate does not help (see 'The first move' "
     "below). A two-mode prediction model is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
-    "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), trained on both truth plants "
+    "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), each candidate also with a rest "
+    "horizon of 0.7 M (`rest_horizons`: the shorter MPC horizon deep in a rest, for "
+    "Fig. 8), trained on both truth plants "
     "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
     "training points; the held-out points and seeds are never used in the search. "
     "The score is the worst bound ratio over both; on the lab rig the first move and "
     "Fig. 8 are about equally binding (1.13), on the industrial mast Fig. 8 is what binds.",
     "- **`ControllerConfig.robust()` and the lab rig's tune result**: with the run "
     "file's adaptation the search returns robust()'s own M, eta, mu and observer noise "
-    "(candidate 0 scores best on the training sample, Fig. 8 included), so the tune "
-    "result is robust() plus the `[controller.adaptation]` of "
-    "`docs/robustness/lab_rig.toml`. The preset itself keeps the adaptation off: it is "
-    "row 3d of the comparisons, where every law gets the same fixed model.",
+    "with a rest horizon of 35 (candidate 0 with 0.7 M scores best on the training "
+    "sample, Fig. 8 included), so the tune result is robust() plus `rest_horizon = 35` "
+    "and the `[controller.adaptation]` of `docs/robustness/lab_rig.toml`. The preset "
+    "itself keeps the adaptation and the rest horizon off: it is row 3d of the "
+    "comparisons, where every law gets the same fixed model.",
+    "- **The rest horizon's price**: it damps Fig. 8 faster, but an estimate applied "
+    "while it runs (0.5 s after arrival) disturbs the rest more: lab rig, mixed "
+    "scenario, m_K x 2, E x 0.9, T_1y x 1.2, T_1x x 1.1, N = 6, seed 2, payload "
+    "announced: 0.114 mm at rest after the first move with it, 0.016 mm without. The "
+    "lab rig's rest misses (worst 0.092 mm, tables above) are of this kind.",
     "- **N = 6 on the industrial mast**: row 3d diverges at the heavy, soft, slow corner "
     "(m_K x 2, E x 0.9, T_1y x 1.2, T_1x x 1.1) in the first move, before any estimate is "
     "valid. The industrial tune with the run file's adaptation (E estimated, m_K prior "
     "x1.2) keeps every held-out run within the bounds, that corner included (its "
-    "training sample does not reach the corner), and damps Fig. 8 in time everywhere "
-    "held out (a longer budget than before, 24 candidates, found M = 160, eta = 0.97, "
-    "mu = 2e-4); with the payload announced 4 of the N = 6 runs miss the scaled 1.5 mm "
-    "by up to 2 %.",
+    "training sample does not reach the corner), and damps Fig. 8 in time in 128 of "
+    "132 held-out runs (a longer budget than before, 24 candidates, found M = 160, "
+    "eta = 0.97, mu = 2e-4; without the rest horizon the same candidate damped all 132 "
+    "in the run before this one, with a worse training score, 0.95 against 0.84); "
+    "with the payload announced 4 of the N = 6 runs miss the scaled 1.5 mm by up to 3 %.",
     "- **Cycle cost** (Criterion, `cargo bench -p rf-benches --bench closed_loop -- "
     "control_loop --measurement-time 3 --warm-up-time 1`, shared machine): the control "
     "loop of row 3d (modal Kalman observer, M = 50) 2.83 us per cycle mid-move, 3.37 us "
@@ -230,6 +240,7 @@ def tuned_section(
     budget: int,
     workers: int | None,
     toml_path: Path,
+    rest_horizons: Sequence[float] = (),
 ) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
     # The adaptation settings of the machine's run file (benches/adaptation_choice.py
@@ -242,6 +253,7 @@ def tuned_section(
         budget=budget,
         workers=workers,
         adaptation=adaptation,
+        rest_horizons=rest_horizons,
         **TUNE,
     )
     dt = time.perf_counter() - t0
@@ -263,7 +275,8 @@ def tuned_section(
         f"Search: {len(res.candidates)} candidates x {res.train_runs // len(res.candidates)} "
         f"training runs = {res.train_runs} runs (N = 3 and N = 6), plus the Fig. 8 runs on the "
         f"same points; held-out {s['n']} runs; {dt:.0f} s wall clock. Chosen: M = "
-        f"{c.horizon}, eta = {c.eta:.3g}, mu = {c.mu:.3g}; Kalman q_y_S_ddot "
+        f"{c.horizon}, rest horizon {c.rest_horizon or 'off'}, eta = {c.eta:.3g}, "
+        f"mu = {c.mu:.3g}; Kalman q_y_S_ddot "
         f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
         f"q_higher_modes {k.q_higher_modes:.3g} (written to `{toml_path}`).",
         "",
@@ -286,15 +299,16 @@ def tuned_section(
         "Training figures of the candidates (worst / median score over the scenario and "
         "Fig. 8 runs; q factors of the preset's q_y_S_ddot, q_v_1_ddot, q_d, q_higher_modes):",
         "",
-        "| M | eta | mu | q factors | worst | median |",
-        "|---|---|---|---|---|---|",
+        "| M | rest horizon | eta | mu | q factors | worst | median |",
+        "|---|---|---|---|---|---|---|",
     ]
     k0 = res.candidates[0].controller.kalman
     for cand in sorted(res.candidates, key=lambda k: (k.worst_score, k.median_score)):
         cc = cand.controller
         q = " / ".join(f"{getattr(cc.kalman, n) / getattr(k0, n):.2g}" for n in OBSERVER_NOISE)
         out.append(
-            f"| {cc.horizon} | {cc.eta:.3g} | {cc.mu:.2g} | {q} | {cand.worst_score:.2f} "
+            f"| {cc.horizon} | {cc.rest_horizon or 'off'} | {cc.eta:.3g} | {cc.mu:.2g} | {q} "
+            f"| {cand.worst_score:.2f} "
             f"| {cand.median_score:.2f} |"
         )
     return out + [""], res
@@ -389,11 +403,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=32, help="candidates for the lab rig")
     ap.add_argument(
-        "--industrial-budget", type=int, default=12, help="candidates for the industrial mast"
+        "--industrial-budget", type=int, default=24, help="candidates for the industrial mast"
+    )
+    ap.add_argument(
+        "--rest-horizons",
+        default="0.7",
+        help="shares of M also tried as each candidate's rest horizon (comma-separated; '' none)",
     )
     ap.add_argument("--workers", type=int, default=None, help="local processes")
     ap.add_argument("--out", default="docs/robustness.md")
     args = ap.parse_args(argv)
+    shares = [float(x) for x in args.rest_horizons.split(",") if x.strip()]
     out = Path(args.out)
     tomls = out.parent / "robustness"
     tomls.mkdir(parents=True, exist_ok=True)
@@ -402,7 +422,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "# Robustness: one configuration over an uncertainty box",
         "",
         f"Made by `python benches/robustness.py --budget {args.budget} "
-        f"--industrial-budget {args.industrial_budget} --workers {args.workers}`. "
+        f"--industrial-budget {args.industrial_budget} --rest-horizons {args.rest_horizons!r} "
+        f"--workers {args.workers}`. "
         "Rig noise, one-sample measurement delay; the controller "
         "is given the nominal parameters and is not told the payload (except where a row "
         "says so).",
@@ -433,7 +454,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ]
     for name, p, limits, stem in machines:
         budget = args.budget if stem == "lab_rig" else args.industrial_budget
-        sec, res = tuned_section(name, p, limits, budget, args.workers, tomls / f"{stem}.toml")
+        sec, res = tuned_section(
+            name, p, limits, budget, args.workers, tomls / f"{stem}.toml", shares
+        )
         lines += sec
         lines += [
             "#### Further acceptance cases",

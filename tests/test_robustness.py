@@ -195,6 +195,22 @@ def test_tune_searches_the_observer_noise_on_every_plant(tmp_path: object) -> No
         rf.tune(p, {"m_K": (0.9, 1.1)}, traj, plants=[], **kw)
 
 
+def test_tune_tries_each_candidate_with_a_rest_horizon() -> None:
+    p = rf.Params.lab_rig()
+    traj = {"first": rf.plan_moves([[0.0, 0.45], [1.5, 1.53]], dwell=1.0)}
+    kw = dict(budget=2, train_samples=1, test_samples=1, test_seeds=(1,), backend="serial")
+    res = rf.tune(p, {"m_K": (0.9, 1.1)}, traj, rest_horizons=(0.5,), **kw)
+    assert len(res.candidates) == 4 and res.train_runs == 4 * 3
+    plain, rested = res.candidates[:2], res.candidates[2:]
+    for a, b in zip(plain, rested, strict=True):
+        assert a.controller.rest_horizon == 0
+        assert b.controller.rest_horizon == round(0.5 * a.controller.horizon)
+        assert dataclasses.replace(b.controller, rest_horizon=0) == a.controller
+    for bad in (0.0, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="rest_horizons"):
+            rf.tune(p, {"m_K": (0.9, 1.1)}, traj, rest_horizons=(bad,), **kw)
+
+
 # ---- pinned box corners for both machines: the run files `benches/robustness.py` wrote ----
 
 _DOCS = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs" / "robustness"
@@ -348,7 +364,13 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     assert new.moves[0].max_abs_e_y < 0.5 * old.moves[0].max_abs_e_y
     # Later moves 1.2-1.8 mm, within the 2 mm bound (E's prior at the nominal E).
     assert max(m.max_abs_e_y for m in new.moves[1:]) < 2.0e-3
-    assert max(m.max_abs_e_y_rest for m in new.moves) < 0.05e-3
+    # The rest horizon's price: the estimate applied in the rest (0.5 s after
+    # arrival) disturbs it past 0.05 mm (measured 0.091 mm); without the rest
+    # horizon the rest stays within the bound.
+    assert 0.05e-3 < max(m.max_abs_e_y_rest for m in new.moves) < 0.12e-3
+    assert chosen.rest_horizon > 0
+    no_rest = sim(dataclasses.replace(chosen, rest_horizon=0), worst, 3)
+    assert max(m.max_abs_e_y_rest for m in no_rest.moves) < 0.05e-3
     assert new.m_K_model is not None and new.E_model is not None
     assert abs(new.m_K_model[-1] / plant.m_K - 1.0) < 0.1
     assert abs(new.E_model[-1] / plant.E - 1.0) < 0.1

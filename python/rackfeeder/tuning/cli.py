@@ -44,9 +44,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
         modes = [int(m) for m in args.modes.split(",")]
     except ValueError:
         raise ValueError(f"--modes: {args.modes!r} is not a comma-separated list of ints") from None
+    try:
+        shares = [float(x) for x in args.rest_horizons.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(
+            f"--rest-horizons: {args.rest_horizons!r} is not a comma-separated list of numbers"
+        ) from None
     res = tune(
         p,
         box,
+        rest_horizons=shares,
         limits=make_limits(),
         budget=args.budget,
         workers=args.workers,
@@ -59,7 +66,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     worst: Any = s["worst_score"]
     k = c.kalman
     print(
-        f"chosen: M = {c.horizon}, eta = {c.eta:.4g}, mu = {c.mu:.3g}; Kalman q_y_S_ddot "
+        f"chosen: M = {c.horizon} (rest {c.rest_horizon}), eta = {c.eta:.4g}, mu = {c.mu:.3g}; "
+        "Kalman q_y_S_ddot "
         f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
         f"q_higher_modes {k.q_higher_modes:.3g}"
     )
@@ -95,6 +103,11 @@ def add_parser(sub: Any) -> None:
         "--modes",
         default="3",
         help="Ritz functions of the truth plants trained and held out on, e.g. 3,6 (default 3)",
+    )
+    t.add_argument(
+        "--rest-horizons",
+        default="",
+        help="shares of M also tried as each candidate's rest_horizon, e.g. 0.7 (default none)",
     )
     t.add_argument("--budget", type=int, default=16, help="candidates to try (default 16)")
     t.add_argument("--workers", type=int, default=None, help="local processes")

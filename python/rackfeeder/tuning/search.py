@@ -194,6 +194,7 @@ def tune(
     observer_noise: bool = False,
     log10_q: float = 1.0,
     disturbance: bool = False,
+    rest_horizons: Sequence[float] = (),
     bounds: Bounds | None = None,
     backend: Backend = "processes",
     workers: int | None = None,
@@ -213,7 +214,11 @@ def tune(
     also searches the Kalman process noise levels (:data:`OBSERVER_NOISE`)
     within a factor ``10**log10_q`` of the base's; ``disturbance`` scores the
     Fig. 8 case (:func:`~rackfeeder.tuning.study.fig8`, ``bounds.fig8_*``) on
-    the same points, seeds and plants too. Deterministic for given seeds.
+    the same points, seeds and plants too. ``rest_horizons``: shares of M in
+    (0, 1); every candidate is also tried with each as its
+    ``rest_horizon`` (the shorter horizon deep in a rest, for Fig. 8), so
+    the candidates number ``budget * (1 + len(rest_horizons))``.
+    Deterministic for given seeds.
     """
     from rackfeeder import model
 
@@ -245,11 +250,20 @@ def tune(
         raise ValueError("tune: plants is empty: expected at least one PlantConfig")
     if not (math.isfinite(log10_q) and log10_q > 0.0):
         raise ValueError(f"tune: log10_q = {log10_q!r}: expected a finite value > 0")
+    for share in rest_horizons:
+        if not (math.isfinite(share) and 0.0 < share < 1.0):
+            raise ValueError(f"tune: rest_horizons: {share!r} is not a share of M in (0, 1)")
     train = points(box, "train", samples=train_samples, seed=train_seed)
     scored: list[Candidate] = []
     q_span = log10_q if observer_noise else None
     pool: dict[str, Any] = {"backend": backend, "workers": workers}
-    for c in _candidates(base, horizon, eta, log10_mu, budget, train_seed, q_span):
+    candidates = _candidates(base, horizon, eta, log10_mu, budget, train_seed, q_span)
+    candidates += [
+        dataclasses.replace(c, rest_horizon=max(1, round(share * c.horizon)))
+        for share in rest_horizons
+        for c in list(candidates)
+    ]
+    for c in candidates:
         runs = _evaluate_plants(
             plant_list,
             nominal,
