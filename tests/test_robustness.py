@@ -364,8 +364,8 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     assert new.moves[0].max_abs_e_y < 0.5 * old.moves[0].max_abs_e_y
     # Later moves 1.2-1.8 mm, within the 2 mm bound (E's prior at the nominal E).
     assert max(m.max_abs_e_y for m in new.moves[1:]) < 2.0e-3
-    # The rest horizon's price: the estimate applied in the rest (0.5 s after
-    # arrival) disturbs it past 0.05 mm (measured 0.091 mm); without the rest
+    # A defect pinned: under the rest horizon, after the in-move estimates, the
+    # carriage drifts at rest past 0.05 mm (measured 0.091 mm); without the rest
     # horizon the rest stays within the bound.
     assert 0.05e-3 < max(m.max_abs_e_y_rest for m in new.moves) < 0.12e-3
     assert chosen.rest_horizon > 0
