@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -109,6 +110,15 @@ def _variant(cfg: rf.ControllerConfig, changes: dict[str, object]) -> rf.Control
     return dataclasses.replace(cfg, adaptation=dataclasses.replace(cfg.adaptation, **changes))
 
 
+@functools.cache
+def _machine(machine: str) -> tuple[rf.Params, rf.Limits, Bounds]:
+    """The run file's nominal parameters, the machine's limits and bounds
+    (read once: ``--write`` changes only the controller section)."""
+    nominal: rf.Params = load_run(TUNED / f"{machine}.toml")["params"]
+    limits = LIMITS[machine]()
+    return nominal, limits, Bounds.for_machine(nominal, limits)
+
+
 def _runs(
     machine: str,
     cfg: rf.ControllerConfig,
@@ -117,10 +127,7 @@ def _runs(
     workers: int,
     announced: bool = False,
 ) -> list[Run]:
-    run = load_run(TUNED / f"{machine}.toml")
-    nominal: rf.Params = run["params"]
-    limits = LIMITS[machine]()
-    bounds = Bounds.for_machine(nominal, limits)
+    nominal, limits, bounds = _machine(machine)
     design: Callable[[rf.Params], rf.Params] | None = None
     if announced:
         cfg, design, bounds = payload_told(nominal, cfg, bounds)
@@ -147,9 +154,7 @@ def _fig8(
     seeds: Sequence[int],
     workers: int,
 ) -> list[DisturbanceRun]:
-    run = load_run(TUNED / f"{machine}.toml")
-    nominal: rf.Params = run["params"]
-    bounds = Bounds.for_machine(nominal, LIMITS[machine]())
+    nominal, _, bounds = _machine(machine)
     out: list[DisturbanceRun] = []
     for plant in PLANTS.values():
         out += fig8(nominal, cfg, pts, list(seeds), bounds, plant=plant, workers=workers)

@@ -484,17 +484,17 @@ impl MoveAdapter {
     pub fn announce(&mut self, m_told: f64) -> f64 {
         let (lo, hi) = self.est.range();
         let m_nom = self.est.nominal.m_K;
-        // Before any estimate, the prior's shift (`prior_factor`) stands for
-        // an unknown payload: a payload told replaces it, the nominal m_K
-        // (no payload, or 0 kg) keeps it.
-        let correction = if self.learned {
-            self.applied - self.told
+        // Before any estimate, the prior (`prior_factor` times the nominal
+        // m_K, the value the model started on) stands for an unknown
+        // payload: a payload told replaces it, the nominal m_K (no payload,
+        // or 0 kg) keeps it.
+        let corrected = if self.learned {
+            m_told + (self.applied - self.told)
         } else if m_told == m_nom {
-            m_nom * (self.est.settings.prior_factor - 1.0)
+            self.est.settings.prior_factor * m_nom
         } else {
-            0.0
+            m_told
         };
-        let corrected = m_told + correction;
         self.told = m_told;
         self.applied = if corrected.is_finite() && corrected >= lo && corrected <= hi {
             corrected
