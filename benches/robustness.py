@@ -1,8 +1,7 @@
 """The robustness study: writes docs/robustness.md (and the tuned run files).
 
     python benches/robustness.py [--budget 32] [--industrial-budget 24] [--rest-horizons 0.7]
-        [--workers 2]
-                                 [--out docs/robustness.md]
+        [--rest-deflections 0.02] [--workers 2] [--out docs/robustness.md]
 
 1. The issue's table on the 36-machine box (m_K x {0.75, 1, 1.5, 2}, E x {0.9,
    1, 1.1}, T_1y x {0.8, 1, 1.2}, T_1x x 1.1; paper scenario, truth plant N = 3,
@@ -106,57 +105,72 @@ NOTES = [
     "model with such values tracks worse than the plant's own parameters.",
     "- The **first move**: it runs on the prior (or announced) model until the first "
     "in-move estimate is valid (about 0.3-0.5 s in); no tuning of M, eta, mu and the "
-    "observer noise kept it within 4 mm at m_K x 2 on the nominal model, the in-move "
-    "estimate and the prior inside the box bring it close (tables above). A step-width "
-    "(or mu) schedule until the first estimate does not help (see 'The first move' "
-    "below). A two-mode prediction model is not done.",
+    "observer noise kept it within 4 mm at m_K x 2 on the nominal model. The in-move "
+    "estimates and the m_K prior 1.2 x nominal bring it to at most 4.18 mm over the "
+    "lab rig's held-out runs (8 of 264 over 4 mm, all on the six-mode plant at m_K x 2, "
+    "E x 0.9); the same runs' later moves reach 2.26 mm (12 over 2 mm), where the "
+    "plant's own parameters give about 2.0 mm: the one-mode prediction model's limit "
+    "on a beam with higher modes. A step-width (or mu) schedule until the first "
+    "estimate does not help (see 'The first move' below). A two-mode prediction model "
+    "is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
     "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), each candidate also with a rest "
     "horizon of 0.7 M (`rest_horizons`: the shorter MPC horizon deep in a rest, for "
-    "Fig. 8), trained on both truth plants "
-    "(N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs of the "
-    "training points; the held-out points and seeds are never used in the search. "
-    "The score is the worst bound ratio over both; on the lab rig the first move and "
-    "Fig. 8 are about equally binding (1.13), on the industrial mast Fig. 8 is what binds.",
+    "Fig. 8), and each of those also gated at 0.02 x the Fig. 8 deflection "
+    "(`rest_deflections`, `controller.rest_deflection`: see below), trained on both "
+    "truth plants (N = 3 and N = 6) and scored on the scenario runs and the Fig. 8 runs "
+    "of the training points; the held-out points and seeds are never used in the "
+    "search. The score is the worst bound ratio over both. On the lab rig the gated and "
+    "the ungated rest horizon tie on the training worst (0.98, the first move) and the "
+    "gated one wins on the median (0.57 against 0.61); on the industrial mast they tie "
+    "on both, and the search keeps the first of the two, the ungated one.",
     "- **`ControllerConfig.robust()` and the lab rig's tune result**: with the run "
     "file's adaptation the search returns robust()'s own M, eta, mu and observer noise "
-    "with a rest horizon of 35 (candidate 0 with 0.7 M scores best on the training "
-    "sample, Fig. 8 included), so the tune result is robust() plus `rest_horizon = 35` "
-    "and the `[controller.adaptation]` of `docs/robustness/lab_rig.toml`. The preset "
-    "itself keeps the adaptation and the rest horizon off: it is row 3d of the "
-    "comparisons, where every law gets the same fixed model.",
-    "- **The rest horizon's price**: it damps Fig. 8 faster, but at the heavy, soft "
-    "corner the carriage drifts under it: lab rig, mixed scenario, m_K x 2, E x 0.9, "
-    "T_1y x 1.2, T_1x x 1.1, N = 6, seed 2, payload announced: after the first arrival "
-    "the cage drifts at about 0.05 mm/s (a constant command of -5e-5 m/s; also without "
-    "sensor noise) up to 0.114 mm just before the next move, where the full horizon "
-    "takes over again (without the rest horizon 0.016 mm). It needs both the rest "
-    "horizon and the in-move estimates: with `in_motion` = 0, or `rest_horizon` = 0, or "
-    "adaptation off, the same rest stays within 0.02 mm; the estimate applied 0.5 s "
-    "after arrival is not the cause (0.073 mm before it, 0.074 mm after), but the model "
-    "the in-move estimates leave at arrival is: they overshoot at this corner (18.5, "
-    "15.6, 14.5 kg for a 12 kg plant), and with the model fixed at 15.6 kg (E x 0.956) "
-    "and no adaptation the rest drifts at 0.13 mm/s, at 14.5 kg 0.04 mm/s, at 12.5 kg "
-    "not at all; with the full horizon it does not drift. The shorter horizon is the "
-    "more sensitive to an overestimated m_K (M = 35 as the only horizon diverges at this "
-    "corner), and the training sample (corners shrunk to 80 %) does not reach it. The "
-    "lab rig's rest misses (worst 0.092 mm, tables above) are of this kind; not fixed.",
+    "with a rest horizon of 35 gated at 0.2 mm (candidate 0 with 0.7 M and the gate "
+    "scores best on the training sample, Fig. 8 included), so the tune result is "
+    "robust() plus `rest_horizon = 35`, `rest_deflection = 2e-4` and the "
+    "`[controller.adaptation]` of `docs/robustness/lab_rig.toml`. The preset itself "
+    "keeps the adaptation and the rest horizon off: it is row 3d of the comparisons, "
+    "where every law gets the same fixed model.",
+    "- **The rest horizon, gated by the deflection**: ungated, it damps Fig. 8 faster, "
+    "but at the heavy, soft corner the carriage drifted under it at rest (lab rig, the "
+    "run before this one: 13 held-out runs over 0.05 mm, worst 0.092 mm). The cause is "
+    "the short terminal horizon's position loop, which is the more sensitive to model "
+    "error: with adaptation off and the model fixed near the plant's m_K (12.5 kg for "
+    "12 kg, E nominal for E x 0.9), an offset of 0.09 mm after arrival lasts 0.8 s under "
+    "the horizon 35 and 0.3 s under 50; the overshooting in-move estimates at that corner "
+    "(18.5, 15.6, 14.5 kg) make it a drift. `rest_deflection` uses the rest horizon only "
+    "for one horizon M from a cycle whose estimated |v_1| reaches it: a deflected beam "
+    "is damped by the short horizon, a quiet one is held by the full one. On the lab "
+    "rig's training sample the worst rest falls from 0.054 to 0.023 mm with Fig. 8 "
+    "unchanged (40 / 40, worst 0.98); held out, no rest over 0.05 mm (worst 0.024 mm "
+    "over every run). Gates from 0.1 to 1 mm gave the same training figures on the lab "
+    "rig; on the industrial mast a gate above the Fig. 8 settle band (1.44 mm) lost "
+    "Fig. 8 runs (2 mm: 33 / 40 on the training sample), 0.58 mm did not. Tests: "
+    "`rest_deflection_gates_the_rest_horizon_for_one_horizon_after_a_deflection` "
+    "(bit for bit the ungated rest horizon for one horizon after a deflection, the "
+    "full horizon otherwise) and the pinned corner in tests/test_robustness.py.",
     "- **N = 6 on the industrial mast**: row 3d diverges at the heavy, soft, slow corner "
     "(m_K x 2, E x 0.9, T_1y x 1.2, T_1x x 1.1) in the first move, before any estimate is "
-    "valid. The industrial tune with the run file's adaptation (E estimated, m_K prior "
-    "x1.2) keeps every held-out run within the bounds, that corner included (its "
-    "training sample does not reach the corner), and damps Fig. 8 in time in 128 of "
-    "132 held-out runs (a longer budget than before, 24 candidates, found M = 160, "
-    "eta = 0.97, mu = 2e-4; without the rest horizon the same candidate damped all 132 "
-    "in the run before this one, with a worse training score, 0.95 against 0.84); "
-    "with the payload announced 4 of the N = 6 runs miss the scaled 1.5 mm by up to 3 %.",
+    "valid. The industrial tune with the run file's adaptation (E estimated, E's prior "
+    "x1, m_K prior at the nominal value) keeps every held-out run within the bounds, "
+    "that corner included (its training sample does not reach the corner), and damps "
+    "Fig. 8 in time in all 132 held-out runs (M = 160, eta = 0.97, mu = 2e-4, rest "
+    "horizon 112); with the payload announced 4 of the N = 6 runs miss the scaled "
+    "1.5 mm by up to 3 %.",
     "- **Cycle cost** (Criterion, `cargo bench -p rf-benches --bench closed_loop -- "
     "control_loop --measurement-time 3 --warm-up-time 1`, shared machine): the control "
     "loop of row 3d (modal Kalman observer, M = 50) 2.39 us per cycle mid-move, 2.67 us "
     "with the per-move adaptation, 2.73 us with in_motion + stiffness; a cycle that "
     "applies an estimate (`set_params` recomputes the reference and the modal "
     "observer's 51 beam models in place) 652-654 us, 22 % of t_s, up to in_motion + 1 "
-    "times per move. `rf.simulate`'s per-cycle times on the N = 3 truth plant (paper "
+    "times per move. Re-measured after the gated rest horizon (its rest-window test now "
+    "a constant-time lookup, `Reference::rests_over`) against the commit before it, "
+    "built and run alternately in one session on a slower day of the same VM: "
+    "mid-move 3.6-3.8 us against 3.7-4.8 us, with the per-move adaptation 4.0-4.9 "
+    "against 5.6-6.0 us, with in_motion + stiffness 3.8-5.0 against 4.7-6.0 us, the "
+    "estimate-applying cycle 0.86-1.10 ms against 1.12-1.17 ms: not slower. "
+    "`rf.simulate`'s per-cycle times on the N = 3 truth plant (paper "
     "scenario, m_K x 1.5): p50 1.4-1.5 us and p99 1.8-2.1 us with and without "
     "adaptation (measured before the observer followed the model).",
     "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
@@ -252,6 +266,7 @@ def tuned_section(
     workers: int | None,
     toml_path: Path,
     rest_horizons: Sequence[float] = (),
+    rest_deflections: Sequence[float] = (),
 ) -> tuple[list[str], TuneResult]:
     t0 = time.perf_counter()
     # The adaptation settings of the machine's run file (benches/adaptation_choice.py
@@ -265,6 +280,7 @@ def tuned_section(
         workers=workers,
         adaptation=adaptation,
         rest_horizons=rest_horizons,
+        rest_deflections=rest_deflections,
         **TUNE,
     )
     dt = time.perf_counter() - t0
@@ -286,7 +302,9 @@ def tuned_section(
         f"Search: {len(res.candidates)} candidates x {res.train_runs // len(res.candidates)} "
         f"training runs = {res.train_runs} runs (N = 3 and N = 6), plus the Fig. 8 runs on the "
         f"same points; held-out {s['n']} runs; {dt:.0f} s wall clock. Chosen: M = "
-        f"{c.horizon}, rest horizon {c.rest_horizon or 'off'}, eta = {c.eta:.3g}, "
+        f"{c.horizon}, rest horizon {c.rest_horizon or 'off'}"
+        + (f" (from \\|v_1\\| {1e3 * c.rest_deflection:.3g} mm)" if c.rest_deflection else "")
+        + f", eta = {c.eta:.3g}, "
         f"mu = {c.mu:.3g}; Kalman q_y_S_ddot "
         f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
         f"q_higher_modes {k.q_higher_modes:.3g} (written to `{toml_path}`).",
@@ -310,15 +328,17 @@ def tuned_section(
         "Training figures of the candidates (worst / median score over the scenario and "
         "Fig. 8 runs; q factors of the preset's q_y_S_ddot, q_v_1_ddot, q_d, q_higher_modes):",
         "",
-        "| M | rest horizon | eta | mu | q factors | worst | median |",
-        "|---|---|---|---|---|---|---|",
+        "| M | rest horizon | from \\|v_1\\| [mm] | eta | mu | q factors | worst | median |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     k0 = res.candidates[0].controller.kalman
     for cand in sorted(res.candidates, key=lambda k: (k.worst_score, k.median_score)):
         cc = cand.controller
         q = " / ".join(f"{getattr(cc.kalman, n) / getattr(k0, n):.2g}" for n in OBSERVER_NOISE)
+        gate = f"{1e3 * cc.rest_deflection:.3g}" if cc.rest_horizon and cc.rest_deflection else "-"
         out.append(
-            f"| {cc.horizon} | {cc.rest_horizon or 'off'} | {cc.eta:.3g} | {cc.mu:.2g} | {q} "
+            f"| {cc.horizon} | {cc.rest_horizon or 'off'} | {gate} "
+            f"| {cc.eta:.3g} | {cc.mu:.2g} | {q} "
             f"| {cand.worst_score:.2f} "
             f"| {cand.median_score:.2f} |"
         )
@@ -421,10 +441,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         default="0.7",
         help="shares of M also tried as each candidate's rest horizon (comma-separated; '' none)",
     )
+    ap.add_argument(
+        "--rest-deflections",
+        default="0.02",
+        help="shares of the Fig. 8 deflection also tried as each rest-horizon candidate's "
+        "rest_deflection (comma-separated; '' none)",
+    )
     ap.add_argument("--workers", type=int, default=None, help="local processes")
     ap.add_argument("--out", default="docs/robustness.md")
     args = ap.parse_args(argv)
     shares = [float(x) for x in args.rest_horizons.split(",") if x.strip()]
+    deflections = [float(x) for x in args.rest_deflections.split(",") if x.strip()]
     out = Path(args.out)
     tomls = out.parent / "robustness"
     tomls.mkdir(parents=True, exist_ok=True)
@@ -434,6 +461,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "",
         f"Made by `python benches/robustness.py --budget {args.budget} "
         f"--industrial-budget {args.industrial_budget} --rest-horizons {args.rest_horizons!r} "
+        f"--rest-deflections {args.rest_deflections!r} "
         f"--workers {args.workers}`. "
         "Rig noise, one-sample measurement delay; the controller "
         "is given the nominal parameters and is not told the payload (except where a row "
@@ -466,7 +494,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, p, limits, stem in machines:
         budget = args.budget if stem == "lab_rig" else args.industrial_budget
         sec, res = tuned_section(
-            name, p, limits, budget, args.workers, tomls / f"{stem}.toml", shares
+            name, p, limits, budget, args.workers, tomls / f"{stem}.toml", shares, deflections
         )
         lines += sec
         lines += [

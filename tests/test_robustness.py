@@ -211,6 +211,34 @@ def test_tune_tries_each_candidate_with_a_rest_horizon() -> None:
             rf.tune(p, {"m_K": (0.9, 1.1)}, traj, rest_horizons=(bad,), **kw)
 
 
+def test_tune_tries_each_rest_horizon_candidate_with_a_rest_deflection() -> None:
+    p = rf.Params.lab_rig()
+    traj = {"first": rf.plan_moves([[0.0, 0.45], [1.5, 1.53]], dwell=1.0)}
+    kw = dict(budget=2, train_samples=1, test_samples=1, test_seeds=(1,), backend="serial")
+    b = Bounds.for_machine(p, rf.Limits.paper())
+    res = rf.tune(
+        p, {"m_K": (0.9, 1.1)}, traj, rest_horizons=(0.5,), rest_deflections=(0.02,), **kw
+    )
+    assert len(res.candidates) == 6
+    plain, rested, gated = res.candidates[:2], res.candidates[2:4], res.candidates[4:]
+    assert all(c.controller.rest_deflection == 0.0 for c in plain + rested)
+    for r, g in zip(rested, gated, strict=True):
+        assert g.controller.rest_deflection == pytest.approx(0.02 * b.fig8_v_1)
+        assert dataclasses.replace(g.controller, rest_deflection=0.0) == r.controller
+    for bad in (0.0, 1.0, float("inf")):
+        with pytest.raises(ValueError, match="rest_deflections"):
+            rf.tune(
+                p, {"m_K": (0.9, 1.1)}, traj, rest_horizons=(0.5,), rest_deflections=(bad,), **kw
+            )
+
+
+def test_rest_deflection_is_validated_with_its_name_and_value() -> None:
+    traj = rf.scenarios.paper(rf.Params.lab_rig())
+    c = dataclasses.replace(rf.ControllerConfig.robust(), rest_horizon=35, rest_deflection=-1e-3)
+    with pytest.raises(ValueError, match=r"rest_deflection.*-0\.001"):
+        rf.simulate(traj, controller=c)
+
+
 # ---- pinned box corners for both machines: the run files `benches/robustness.py` wrote ----
 
 _DOCS = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs" / "robustness"
@@ -220,31 +248,49 @@ _LIGHT = {"m_K": 0.75, "E": 1.1, "T_1y": 1.2, "T_1x": 0.9}
 
 
 @pytest.mark.parametrize(
-    ("machine", "limits", "factors", "passes"),
+    ("machine", "limits", "factors", "modes", "passes"),
     [
-        ("lab_rig", "paper", _NOMINAL, True),
-        ("lab_rig", "paper", _LIGHT, True),
-        ("lab_rig", "paper", _WORST, False),
-        # The held-out worst (N = 3) of docs/robustness.md for each machine.
-        ("lab_rig", "paper", {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}, False),
+        ("lab_rig", "paper", _NOMINAL, 3, True),
+        ("lab_rig", "paper", _LIGHT, 3, True),
+        ("lab_rig", "paper", _WORST, 3, True),
+        ("lab_rig", "paper", {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}, 3, True),
+        # The held-out worst of docs/robustness.md (N = 6): the first move
+        # just over 4 mm, later moves just over 2 mm.
+        ("lab_rig", "paper", {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}, 6, False),
         # The industrial mast's former held-out worst: within its bounds now.
-        ("industrial_mast", "industrial", {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 0.9}, True),
-        ("industrial_mast", "industrial", _NOMINAL, True),
-        ("industrial_mast", "industrial", _LIGHT, True),
-        ("industrial_mast", "industrial", _WORST, True),
+        (
+            "industrial_mast",
+            "industrial",
+            {"m_K": 2.0, "E": 0.9, "T_1y": 1.2, "T_1x": 0.9},
+            3,
+            True,
+        ),
+        ("industrial_mast", "industrial", _NOMINAL, 3, True),
+        ("industrial_mast", "industrial", _LIGHT, 3, True),
+        ("industrial_mast", "industrial", _WORST, 3, True),
+        ("industrial_mast", "industrial", _WORST, 6, True),
     ],
 )
-def test_pinned_corners(machine: str, limits: str, factors: dict[str, float], passes: bool) -> None:
+def test_pinned_corners(
+    machine: str, limits: str, factors: dict[str, float], modes: int, passes: bool
+) -> None:
     from rackfeeder.runconfig import load_run
     from rackfeeder.tuning import machine_scenarios
+    from rackfeeder.tuning.study import RIG_PLANT
 
     run = load_run(_DOCS / f"{machine}.toml")
     p, c = run["params"], run["controller"]
     lim = getattr(rf.Limits, limits)()
     b = Bounds.for_machine(p, lim)
-    runs = evaluate(p, c, [factors], machine_scenarios(p, lim), [3], b, backend="serial")
+    plant = dataclasses.replace(RIG_PLANT, modes=modes)
+    runs = evaluate(
+        p, c, [factors], machine_scenarios(p, lim), [3], b, plant=plant, backend="serial"
+    )
     assert all(r.verdict.bounded for r in runs)
     assert all(r.verdict.passes for r in runs) == passes, [r.verdict for r in runs]
+    if not passes:
+        # Over, but near the bounds (score at most 1.3).
+        assert max(r.verdict.score for r in runs) < 1.3, [r.verdict for r in runs]
 
 
 # ---- Fig. 8 over the box ----
@@ -329,12 +375,12 @@ def test_pinned_corners_n6_and_announced(
 
 def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     """The lab rig's run file (adaptation applied during the move, E estimated
-    jointly with its prior at the nominal E, samples above kappa 0.8 left out:
-    benches/adaptation_choice.py)
-    against the same controller with the per-move m_K estimate only, at held-out
+    jointly with its prior at the nominal E, samples above kappa 0.8 left out,
+    the m_K prior 1.2 x nominal: benches/adaptation_choice.py) against the same
+    controller with the per-move m_K estimate only, at held-out
     corners of docs/robustness.md (paper scenario, noise seed 1, rig noise,
-    one-sample delay): the worst corner's first move falls from about 15 mm
-    to about 4.2 mm (bound 4 mm), and the model ends near the plant's m_K and E."""
+    one-sample delay): the worst corner's first move falls from about 12 mm
+    to about 3.2 mm (bound 4 mm), and the model ends near the plant's m_K and E."""
     from pathlib import Path
 
     from rackfeeder.runconfig import load_run
@@ -364,19 +410,19 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     assert new.moves[0].max_abs_e_y < 0.5 * old.moves[0].max_abs_e_y
     # Later moves 1.2-1.8 mm, within the 2 mm bound (E's prior at the nominal E).
     assert max(m.max_abs_e_y for m in new.moves[1:]) < 2.0e-3
-    # A defect pinned: under the rest horizon, after the in-move estimates, the
-    # carriage drifts at rest past 0.05 mm (measured 0.091 mm); without the rest
-    # horizon the rest stays within the bound.
-    assert 0.05e-3 < max(m.max_abs_e_y_rest for m in new.moves) < 0.12e-3
-    assert chosen.rest_horizon > 0
-    no_rest = sim(dataclasses.replace(chosen, rest_horizon=0), worst, 3)
-    assert max(m.max_abs_e_y_rest for m in no_rest.moves) < 0.05e-3
+    # At rest within 0.05 mm: the rest horizon only for a deflected beam
+    # (rest_deflection). Ungated, the carriage drifts at rest after the in-move
+    # estimates past the bound (measured 0.084 mm).
+    assert chosen.rest_horizon > 0 and chosen.rest_deflection > 0
+    assert max(m.max_abs_e_y_rest for m in new.moves) < 0.05e-3
+    ungated = sim(dataclasses.replace(chosen, rest_deflection=0.0), worst, 3)
+    assert 0.05e-3 < max(m.max_abs_e_y_rest for m in ungated.moves) < 0.12e-3
     assert new.m_K_model is not None and new.E_model is not None
     assert abs(new.m_K_model[-1] / plant.m_K - 1.0) < 0.1
     assert abs(new.E_model[-1] / plant.E - 1.0) < 0.1
     # The per-move estimate without E keeps E nominal (its m_K absorbs the error).
     assert old.E_model is not None and np.all(old.E_model == p.E)
-    # The light, stiff, fast corner: the first move about halved (4.3 -> 2.2 mm),
+    # The light, stiff, fast corner: the first move more than halved (5.9 -> 2.7 mm),
     # no move worse than the per-move estimate's worst.
     light = {"m_K": 0.75, "E": 1.1, "T_1y": 0.8, "T_1x": 0.9}
     a, b = sim(per_move, light, 3), sim(chosen, light, 3)
@@ -419,3 +465,12 @@ def test_the_adaptations_prior_is_the_model_simulate_starts_on() -> None:
         bad = dataclasses.replace(ad, **{field: float(value)})
         with pytest.raises(ValueError, match=f"adaptation.{field} = {value} "):
             rf.simulate(traj, params=p, controller=dataclasses.replace(base, adaptation=bad))
+
+
+def test_tune_cli_names_a_malformed_list_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    from rackfeeder.cli import main
+
+    for flag in ("--rest-horizons", "--rest-deflections"):
+        assert main(["tune", flag, "0.5,abc", "--budget", "1"]) == 2
+        err = capsys.readouterr().err
+        assert flag in err and "'0.5,abc'" in err, err

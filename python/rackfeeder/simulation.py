@@ -211,7 +211,9 @@ class ControllerConfig:
 
     ``ts`` [s] sampling time; ``horizon`` M [samples]; ``rest_horizon`` the
     MPC's horizon while the plan rests over the whole of M (0: M always;
-    needs ``warm_start`` "reference"); ``mu`` regularisation of
+    needs ``warm_start`` "reference"), ``rest_deflection`` [m] used then
+    only for one horizon M from a cycle whose estimated |v_1| reaches it (0:
+    whenever the plan rests); ``mu`` regularisation of
     (29); ``eta`` step width of (31); ``armijo`` backtracking on (22);
     ``iterations`` Gauss-Newton steps per sample; ``u_min``/``u_max`` [m/s] the
     bounds on v_S with ``bounds`` "penalty" ((40)-(41) with ``penalty_weight``,
@@ -254,6 +256,7 @@ class ControllerConfig:
     ts: float = _C["ts"]
     horizon: int = _C["horizon"]
     rest_horizon: int = _C["rest_horizon"]
+    rest_deflection: float = _C["rest_deflection"]
     mu: float = _C["mu"]
     eta: float = _C["eta"]
     armijo: bool = _C["armijo"]

@@ -259,8 +259,8 @@ fn fast_with_online_adaptation_matches_simulate_bit_identically() {
 }
 
 /// As above with the estimate applied during the moves and E estimated too
-/// (the m_K prior shifted, E's prior weighted), on a plant with a heavier
-/// cage and a softer beam.
+/// (the m_K prior shifted, E's prior weighted) and the gated rest horizon,
+/// on a plant with a heavier cage and a softer beam.
 #[test]
 #[allow(non_snake_case)]
 fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
@@ -271,13 +271,18 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
             "enabled = true\nin_motion = 2\nstiffness = true\nmax_kappa = 0.85\n\
              prior_factor = 1.2\nstiffness_prior_factor = 5.0\n",
         )
-        .replace("m_K = 9.0\n", "m_K = 9.0\nE = 6.3e10\n");
+        .replace("m_K = 9.0\n", "m_K = 9.0\nE = 6.3e10\n")
+        .replace(
+            "preset = \"robust\"\n",
+            "preset = \"robust\"\nrest_horizon = 35\nrest_deflection = 2e-4\n",
+        );
     let cfg = config(
         &first_move_toml(&toml).replace("moves = 1", "moves = 2"),
         &dir,
     );
     let (p, recs) = run_adaptive(&cfg, &dir);
     assert!(p.ctrl.adaptation.stiffness && p.ctrl.adaptation.in_motion == 2);
+    assert!(p.ctrl.rest_horizon == 35 && p.ctrl.rest_deflection == 2e-4);
     // The model starts on the prior (1.2 x the nominal m_K), not the nominal.
     assert_eq!(recs[0].m_K_model, 1.2 * p.params.m_K);
     // The model's E moves during the first move, towards the softer beam.

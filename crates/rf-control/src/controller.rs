@@ -164,6 +164,8 @@ struct RestMpc {
     mpc: TerminalMpc<4>,
     model: LtvModel<4>,
     v: Vec<f64>,
+    /// Cycles left in which a deflected beam selects the rest horizon.
+    hold: usize,
 }
 
 impl Controller {
@@ -197,6 +199,7 @@ impl Controller {
                     mpc: TerminalMpc::new(r, cfg.mpc_config())?,
                     model: LtvModel::new(r)?,
                     v: vec![0.0; r],
+                    hold: 0,
                 }),
                 _ => None,
             },
@@ -291,6 +294,9 @@ impl Controller {
     pub fn reset(&mut self) {
         self.started = false;
         self.integral = 0.0;
+        if let Some(rest) = &mut self.rest {
+            rest.hold = 0;
+        }
     }
 
     /// One control cycle at sample `k` (clamped to the last sample past the
@@ -312,10 +318,23 @@ impl Controller {
         let u_d = r.u_d[k];
         let mut info = None;
         let mut qp_info = None;
+        let rest_window = match &mut self.rest {
+            Some(rest) if r.rests_over(k.saturating_sub(m), k + m) => {
+                if meas.v_1.abs() >= cfg.rest_deflection {
+                    rest.hold = m;
+                }
+                let deflected = rest.hold > 0;
+                rest.hold = rest.hold.saturating_sub(1);
+                deflected
+            }
+            Some(rest) => {
+                rest.hold = 0;
+                false
+            }
+            None => false,
+        };
         let v_S_raw = match cfg.law {
-            HorizontalLaw::Mpc
-                if self.rest.is_some() && (k.saturating_sub(m)..=k + m).all(|i| r.rests(i)) =>
-            {
+            HorizontalLaw::Mpc if rest_window => {
                 // The plan rests over the whole horizon: the shorter one.
                 let rest = self.rest.as_mut().ok_or(ControlError::InvalidConfig {
                     field: "rest_horizon",

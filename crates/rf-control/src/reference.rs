@@ -37,6 +37,9 @@ pub struct Reference {
     /// (1 while the plan rests, falling linearly to 0 over the first horizon
     /// of a move).
     pub anchor_weight: Vec<f64>,
+    /// The number of consecutive samples up to and including k at which
+    /// the plan rests (for [`Reference::rests_over`]).
+    rested: Vec<usize>,
     /// Samples of the trajectory itself (the rest is the horizon's tail).
     pub samples: usize,
     t0: f64,
@@ -111,11 +114,17 @@ impl Reference {
                 Vec::new()
             },
             anchor_weight: vec![0.0; n],
+            rested: vec![0; n],
             samples,
             t0: traj.t[0],
             ts: traj.ts,
         };
         r.recompute(p, cfg)?;
+        let mut run = 0;
+        for k in 0..n {
+            run = if r.rests(k) { run + 1 } else { 0 };
+            r.rested[k] = run;
+        }
         Ok(r)
     }
 
@@ -199,6 +208,18 @@ impl Reference {
     pub fn rests(&self, k: usize) -> bool {
         let k = k.min(self.y.len().saturating_sub(1));
         self.y[k][1..].iter().all(|&d| d == 0.0) && self.x[k][1..].iter().all(|&d| d == 0.0)
+    }
+
+    /// Whether the plan rests at every sample of `from..=to` (past the
+    /// stored samples: at the last one), as [`Reference::rests`] for each,
+    /// in constant time.
+    pub fn rests_over(&self, from: usize, to: usize) -> bool {
+        if from > to {
+            return true;
+        }
+        let last = self.y.len().saturating_sub(1);
+        let (a, b) = (from.min(last), to.min(last));
+        self.rested.get(b).is_some_and(|&run| run > b - a)
     }
 
     /// The time of sample k \[s\].

@@ -295,6 +295,106 @@ fn the_rest_horizon_is_the_shorter_controller_only_deep_in_a_rest() {
     assert!(differ * 10 > deep * 9, "{differ} of {deep}");
 }
 
+/// With `rest_deflection` the rest horizon is used deep in a rest only from
+/// a cycle whose |v_1| reaches it, for one horizon M: bit for bit the
+/// ungated rest-horizon controller in those cycles and the horizon-M
+/// controller in the others; 0 is the ungated controller.
+#[test]
+fn rest_deflection_gates_the_rest_horizon_for_one_horizon_after_a_deflection() {
+    use rf_control::{Controller, StateMeasurement};
+    let traj = paper();
+    let p = Params::lab_rig();
+    let base = ControllerConfig::robust();
+    let (m, r, level) = (base.horizon, 20, 1e-3);
+    let cfg = |rest_horizon, rest_deflection| ControllerConfig {
+        rest_horizon,
+        rest_deflection,
+        ..base
+    };
+    let mut gated = Controller::new(p, cfg(r, level), &traj).unwrap();
+    let mut zero = Controller::new(p, cfg(r, 0.0), &traj).unwrap();
+    let mut ungated = Controller::new(p, cfg(r, 0.0), &traj).unwrap();
+    let mut long = Controller::new(p, cfg(0, 0.0), &traj).unwrap();
+    // Deflections past the level at a few samples deep in the first rest
+    // and in the last, below it elsewhere (a quiet beam).
+    let kicks = [120, 150, 240, 4000];
+    let (mut short_cycles, mut long_cycles, mut last_kick) = (0, 0, None);
+    for k in 0..gated.samples() {
+        let x_d = gated.reference().x_d[k];
+        let xr = gated.reference().x[k];
+        let kick = kicks.contains(&k);
+        let meas = StateMeasurement {
+            y_S: x_d[0] + 1e-5,
+            v_1: x_d[1] + if kick { -1.5 * level } else { 0.5 * level },
+            y_S_dot: x_d[2],
+            v_1_dot: x_d[3],
+            x_K: xr[0],
+            x_K_dot: xr[1],
+        };
+        let in_rest = (k.saturating_sub(m)..=k + m).all(|i| gated.reference().rests(i));
+        if kick && in_rest {
+            last_kick = Some(k);
+        }
+        if !in_rest {
+            last_kick = None;
+        }
+        let held = last_kick.is_some_and(|j| k < j + m);
+        let (a, z, u, l) = (
+            gated.cycle(k, &meas).unwrap(),
+            zero.cycle(k, &meas).unwrap(),
+            ungated.cycle(k, &meas).unwrap(),
+            long.cycle(k, &meas).unwrap(),
+        );
+        assert_eq!(z.v_S.to_bits(), u.v_S.to_bits(), "k = {k}: 0 is ungated");
+        let expected = if held { u.v_S } else { l.v_S };
+        assert_eq!(a.v_S.to_bits(), expected.to_bits(), "k = {k}, held {held}");
+        if in_rest {
+            if held {
+                short_cycles += 1;
+            } else {
+                long_cycles += 1;
+            }
+        }
+    }
+    // Kicks at 120 and 150 hold until 150 + M; 240 holds M more; 4000 at the end.
+    assert!(
+        short_cycles >= 3 * m && long_cycles > 100,
+        "{short_cycles} / {long_cycles}"
+    );
+}
+
+/// `rests_over` is `rests` at every sample of the range, on the paper
+/// scenario's reference for every start and a few lengths, past the end too.
+#[test]
+fn rests_over_a_range_is_rests_at_each_of_its_samples() {
+    use rf_control::Controller;
+    let c = Controller::new(Params::lab_rig(), ControllerConfig::robust(), &paper()).unwrap();
+    let r = c.reference();
+    let (mut yes, mut no) = (0, 0);
+    for from in 0..r.len() + 3 {
+        for len in [0, 1, 2, 17, 50, 101, 400] {
+            let to = from + len;
+            let each = (from..=to).all(|i| r.rests(i));
+            assert_eq!(r.rests_over(from, to), each, "{from}..={to}");
+            (yes, no) = if each { (yes + 1, no) } else { (yes, no + 1) };
+        }
+    }
+    assert!(r.rests_over(5, 4));
+    assert!(yes > 1000 && no > 1000, "{yes} / {no}");
+}
+
+#[test]
+fn a_negative_or_non_finite_rest_deflection_is_refused() {
+    for bad in [-1e-3, f64::NAN, f64::INFINITY] {
+        let cfg = ControllerConfig {
+            rest_deflection: bad,
+            ..ControllerConfig::robust()
+        };
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("rest_deflection"), "{e}");
+    }
+}
+
 #[test]
 fn a_rest_horizon_longer_than_the_horizon_or_with_shift_is_refused() {
     use rf_control::{Controller, WarmStart};

@@ -46,6 +46,7 @@ fn control_cycles_allocate_nothing() {
         config(|c| (c.law, c.reference) = (HorizontalLaw::LqrPreview, ReferenceMethod::Blended)),
         config(|c| c.law = HorizontalLaw::Flatness2Dof),
         config(|c| c.rest_horizon = 20),
+        config(|c| (c.rest_horizon, c.rest_deflection) = (20, 1e-4)),
     ] {
         let (_, n) = closed_loop_cycles(cfg);
         assert_eq!(n, 0, "{cfg:?}: {n} allocations in the control loop");

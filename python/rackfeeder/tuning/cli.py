@@ -32,6 +32,13 @@ def parse_box(text: str) -> dict[str, tuple[float, float]]:
     return box
 
 
+def _numbers(flag: str, text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{flag}: {text!r} is not a comma-separated list of numbers") from None
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     make_params, make_limits = _MACHINES[args.machine]
     p = Params.from_toml(args.params) if args.params else make_params()
@@ -44,16 +51,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
         modes = [int(m) for m in args.modes.split(",")]
     except ValueError:
         raise ValueError(f"--modes: {args.modes!r} is not a comma-separated list of ints") from None
-    try:
-        shares = [float(x) for x in args.rest_horizons.split(",") if x.strip()]
-    except ValueError:
-        raise ValueError(
-            f"--rest-horizons: {args.rest_horizons!r} is not a comma-separated list of numbers"
-        ) from None
+    shares, deflections = (
+        _numbers("--rest-horizons", args.rest_horizons),
+        _numbers("--rest-deflections", args.rest_deflections),
+    )
     res = tune(
         p,
         box,
         rest_horizons=shares,
+        rest_deflections=deflections,
         limits=make_limits(),
         budget=args.budget,
         workers=args.workers,
@@ -66,7 +72,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     worst: Any = s["worst_score"]
     k = c.kalman
     print(
-        f"chosen: M = {c.horizon} (rest {c.rest_horizon}), eta = {c.eta:.4g}, mu = {c.mu:.3g}; "
+        f"chosen: M = {c.horizon} (rest {c.rest_horizon}, from |v_1| "
+        f"{1e3 * c.rest_deflection:.3g} mm), eta = {c.eta:.4g}, mu = {c.mu:.3g}; "
         "Kalman q_y_S_ddot "
         f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
         f"q_higher_modes {k.q_higher_modes:.3g}"
@@ -108,6 +115,12 @@ def add_parser(sub: Any) -> None:
         "--rest-horizons",
         default="",
         help="shares of M also tried as each candidate's rest_horizon, e.g. 0.7 (default none)",
+    )
+    t.add_argument(
+        "--rest-deflections",
+        default="",
+        help="shares of the Fig. 8 deflection also tried as each rest-horizon candidate's "
+        "rest_deflection, e.g. 0.02 (default none)",
     )
     t.add_argument("--budget", type=int, default=16, help="candidates to try (default 16)")
     t.add_argument("--workers", type=int, default=None, help="local processes")

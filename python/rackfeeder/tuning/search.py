@@ -195,6 +195,7 @@ def tune(
     log10_q: float = 1.0,
     disturbance: bool = False,
     rest_horizons: Sequence[float] = (),
+    rest_deflections: Sequence[float] = (),
     bounds: Bounds | None = None,
     backend: Backend = "processes",
     workers: int | None = None,
@@ -216,8 +217,12 @@ def tune(
     Fig. 8 case (:func:`~rackfeeder.tuning.study.fig8`, ``bounds.fig8_*``) on
     the same points, seeds and plants too. ``rest_horizons``: shares of M in
     (0, 1); every candidate is also tried with each as its
-    ``rest_horizon`` (the shorter horizon deep in a rest, for Fig. 8), so
-    the candidates number ``budget * (1 + len(rest_horizons))``.
+    ``rest_horizon`` (the shorter horizon deep in a rest, for Fig. 8);
+    ``rest_deflections``: shares of ``bounds.fig8_v_1`` in (0, 1); every
+    candidate with a rest horizon is also tried with each times
+    ``bounds.fig8_v_1`` as its ``rest_deflection`` (the rest horizon only
+    while the beam is deflected), so the candidates number
+    ``budget * (1 + len(rest_horizons) * (1 + len(rest_deflections)))``.
     Deterministic for given seeds.
     """
     from rackfeeder import model
@@ -253,15 +258,26 @@ def tune(
     for share in rest_horizons:
         if not (math.isfinite(share) and 0.0 < share < 1.0):
             raise ValueError(f"tune: rest_horizons: {share!r} is not a share of M in (0, 1)")
+    for share in rest_deflections:
+        if not (math.isfinite(share) and 0.0 < share < 1.0):
+            raise ValueError(
+                f"tune: rest_deflections: {share!r} is not a share of bounds.fig8_v_1 in (0, 1)"
+            )
     train = points(box, "train", samples=train_samples, seed=train_seed)
     scored: list[Candidate] = []
     q_span = log10_q if observer_noise else None
     pool: dict[str, Any] = {"backend": backend, "workers": workers}
     candidates = _candidates(base, horizon, eta, log10_mu, budget, train_seed, q_span)
-    candidates += [
+    rests = [
         dataclasses.replace(c, rest_horizon=max(1, round(share * c.horizon)))
         for share in rest_horizons
-        for c in list(candidates)
+        for c in candidates
+    ]
+    candidates += rests
+    candidates += [
+        dataclasses.replace(c, rest_deflection=share * bounds.fig8_v_1)
+        for share in rest_deflections
+        for c in rests
     ]
     for c in candidates:
         runs = _evaluate_plants(

@@ -96,6 +96,12 @@ pub struct ControllerConfig {
     /// (disturbance rejection at rest, Fig. 8) \[samples\]; 0: M always. In
     /// 1..=M with `warm_start = "reference"`.
     pub rest_horizon: usize,
+    /// The rest horizon is used only while the beam is deflected: from a
+    /// cycle whose estimated |v_1| reaches this, for one horizon M
+    /// \[m\] (≥ 0; 0: whenever the plan rests). A quiet beam at rest is
+    /// held by the full horizon, whose position loop is the more tolerant
+    /// of model error.
+    pub rest_deflection: f64,
     /// Regularisation μ of (29).
     pub mu: f64,
     /// Step width η of (31), in (0, 1].
@@ -165,6 +171,7 @@ impl Default for ControllerConfig {
             ts: rf_model::TS_DEFAULT,
             horizon: 35,
             rest_horizon: 0,
+            rest_deflection: 0.0,
             mu: 1e-9,
             eta: mpc.eta,
             armijo: false,
@@ -258,6 +265,13 @@ impl ControllerConfig {
                 "rest_horizon",
                 self.rest_horizon as f64,
                 "0 or in 1..=horizon samples",
+            ));
+        }
+        if !(self.rest_deflection.is_finite() && self.rest_deflection >= 0.0) {
+            return Err(bad(
+                "rest_deflection",
+                self.rest_deflection,
+                "finite and >= 0 m",
             ));
         }
         if self.rest_horizon > 0 && self.warm_start == WarmStart::Shift {
