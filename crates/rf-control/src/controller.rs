@@ -335,7 +335,8 @@ impl Controller {
         };
         let v_S_raw = match cfg.law {
             HorizontalLaw::Mpc if rest_window => {
-                // The plan rests over the whole horizon: the shorter one.
+                // The plan rests over the whole horizon and the beam was
+                // deflected within the last horizon: the shorter one.
                 let rest = self.rest.as_mut().ok_or(ControlError::InvalidConfig {
                     field: "rest_horizon",
                     value: f64::NAN,
