@@ -72,8 +72,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     worst: Any = s["worst_score"]
     k = c.kalman
     print(
-        f"chosen: M = {c.horizon} (rest {c.rest_horizon}, from |v_1| "
-        f"{1e3 * c.rest_deflection:.3g} mm), eta = {c.eta:.4g}, mu = {c.mu:.3g}; "
+        f"chosen: M = {c.horizon} (rest {c.rest_horizon}"
+        + (f", from |v_1| {1e3 * c.rest_deflection:.3g} mm" if c.rest_deflection else "")
+        + f"), eta = {c.eta:.4g}, mu = {c.mu:.3g}; "
         "Kalman q_y_S_ddot "
         f"{k.q_y_S_ddot:.3g}, q_v_1_ddot {k.q_v_1_ddot:.3g}, q_d {k.q_d:.3g}, "
         f"q_higher_modes {k.q_higher_modes:.3g}"
