@@ -45,6 +45,7 @@ from rackfeeder.tuning import (
     summary,
     tune,
 )
+from rackfeeder.tuning.cli import parse_numbers
 
 ISSUE_GRID = [
     {"m_K": a, "E": b, "T_1y": c, "T_1x": 1.1}
@@ -450,8 +451,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="local processes")
     ap.add_argument("--out", default="docs/robustness.md")
     args = ap.parse_args(argv)
-    shares = [float(x) for x in args.rest_horizons.split(",") if x.strip()]
-    deflections = [float(x) for x in args.rest_deflections.split(",") if x.strip()]
+    shares = parse_numbers("--rest-horizons", args.rest_horizons)
+    deflections = parse_numbers("--rest-deflections", args.rest_deflections)
     out = Path(args.out)
     tomls = out.parent / "robustness"
     tomls.mkdir(parents=True, exist_ok=True)

@@ -32,7 +32,8 @@ def parse_box(text: str) -> dict[str, tuple[float, float]]:
     return box
 
 
-def _numbers(flag: str, text: str) -> list[float]:
+def parse_numbers(flag: str, text: str) -> list[float]:
+    """A comma-separated list of numbers given for ``flag`` (empty items skipped)."""
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -52,8 +53,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     except ValueError:
         raise ValueError(f"--modes: {args.modes!r} is not a comma-separated list of ints") from None
     shares, deflections = (
-        _numbers("--rest-horizons", args.rest_horizons),
-        _numbers("--rest-deflections", args.rest_deflections),
+        parse_numbers("--rest-horizons", args.rest_horizons),
+        parse_numbers("--rest-deflections", args.rest_deflections),
     )
     res = tune(
         p,
