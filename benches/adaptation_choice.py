@@ -42,6 +42,7 @@ from pathlib import Path
 import rackfeeder as rf
 from rackfeeder.runconfig import load_run
 from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios, run_toml
+from rackfeeder.tuning.cli import MACHINES
 from rackfeeder.tuning.study import (
     ISSUE_BOX,
     RIG_PLANT,
@@ -53,7 +54,6 @@ from rackfeeder.tuning.study import (
 )
 
 TUNED = Path(__file__).resolve().parent.parent / "docs" / "robustness"
-LIMITS = {"lab_rig": rf.Limits.paper, "industrial_mast": rf.Limits.industrial}
 PLANTS = {n: dataclasses.replace(RIG_PLANT, modes=n) for n in (3, 6)}
 
 #: name -> changes to the tuned file's AdaptationSettings.
@@ -115,7 +115,7 @@ def _machine(machine: str) -> tuple[rf.Params, rf.Limits, Bounds]:
     """The run file's nominal parameters, the machine's limits and bounds
     (read once: ``--write`` changes only the controller section)."""
     nominal: rf.Params = load_run(TUNED / f"{machine}.toml")["params"]
-    limits = LIMITS[machine]()
+    limits = MACHINES[machine][1]()
     return nominal, limits, Bounds.for_machine(nominal, limits)
 
 
@@ -188,7 +188,7 @@ HEADER = [
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--machines", nargs="+", default=list(LIMITS), choices=list(LIMITS))
+    ap.add_argument("--machines", nargs="+", default=list(MACHINES), choices=list(MACHINES))
     ap.add_argument("--write", action="store_true", help="write the choice into the run files")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()

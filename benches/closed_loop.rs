@@ -51,9 +51,11 @@ fn cycle(c: &mut Criterion) {
 /// The control loop of row 3d (the `robust` preset: modal Kalman observer,
 /// M = 50) with and without the online adaptation, on a plant with a 1.5 x
 /// cage: a cycle in the middle of the first move (the estimator's update
-/// only) and the cycle that closes the first move's window and applies its
-/// estimate (`set_params`: the reference and the modal observer's beam
-/// models recomputed in place); the same with E estimated as well.
+/// only), the cycle that closes the first move's window and applies its
+/// estimate (`set_params`: one horizon of the reference recomputed, the
+/// rest lazily) and the cycle after it (the modal observer's two grid
+/// points around κ rebuilt, one more reference sample); the same with E
+/// estimated as well.
 fn adaptive_loop(c: &mut Criterion) {
     let mut g = c.benchmark_group("control_loop");
     let robust = ControllerConfig::robust();
@@ -83,8 +85,10 @@ fn adaptive_loop(c: &mut Criterion) {
         ("robust_k500", robust, 500),
         ("robust_adaptive_k500", adaptive, 500),
         ("robust_adaptive_window_close", adaptive, close),
+        ("robust_adaptive_after_close", adaptive, close + 1),
         ("robust_joint_k500", joint, 500),
         ("robust_joint_window_close", joint, close),
+        ("robust_joint_after_close", joint, close + 1),
     ] {
         let (ctrl, m) = loop_at_sample(cfg, m_k, k);
         g.bench_function(name, |b| {

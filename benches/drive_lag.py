@@ -26,10 +26,10 @@ import rackfeeder as rf
 from rackfeeder.runconfig import load_run
 from rackfeeder.sweep.cases import scaled_params
 from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios
+from rackfeeder.tuning.cli import MACHINES
 from rackfeeder.tuning.study import ISSUE_BOX, RIG_PLANT, points
 
 TUNED = Path(__file__).resolve().parent.parent / "docs" / "robustness"
-LIMITS = {"lab_rig": rf.Limits.paper, "industrial_mast": rf.Limits.industrial}
 
 
 def _row(name: str, runs: Sequence[Run], direct: tuple[float, float, float]) -> str:
@@ -81,7 +81,7 @@ def _direct(
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--machine", choices=sorted(LIMITS), default="lab_rig")
+    ap.add_argument("--machine", choices=sorted(MACHINES), default="lab_rig")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--random", type=int, default=8)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
@@ -94,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cage_only = dataclasses.replace(
         tuned, drive_lag=rf.DriveLagSettings(enabled=True, carriage=False)
     )
-    limits = LIMITS[args.machine]()
+    limits = MACHINES[args.machine][1]()
     trajectories = machine_scenarios(nominal, limits)
     pts = (
         points(ISSUE_BOX, "corners")

@@ -47,8 +47,9 @@ fn update(c: &mut Criterion) {
         p.with("m_K", 1.5 * p.m_K),
     );
     let (lags, payload) = (a.expect("params"), b.expect("params"));
-    // New lags (reference + modal grid) against a new m_K (reference only).
-    // A fresh loop each time, so that the new lags are new to it.
+    // New lags against a new m_K: the update itself (one horizon of the
+    // reference; the modal observer's grid points are rebuilt as later
+    // cycles reach them). A fresh loop each time, so that the values are new to it.
     let fresh = || lp.clone();
     for (name, q) in [("new_lags", lags), ("new_m_K", payload)] {
         let apply = |lp: &mut ControlLoop| lp.set_params(black_box(q));

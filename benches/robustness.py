@@ -173,7 +173,9 @@ NOTES = [
     "estimate-applying cycle 0.86-1.10 ms against 1.12-1.17 ms: not slower. "
     "`rf.simulate`'s per-cycle times on the N = 3 truth plant (paper "
     "scenario, m_K x 1.5): p50 1.4-1.5 us and p99 1.8-2.1 us with and without "
-    "adaptation (measured before the observer followed the model).",
+    "adaptation (measured before the observer followed the model). The update is now "
+    "lazy (one horizon of the reference in the cycle that takes it, the rest as later "
+    'cycles reach it): see "The estimate-applying cycle: a lazy update" below.',
     "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
     "`rackfeeder demo`); the daemon's observer runs before (idle), which the simulation "
     "does not model.",

@@ -415,7 +415,13 @@ impl Engine {
                 self.counters.max_consecutive_bad =
                     self.counters.max_consecutive_bad.max(self.consecutive_bad);
                 (v_S, v_K) = self.last;
-                u_d = self.ctrl.controller().reference().u_d[k.min(self.n - 1)];
+                // The plan's u_d here (computed now if a parameter update
+                // left this sample for the cycle that would have read it).
+                let kh = k.min(self.n - 1);
+                u_d = match self.ctrl.prepare_reference(kh) {
+                    Ok(()) => self.ctrl.controller().reference().u_d[kh],
+                    Err(_) => f64::NAN,
+                };
                 if self.consecutive_bad > self.safety.max_bad_cycles {
                     // The ramp starts next cycle from this (held) command.
                     self.request_stop(StopReason::BadCycles);

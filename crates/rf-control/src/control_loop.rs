@@ -231,7 +231,7 @@ impl ControlLoop {
     }
 
     /// The design parameters of the controller and the observer (the modal
-    /// observer rebuilds its beam models for a new m_K or E in place).
+    /// observer takes a new m_K or E lazily, see [`ModalKalmanObserver::set_params`]).
     fn set_model(&mut self, params: Params) -> Result<(), ControlError> {
         self.ctrl.set_params(params)?;
         match &mut self.est {
@@ -283,6 +283,13 @@ impl ControlLoop {
             self.set_model(model)?;
         }
         Ok(())
+    }
+
+    /// Makes sure the controller's reference holds the present parameters'
+    /// values for the samples a cycle at `k` reads
+    /// ([`Controller::prepare_reference`]). Allocates nothing.
+    pub fn prepare_reference(&mut self, k: usize) -> Result<(), ControlError> {
+        self.ctrl.prepare_reference(k)
     }
 
     /// Restarts the estimator (from the next measurement, at rest) and the

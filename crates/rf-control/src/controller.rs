@@ -156,6 +156,9 @@ pub struct Controller {
     rest: Option<RestMpc>,
     /// The flatness law's integral of the carriage position error \[m s\].
     integral: f64,
+    /// The sample after the last cycle's (none before the first cycle): a
+    /// parameter update recomputes the reference lazily from there.
+    next: Option<usize>,
 }
 
 /// The terminal-state MPC on the shorter horizon used while the plan rests.
@@ -204,6 +207,7 @@ impl Controller {
                 _ => None,
             },
             integral: 0.0,
+            next: None,
         })
     }
 
@@ -233,11 +237,20 @@ impl Controller {
     }
 
     /// Swaps in new design parameters (e.g. a new m_K after a pick) and
-    /// recomputes the reference in place. Meant to be called between moves;
-    /// allocates nothing. On error the controller keeps its old parameters.
+    /// recomputes the reference in place: all of it before the first cycle;
+    /// after one, the next cycle's horizon at once and each later sample
+    /// when a cycle first needs it ([`Reference::retarget`]: the same
+    /// values, in O(M)). Allocates nothing. On error the controller keeps
+    /// its old parameters.
     pub fn set_params(&mut self, params: Params) -> Result<(), ControlError> {
         params.validate()?;
-        if let Err(e) = self.reference.recompute(&params, &self.cfg) {
+        let recomputed = match self.next {
+            None => self.reference.recompute(&params, &self.cfg),
+            Some(k) => self
+                .reference
+                .retarget(&params, &self.cfg, k, k + self.cfg.horizon),
+        };
+        if let Err(e) = recomputed {
             // Restore the consistent state with the old parameters.
             self.reference.recompute(&self.params, &self.cfg)?;
             return Err(e);
@@ -290,6 +303,13 @@ impl Controller {
         Ok(())
     }
 
+    /// Makes sure the reference holds the present parameters' values for
+    /// the samples a cycle at `k` reads (k to k + M), e.g. before reading
+    /// `reference().u_d[k]` without a cycle. Allocates nothing.
+    pub fn prepare_reference(&mut self, k: usize) -> Result<(), ControlError> {
+        self.reference.prepare(k, k + self.cfg.horizon)
+    }
+
     /// Resets the warm start (e.g. when the controller is switched on).
     pub fn reset(&mut self) {
         self.started = false;
@@ -305,6 +325,8 @@ impl Controller {
     pub fn cycle(&mut self, k: usize, meas: &StateMeasurement) -> Result<Command, ControlError> {
         meas.check()?;
         let k = k.min(self.reference.samples.saturating_sub(1));
+        self.prepare_reference(k)?;
+        self.next = Some(k + 1);
         let r = &self.reference;
         let p = &self.params;
         let cfg = &self.cfg;

@@ -13,10 +13,19 @@
 //! deflection v_1 of the one-mode model. The higher modes are left to the
 //! material damping (as in the paper's Fig. 8 discussion).
 //!
-//! # Memory
+//! # Memory and work
 //! The discretised models (exact ZOH) and the first-mode projections are
 //! precomputed at construction on a grid of [`KAPPA_GRID`] values of κ and
 //! interpolated linearly; a cycle allocates nothing.
+//!
+//! New design parameters (an online estimate of m_K, E or T_1y) are taken
+//! lazily: [`ModalKalmanObserver::set_params`] only records them, and a grid
+//! point is rebuilt for them when a cycle first needs it (the two around the
+//! cage's κ). A cycle that takes an estimate thus rebuilds two grid points,
+//! not all of them; every grid point is a function of the parameters alone,
+//! so the estimates are bit for bit those of rebuilding the whole grid at
+//! once ([`ModalKalmanObserver::prepare_all`], e.g. off the real-time
+//! thread).
 
 use crate::controller::StateMeasurement;
 use crate::error::ControlError;
@@ -89,22 +98,28 @@ fn discretise(beam: &BeamRows, T_1y: f64, ts: f64) -> (PZ, Z) {
     (f, g)
 }
 
+/// The parameters a grid point was built for: (m_K \[kg\], E \[Pa\], T_1y \[s\]).
+type Stamp = (f64, f64, f64);
+
 /// The three-mode beam model of [`ModalKalmanObserver`]: z = \[y_S,
 /// q_1..q_3, ẏ_S, q̇_1..q̇_3, d\], the models precomputed on the κ grid.
 #[derive(Debug, Clone)]
 pub struct ModalFilter {
     grid: Vec<GridModel>,
+    /// The parameters each grid point's model and beam rows were built for
+    /// (a point whose stamp differs from (`m_K_E`, `T_1y`) is stale).
+    built: Vec<Stamp>,
     /// The lag-independent beam rows at each grid point.
     beams: Vec<BeamRows>,
     /// The beam matrices at each grid point, linear in (m_K, E).
     lin: Vec<BeamLinear>,
     /// The (m_K \[kg\], E \[Pa\]) at which `lin` is expanded.
     expanded_at: (f64, f64),
-    /// The (m_K, E) the grid's models are built for.
+    /// The (m_K, E) the grid's models are for (built when first needed).
     m_K_E: (f64, f64),
     /// The Ritz functions at the tip.
     phi_l: V3,
-    /// The carriage lag the grid's models are discretised with \[s\].
+    /// The carriage lag the grid's models are for \[s\].
     T_1y: f64,
     ts: f64,
     l: f64,
@@ -269,6 +284,7 @@ impl ModalKalmanObserver {
         let h_gauge = SVector::<f64, OBS_MODES>::from_fn(|i, _| c2[i] / c2[0]);
         let model = ModalFilter {
             grid,
+            built: vec![(p.m_K, p.E, p.T_1y); KAPPA_GRID],
             beams,
             lin,
             expanded_at: (p.m_K, p.E),
@@ -289,6 +305,7 @@ impl ModalKalmanObserver {
     pub fn swap_models(&mut self, other: &mut ModalKalmanObserver) {
         let (mine, theirs) = (&mut self.model, &mut other.model);
         std::mem::swap(&mut mine.grid, &mut theirs.grid);
+        std::mem::swap(&mut mine.built, &mut theirs.built);
         std::mem::swap(&mut mine.beams, &mut theirs.beams);
         std::mem::swap(&mut mine.lin, &mut theirs.lin);
         std::mem::swap(&mut mine.expanded_at, &mut theirs.expanded_at);
@@ -300,71 +317,100 @@ impl ModalKalmanObserver {
     }
 
     /// Takes the drive lags of `p` (T_1y for the beam models, T_1x for the
-    /// vertical filter), e.g. online estimates; keeps the estimate.
-    /// Recomputes the grid's discretised models in place when T_1y changed
-    /// ([`KAPPA_GRID`] matrix exponentials). Allocation-free.
+    /// vertical filter), e.g. online estimates; keeps the estimate. The grid
+    /// points are re-discretised for a new T_1y when a cycle first needs
+    /// them (see the module docs). Allocation-free.
     pub fn set_lags(&mut self, p: &Params) -> Result<(), ControlError> {
         self.set_vertical_lag(p)?;
-        let m = &mut self.model;
-        if p.T_1y != m.T_1y {
-            for (g, beam) in m.grid.iter_mut().zip(&m.beams) {
-                (g.f, g.g) = discretise(beam, p.T_1y, m.ts);
-            }
-            m.T_1y = p.T_1y;
-        }
+        self.model.T_1y = p.T_1y;
         Ok(())
     }
 
     /// Takes the design parameters `p`: the cage mass m_K and Young's
     /// modulus E (e.g. online estimates) for the beam models, the drive lags
-    /// as in [`ModalKalmanObserver::set_lags`]; keeps the estimate. A change
-    /// of m_K or E rebuilds the grid's models in place from the matrices'
-    /// linear expansion ([`KAPPA_GRID`] fixed-size inverses, eigenproblems and
-    /// matrix exponentials); the other parameters stay those the filter was
-    /// built for. Allocation-free; on error nothing changes.
+    /// as in [`ModalKalmanObserver::set_lags`]; keeps the estimate. A grid
+    /// point is rebuilt for a new m_K or E from the matrices' linear
+    /// expansion (a fixed-size inverse, eigenproblem and matrix exponential)
+    /// when a cycle first needs it (a point that cannot be built, a singular
+    /// mass matrix, which validated parameters do not give, is that cycle's
+    /// error); the other parameters stay those the filter was built for.
+    /// Allocation-free; on error nothing changes.
     pub fn set_params(&mut self, p: &Params) -> Result<(), ControlError> {
-        let m = &mut self.model;
-        if (p.m_K, p.E) == m.m_K_E {
-            return self.set_lags(p);
-        }
-        let (m0, e0) = m.expanded_at;
-        let rebuild = |m: &mut ModalFilter, (m_K, E): (f64, f64), T_1y: f64| {
-            for ((g, b), lin) in m.grid.iter_mut().zip(m.beams.iter_mut()).zip(&m.lin) {
-                (*g, *b) = model_at(&lin.beam(m_K - m0, E - e0), &m.phi_l, T_1y, m.ts)?;
-            }
-            Ok::<(), ControlError>(())
-        };
-        if let Err(e) = rebuild(m, (p.m_K, p.E), p.T_1y) {
-            // The models it was built for rebuild as before.
-            let (old, T_1y) = (m.m_K_E, m.T_1y);
-            rebuild(m, old, T_1y)?;
-            return Err(e);
-        }
-        m.m_K_E = (p.m_K, p.E);
-        m.T_1y = p.T_1y;
-        self.set_vertical_lag(p)
+        self.set_vertical_lag(p)?;
+        self.model.m_K_E = (p.m_K, p.E);
+        self.model.T_1y = p.T_1y;
+        Ok(())
+    }
+
+    /// Rebuilds every stale grid point now, as the cycles would when they
+    /// reach it (the same models bit for bit), e.g. off the real-time thread
+    /// before a swap. Allocation-free.
+    pub fn prepare_all(&mut self) -> Result<(), ControlError> {
+        (0..KAPPA_GRID).try_for_each(|j| self.model.build(j))
+    }
+
+    /// The grid points not yet rebuilt for the present parameters.
+    pub fn stale_points(&self) -> usize {
+        let m = &self.model;
+        let now = m.stamp();
+        m.built.iter().filter(|&&b| !same(b, now)).count()
     }
 }
 
+/// Whether two stamps hold the same values bit for bit (a parameter is
+/// either the value a point was built for or a new one).
+fn same(a: Stamp, b: Stamp) -> bool {
+    (a.0.to_bits(), a.1.to_bits(), a.2.to_bits()) == (b.0.to_bits(), b.1.to_bits(), b.2.to_bits())
+}
+
 impl ModalFilter {
+    fn stamp(&self) -> Stamp {
+        (self.m_K_E.0, self.m_K_E.1, self.T_1y)
+    }
+
+    /// Brings grid point j up to the present parameters: the full model for
+    /// a new m_K or E, the discretisation alone for a new T_1y.
+    fn build(&mut self, j: usize) -> Result<(), ControlError> {
+        let now = self.stamp();
+        let was = self.built[j];
+        if same(was, now) {
+            return Ok(());
+        }
+        let (m_K, E, T_1y) = now;
+        if same(was, (m_K, E, was.2)) {
+            let g = &mut self.grid[j];
+            (g.f, g.g) = discretise(&self.beams[j], T_1y, self.ts);
+        } else {
+            let (m0, e0) = self.expanded_at;
+            let beam = self.lin[j].beam(m_K - m0, E - e0);
+            (self.grid[j], self.beams[j]) = model_at(&beam, &self.phi_l, T_1y, self.ts)?;
+        }
+        self.built[j] = now;
+        Ok(())
+    }
+
+    /// The model at the cage height `x_K` \[m\], interpolated between the
+    /// two grid points around κ (rebuilt first if stale).
     #[inline]
-    fn model(&self, x_K: f64) -> GridModel {
+    fn model(&mut self, x_K: f64) -> Result<GridModel, ControlError> {
         let s = (x_K / self.l).clamp(0.0, 1.0) * (KAPPA_GRID - 1) as f64;
         let j = (s.floor() as usize).min(KAPPA_GRID - 2);
         let w = s - j as f64;
+        self.build(j)?;
+        self.build(j + 1)?;
         let (a, b) = (&self.grid[j], &self.grid[j + 1]);
-        GridModel {
+        Ok(GridModel {
             f: a.f * (1.0 - w) + b.f * w,
             g: a.g * (1.0 - w) + b.g * w,
             r: a.r * (1.0 - w) + b.r * w,
-        }
+        })
     }
 }
 
 impl HorizontalFilter<NZ> for ModalFilter {
     #[inline]
-    fn transition(&self, x_K: f64) -> Result<(PZ, Z), ControlError> {
-        let m = self.model(x_K);
+    fn transition(&mut self, x_K: f64) -> Result<(PZ, Z), ControlError> {
+        let m = self.model(x_K)?;
         Ok((m.f, m.g))
     }
 
@@ -407,18 +453,18 @@ impl HorizontalFilter<NZ> for ModalFilter {
 
     #[inline]
     /// The present state with the first mode only.
-    fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
+    fn present(&mut self, z: &Z, xv: &Vector2<f64>) -> Result<StateMeasurement, ControlError> {
         let n = OBS_MODES;
-        let m = self.model(xv[0]);
+        let m = self.model(xv[0])?;
         let q = z.fixed_rows::<OBS_MODES>(1);
         let q_dot = z.fixed_rows::<OBS_MODES>(n + 2);
-        StateMeasurement {
+        Ok(StateMeasurement {
             y_S: z[0],
             v_1: m.r.dot(&q),
             y_S_dot: z[n + 1],
             v_1_dot: m.r.dot(&q_dot),
             x_K: xv[0],
             x_K_dot: xv[1],
-        }
+        })
     }
 }

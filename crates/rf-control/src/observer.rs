@@ -106,7 +106,10 @@ pub(crate) fn measurement_update<const N: usize>(
 pub trait HorizontalFilter<const N: usize> {
     /// The transition of z over a sample at the cage height `x_K` \[m\]:
     /// z' = F z + G u_S.
-    fn transition(&self, x_K: f64) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ControlError>;
+    fn transition(
+        &mut self,
+        x_K: f64,
+    ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), ControlError>;
     /// The diagonal of the process noise covariance over a sample `ts` \[s\].
     fn process_noise(&self, t: &KalmanTuning, ts: f64) -> SVector<f64, N>;
     /// The estimate and its covariance at the first measurement (at rest).
@@ -114,7 +117,11 @@ pub trait HorizontalFilter<const N: usize> {
     /// The rows of y in z.
     fn measurement_rows(&self) -> SMatrix<f64, 2, N>;
     /// The controller's state from the present z and \[x_K, ẋ_K\].
-    fn present(&self, z: &SVector<f64, N>, xv: &Vector2<f64>) -> StateMeasurement;
+    fn present(
+        &mut self,
+        z: &SVector<f64, N>,
+        xv: &Vector2<f64>,
+    ) -> Result<StateMeasurement, ControlError>;
 }
 
 /// The Kalman filter with an input-disturbance state and delay compensation
@@ -247,7 +254,7 @@ impl<M: HorizontalFilter<N>, const N: usize> DelayedKalman<M, N> {
             z = f * z + g * u_S;
             xv = self.vertical.predict(&xv, u_K);
         }
-        Ok(self.model.present(&z, &xv))
+        self.model.present(&z, &xv)
     }
 }
 
@@ -266,7 +273,7 @@ pub struct DesignFilter {
 
 impl HorizontalFilter<5> for DesignFilter {
     #[inline]
-    fn transition(&self, x_K: f64) -> Result<(P5, Z), ControlError> {
+    fn transition(&mut self, x_K: f64) -> Result<(P5, Z), ControlError> {
         let kappa = (x_K / self.p.l).clamp(0.0, 1.0);
         let (a, b) = discrete_model(&self.p, kappa, self.ts, self.method, self.cage)?;
         let mut f = P5::identity();
@@ -298,15 +305,15 @@ impl HorizontalFilter<5> for DesignFilter {
     }
 
     #[inline]
-    fn present(&self, z: &Z, xv: &Vector2<f64>) -> StateMeasurement {
-        StateMeasurement {
+    fn present(&mut self, z: &Z, xv: &Vector2<f64>) -> Result<StateMeasurement, ControlError> {
+        Ok(StateMeasurement {
             y_S: z[0],
             v_1: z[1],
             y_S_dot: z[2],
             v_1_dot: z[3],
             x_K: xv[0],
             x_K_dot: xv[1],
-        }
+        })
     }
 }
 

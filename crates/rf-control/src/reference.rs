@@ -6,7 +6,12 @@
 //!
 //! Everything is allocated in [`Reference::new`] for the trajectory plus one
 //! horizon past its end (the plan holds its final rest value there), and can
-//! be recomputed in place for new parameters ([`Reference::recompute`]).
+//! be recomputed in place for new parameters: at once
+//! ([`Reference::recompute`]), or lazily from a sample on
+//! ([`Reference::retarget`]): one horizon at once, each later sample when a
+//! cycle first needs it ([`Reference::prepare`]). A sample is a function of
+//! the parameters and the plan alone, so both give the same values bit for
+//! bit; the lazy one costs a parameter update O(M) instead of O(plan).
 
 use crate::error::ControlError;
 use crate::settings::{ControllerConfig, Discretization, Scheduling, ShaperKind};
@@ -40,6 +45,15 @@ pub struct Reference {
     /// The number of consecutive samples up to and including k at which
     /// the plan rests (for [`Reference::rests_over`]).
     rested: Vec<usize>,
+    /// Samples `fresh.0..fresh.1` hold the values for the present parameters;
+    /// with `pending`, the others are computed when first needed.
+    fresh: (usize, usize),
+    /// The parameters of a lazy recompute ([`Reference::retarget`]) not yet
+    /// computed for every sample.
+    pending: Option<Pending>,
+    /// The smallest and largest planned x_K \[m\] (the height check of a
+    /// lazy recompute in constant time).
+    x_K_range: (f64, f64),
     /// Samples of the trajectory itself (the rest is the horizon's tail).
     pub samples: usize,
     t0: f64,
@@ -48,6 +62,19 @@ pub struct Reference {
 
 /// A discretised prediction model (A_d, b_d).
 type PlannedModel = (Matrix4<f64>, Vector4<f64>);
+
+/// The maps of the last κ computed, reused while κ stays the same.
+type Cached = Option<(f64, Option<DesiredStateMap>, Option<PlannedModel>)>;
+
+/// What the samples still to be computed by [`Reference::prepare`] need.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    p: Params,
+    cfg: ControllerConfig,
+    model: DesignModel,
+    /// The maps at the κ of sample `fresh.1 - 1`.
+    cache: Cached,
+}
 
 /// The discretised prediction model at κ.
 pub fn discrete_model(
@@ -115,11 +142,19 @@ impl Reference {
             },
             anchor_weight: vec![0.0; n],
             rested: vec![0; n],
+            fresh: (0, 0),
+            pending: None,
+            x_K_range: (0.0, 0.0),
             samples,
             t0: traj.t[0],
             ts: traj.ts,
         };
         r.recompute(p, cfg)?;
+        r.x_K_range =
+            r.x.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                    (lo.min(x[0]), hi.max(x[0]))
+                });
         let mut run = 0;
         for k in 0..n {
             run = if r.rests(k) { run + 1 } else { 0 };
@@ -134,58 +169,140 @@ impl Reference {
     /// the same values as computing them afresh, in a fraction of the time).
     pub fn recompute(&mut self, p: &Params, cfg: &ControllerConfig) -> Result<(), ControlError> {
         let model = DesignModel::new(*p, cfg.cage_inertia);
-        // The map of (48)-(53) is needed only for an unshaped plan.
-        let unshaped = cfg.shaper == ShaperKind::None;
-        let mut last: Option<(f64, Option<DesiredStateMap>, Option<PlannedModel>)> = None;
+        let mut cache = None;
         for k in 0..self.y.len() {
-            let x_K = self.x[k][0];
-            let kappa = x_K / p.l;
-            if !(0.0..=1.0).contains(&kappa) {
-                return Err(ControlError::PlannedHeightOutsideBeam {
-                    t: self.time(k),
-                    x_K,
-                    l: p.l,
-                });
-            }
-            let (map, ab) = match last {
-                Some((kl, map, ab)) if kl.to_bits() == kappa.to_bits() => (map, ab),
-                _ => {
-                    let map = if unshaped {
-                        Some(model.desired_state_map(kappa)?)
-                    } else {
-                        None
-                    };
-                    let ab = if self.a_d.is_empty() {
-                        None
-                    } else {
-                        Some(discrete_model(
-                            p,
-                            kappa,
-                            cfg.ts,
-                            cfg.discretization,
-                            cfg.cage_inertia,
-                        )?)
-                    };
-                    last = Some((kappa, map, ab));
-                    (map, ab)
-                }
-            };
-            let (u_d, x_d) = match &map {
-                Some(map) => {
-                    let d = map.eval(&self.y[k]);
-                    (d.u_d, d.x_d)
-                }
-                None => carriage_reference(&self.y[k], p.T_1y),
-            };
-            self.kappa[k] = kappa;
-            self.u_d[k] = u_d;
-            self.x_d[k] = x_d;
-            if let Some((a, b)) = ab {
-                self.a_d[k] = a;
-                self.b_d[k] = b;
-            }
+            self.compute(k, p, cfg, &model, &mut cache)?;
         }
         self.anchor_weights(cfg.horizon);
+        self.fresh = (0, self.y.len());
+        self.pending = None;
+        Ok(())
+    }
+
+    /// Takes new parameters from sample `from` on, lazily: samples
+    /// `from..=through` are computed now, the later ones by
+    /// [`Reference::prepare`] when first needed; the values are those of
+    /// [`Reference::recompute`] bit for bit. Samples before `from` keep
+    /// the values of the parameters before (a cycle does not look back).
+    /// `cfg` is the configuration the reference was built with. Allocates
+    /// nothing. On error, the samples from `from` on are left partly
+    /// recomputed: recompute them for the old parameters.
+    pub fn retarget(
+        &mut self,
+        p: &Params,
+        cfg: &ControllerConfig,
+        from: usize,
+        through: usize,
+    ) -> Result<(), ControlError> {
+        let (lo, hi) = self.x_K_range;
+        if !(0.0..=1.0).contains(&(lo / p.l)) || !(0.0..=1.0).contains(&(hi / p.l)) {
+            // The error of the first sample outside the beam, as recompute's.
+            let k = (0..self.x.len())
+                .find(|&k| !(0.0..=1.0).contains(&(self.x[k][0] / p.l)))
+                .unwrap_or(0);
+            return Err(ControlError::PlannedHeightOutsideBeam {
+                t: self.time(k),
+                x_K: self.x[k][0],
+                l: p.l,
+            });
+        }
+        let from = from.min(self.y.len() - 1);
+        self.pending = Some(Pending {
+            p: *p,
+            cfg: *cfg,
+            model: DesignModel::new(*p, cfg.cage_inertia),
+            cache: None,
+        });
+        self.fresh = (from, from);
+        self.prepare(from, through)
+    }
+
+    /// Computes the samples of `from..=to` (clipped to the stored ones) not
+    /// yet computed for the parameters of the last [`Reference::retarget`];
+    /// nothing after [`Reference::recompute`]. Allocates nothing.
+    pub fn prepare(&mut self, from: usize, to: usize) -> Result<(), ControlError> {
+        let Some(mut t) = self.pending.take() else {
+            return Ok(());
+        };
+        let n = self.y.len();
+        let to = to.min(n - 1);
+        let result = (|| {
+            if from < self.fresh.0 {
+                let mut cache = None;
+                for k in from..self.fresh.0 {
+                    self.compute(k, &t.p, &t.cfg, &t.model, &mut cache)?;
+                }
+                self.fresh.0 = from;
+            }
+            while self.fresh.1 <= to {
+                self.compute(self.fresh.1, &t.p, &t.cfg, &t.model, &mut t.cache)?;
+                self.fresh.1 += 1;
+            }
+            Ok(())
+        })();
+        if self.fresh != (0, n) {
+            self.pending = Some(t);
+        }
+        result
+    }
+
+    /// Computes sample k for the parameters `p` with the design model
+    /// `model` of them, reusing the maps in `cache` while κ stays the same.
+    fn compute(
+        &mut self,
+        k: usize,
+        p: &Params,
+        cfg: &ControllerConfig,
+        model: &DesignModel,
+        cache: &mut Cached,
+    ) -> Result<(), ControlError> {
+        let x_K = self.x[k][0];
+        let kappa = x_K / p.l;
+        if !(0.0..=1.0).contains(&kappa) {
+            return Err(ControlError::PlannedHeightOutsideBeam {
+                t: self.time(k),
+                x_K,
+                l: p.l,
+            });
+        }
+        let (map, ab) = match *cache {
+            Some((kl, map, ab)) if kl.to_bits() == kappa.to_bits() => (map, ab),
+            _ => {
+                // The map of (48)-(53) is needed only for an unshaped plan.
+                let map = if cfg.shaper == ShaperKind::None {
+                    Some(model.desired_state_map(kappa)?)
+                } else {
+                    None
+                };
+                let ab = if self.a_d.is_empty() {
+                    None
+                } else {
+                    Some(discrete_model(
+                        p,
+                        kappa,
+                        cfg.ts,
+                        cfg.discretization,
+                        cfg.cage_inertia,
+                    )?)
+                };
+                *cache = Some((kappa, map, ab));
+                (map, ab)
+            }
+        };
+        let (u_d, x_d) = match &map {
+            Some(map) => {
+                let d = map.eval(&self.y[k]);
+                (d.u_d, d.x_d)
+            }
+            None => carriage_reference(&self.y[k], p.T_1y),
+        };
+        self.kappa[k] = kappa;
+        self.u_d[k] = u_d;
+        self.x_d[k] = x_d;
+        if let Some((a, b)) = ab {
+            self.a_d[k] = a;
+            self.b_d[k] = b;
+        }
         Ok(())
     }
 

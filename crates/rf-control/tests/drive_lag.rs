@@ -520,6 +520,39 @@ fn modal_outputs(obs: &mut rf_control::modal_observer::ModalKalmanObserver) -> V
         .collect()
 }
 
+#[test]
+#[allow(non_snake_case)]
+fn the_modal_observer_rebuilds_only_the_grid_points_a_cycle_needs_and_the_same_bits() {
+    use rf_control::modal_observer::{ModalKalmanObserver, KAPPA_GRID};
+    use rf_control::KalmanTuning;
+    let p = Params::lab_rig();
+    let tuning = KalmanTuning::default();
+    let new_one = |q: Params| ModalKalmanObserver::new(q, TS, tuning, 1).unwrap();
+    let q = with_lags(1.2, 0.9)
+        .with("m_K", 1.7 * p.m_K)
+        .and_then(|q| q.with("E", 0.92 * p.E))
+        .unwrap();
+    for new in [q, with_lags(0.8, 1.0)] {
+        let mut lazy = new_one(p);
+        assert_eq!(lazy.stale_points(), 0);
+        lazy.set_params(&new).unwrap();
+        assert_eq!(lazy.stale_points(), KAPPA_GRID);
+        let mut eager = new_one(p);
+        eager.set_params(&new).unwrap();
+        let (r, n) = count_allocations(|| eager.prepare_all());
+        r.unwrap();
+        assert_eq!((n, eager.stale_points()), (0, 0));
+        // modal_outputs moves the cage over x_K 0.2 .. 0.28 m (κ 0.11 .. 0.16).
+        let (a, b) = (modal_outputs(&mut lazy), modal_outputs(&mut eager));
+        assert_eq!(bits(&a), bits(&b));
+        let rebuilt = KAPPA_GRID - lazy.stale_points();
+        assert!((2..=8).contains(&rebuilt), "{rebuilt} grid points rebuilt");
+        // Back to the parameters it was built for: the rebuilt points again.
+        lazy.set_params(&p).unwrap();
+        assert_eq!(lazy.stale_points(), rebuilt);
+    }
+}
+
 /// The largest deviation of each output of `a` from `b`, relative to its
 /// largest magnitude in `b`.
 fn relative_deviation(a: &[[f64; 6]], b: &[[f64; 6]]) -> [f64; 6] {

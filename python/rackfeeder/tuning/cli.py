@@ -11,7 +11,8 @@ from rackfeeder._rackfeeder import Limits, Params
 from rackfeeder.tuning.search import tune
 from rackfeeder.tuning.study import ISSUE_BOX, RIG_PLANT
 
-_MACHINES = {
+#: The named machines: their nominal parameters and limits.
+MACHINES = {
     "lab_rig": (Params.lab_rig, Limits.paper),
     "industrial_mast": (Params.industrial_mast, Limits.industrial),
 }
@@ -41,7 +42,7 @@ def parse_numbers(flag: str, text: str) -> list[float]:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    make_params, make_limits = _MACHINES[args.machine]
+    make_params, make_limits = MACHINES[args.machine]
     p = Params.from_toml(args.params) if args.params else make_params()
     box = parse_box(args.box) if args.box else dict(ISSUE_BOX)
     print(
@@ -95,7 +96,7 @@ def add_parser(sub: Any) -> None:
     t = sub.add_parser(
         "tune", help="choose M, eta, mu over an uncertainty box (held-out figures) -> TOML"
     )
-    t.add_argument("--machine", choices=sorted(_MACHINES), default="lab_rig")
+    t.add_argument("--machine", choices=sorted(MACHINES), default="lab_rig")
     t.add_argument("--params", help="nominal parameter TOML (default: the machine's set)")
     t.add_argument(
         "--box", help="NAME=LOW:HIGH factors, comma-separated (default: the acceptance box)"
