@@ -110,10 +110,13 @@ NOTES = [
     "estimates and the m_K prior 1.2 x nominal bring it to at most 4.18 mm over the "
     "lab rig's held-out runs (8 of 264 over 4 mm, all on the six-mode plant at m_K x 2, "
     "E x 0.9); the same runs' later moves reach 2.26 mm (12 over 2 mm), where the "
-    "plant's own parameters give about 2.0 mm: the one-mode prediction model's limit "
-    "on a beam with higher modes. A step-width (or mu) schedule until the first "
-    "estimate does not help (see 'The first move' below). A two-mode prediction model "
-    "is not done.",
+    "plant's own parameters give about 2.0 mm. These misses come from the observer's "
+    "third mode (with three Ritz functions its frequency is 45-80 % above the six-mode "
+    "plant's): with four functions the six-mode plant passes every held-out run and "
+    "the three-mode plant misses 15 instead (see 'A modal observer with four Ritz "
+    "functions' below). A "
+    "step-width (or mu) schedule until the first estimate does not help (see 'The first "
+    "move' below). A two-mode prediction model is not done.",
     "- `rf.tune` here searches M, eta, mu and the Kalman process noise levels "
     "(`OBSERVER_NOISE`, factors 0.1-10 of the preset's), each candidate also with a rest "
     "horizon of 0.7 M (`rest_horizons`: the shorter MPC horizon deep in a rest, for "
