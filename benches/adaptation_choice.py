@@ -41,7 +41,14 @@ from pathlib import Path
 
 import rackfeeder as rf
 from rackfeeder.runconfig import load_run
-from rackfeeder.tuning import Bounds, Run, evaluate, machine_scenarios, run_toml
+from rackfeeder.tuning import (
+    Bounds,
+    Run,
+    evaluate,
+    machine_scenarios,
+    machine_trajectory,
+    run_toml,
+)
 from rackfeeder.tuning.cli import MACHINES
 from rackfeeder.tuning.study import (
     ISSUE_BOX,
@@ -244,7 +251,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for m, c in chosen.items():
             path = TUNED / f"{m}.toml"
             run = load_run(path)
-            path.write_text(run_toml(run["params"], _variant(run["controller"], CANDIDATES[c])))
+            cfg = _variant(run["controller"], CANDIDATES[c])
+            path.write_text(run_toml(run["params"], cfg, machine_trajectory(MACHINES[m][1]())))
     return 0
 
 

@@ -179,6 +179,12 @@ NOTES = [
     "adaptation (measured before the observer followed the model). The update is now "
     "lazy (one horizon of the reference in the cycle that takes it, the rest as later "
     'cycles reach it): see "The estimate-applying cycle: a lazy update" below.',
+    "- **The run files' trajectory**: `rf.tune` writes the machine's first study scenario "
+    "as `[trajectory] source` (`paper`, the schema's default, for the lab rig; "
+    "`industrial` for the mast, with its own limits), so `rackfeeder simulate "
+    "--config docs/robustness/industrial_mast.toml` runs the industrial scenario, not the "
+    "paper's 1.5 m moves under the lab rig's limits (which excite no estimate on a 30 m "
+    "mast: 0 model updates in a run at m_K x 1.5).",
     "- Fig. 8 here: the observer starts with the controller at switch-on (as in "
     "`rackfeeder demo`); the daemon's observer runs before (idle), which the simulation "
     "does not model.",

@@ -158,6 +158,43 @@ def test_tune_reports_held_out_runs_and_writes_a_run_file(tmp_path: object) -> N
         rf.tune(p, {"m_K": (0.9, 1.1)}, traj, budget=1, test_seeds=(0,), backend="serial")
 
 
+def test_an_industrial_tune_writes_a_run_file_of_the_industrial_scenario(tmp_path: object) -> None:
+    from pathlib import Path
+
+    from rackfeeder.runconfig import load_run
+    from rackfeeder.tuning import machine_trajectory, run_toml
+
+    p, lim = rf.Params.industrial_mast(), rf.Limits.industrial()
+    assert (machine_trajectory(rf.Limits.paper()), machine_trajectory(lim)) == (
+        "paper",
+        "industrial",
+    )
+    res = rf.tune(
+        p,
+        {"m_K": (0.9, 1.1)},
+        limits=lim,
+        budget=1,
+        train_samples=1,
+        test_samples=1,
+        test_seeds=(1,),
+        backend="serial",
+    )
+    assert res.trajectory == "industrial"
+    path = Path(str(tmp_path)) / "tuned.toml"
+    res.write_toml(path)
+    run = load_run(path)
+    # The scenario the tune ran on, with the machine's limits (not the paper's).
+    want = rf.scenarios.industrial(p)
+    assert run["traj"].limits == lim
+    assert np.array_equal(np.asarray(run["traj"].y), np.asarray(want.y))
+    assert np.array_equal(np.asarray(run["traj"].x), np.asarray(want.x))
+    assert run["controller"] == res.controller and run["params"] == p
+    # The lab rig's file keeps the schema's default trajectory (the paper's).
+    assert "[trajectory]" not in run_toml(rf.Params.lab_rig(), res.controller)
+    with pytest.raises(ValueError, match="'mixed'"):
+        run_toml(p, res.controller, "mixed")
+
+
 def test_tune_searches_the_observer_noise_on_every_plant(tmp_path: object) -> None:
     from pathlib import Path
 

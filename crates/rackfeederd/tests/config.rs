@@ -249,3 +249,45 @@ fn a_shaper_shapes_the_configured_plan_and_needs_one() {
     let e = prepare(&body).unwrap_err().to_string();
     assert!(e.contains("shaper"), "{e}");
 }
+
+#[test]
+fn the_industrial_source_is_the_industrial_scenario_for_the_configured_mast() {
+    let p = rf_model::Params::industrial_mast();
+    let body = format!(
+        "{}\n[trajectory]\nsource = \"industrial\"\n",
+        params_toml(&p)
+    );
+    let got = prepare(&body).unwrap().traj;
+    let want = rf_traj::industrial_scenario(p.l, got.ts).unwrap();
+    assert_eq!(got.len(), want.len());
+    for k in 0..want.len() {
+        assert_eq!(got.y_at_index(k), want.y_at_index(k), "sample {k}");
+        assert_eq!(got.x_at_index(k), want.x_at_index(k), "sample {k}");
+    }
+    // Its own limits, not the paper's: the carriage moves faster than 2 m/s.
+    let v_y = (0..got.len())
+        .map(|k| got.y_at_index(k)[1].abs())
+        .fold(0.0, f64::max);
+    assert!(v_y > rf_traj::Limits::PAPER.v_y, "{v_y}");
+    // The first move only, and the moves key's error.
+    let one = format!(
+        "{}\n[trajectory]\nsource = \"industrial\"\nmoves = 1\n",
+        params_toml(&p)
+    );
+    assert_eq!(prepare(&one).unwrap().traj.moves().len(), 1);
+    let bad = format!(
+        "{}\n[trajectory]\nsource = \"industrial\"\nmoves = 9\n",
+        params_toml(&p)
+    );
+    let e = prepare(&bad).unwrap_err().to_string();
+    assert!(e.contains("trajectory.moves") && e.contains('9'), "{e}");
+}
+
+/// `[params]` of `p` as a TOML table.
+fn params_toml(p: &rf_model::Params) -> String {
+    let body = p.to_toml_string();
+    format!(
+        "[params]\n{}",
+        body.lines().skip(1).collect::<Vec<_>>().join("\n")
+    )
+}

@@ -72,25 +72,35 @@ class TuneResult:
     bounds: Bounds
     #: The Fig. 8 runs on the held-out points and seeds (``disturbance`` only).
     held_out_fig8: list[DisturbanceRun] = field(default_factory=list)
+    #: The run file's ``[trajectory] source``: the machine's first study scenario.
+    trajectory: str = "paper"
 
     def held_out_summary(self) -> dict[str, object]:
         """:func:`rackfeeder.tuning.study.summary` of the held-out runs."""
         return study.summary(self.held_out)
 
     def to_toml(self) -> str:
-        """:func:`run_toml` of the nominal parameters and the chosen controller."""
-        return run_toml(self.nominal, self.controller)
+        """:func:`run_toml` of the nominal parameters, the chosen controller and
+        the machine's scenario."""
+        return run_toml(self.nominal, self.controller, self.trajectory)
 
     def write_toml(self, path: str | Path) -> None:
         """Writes :meth:`to_toml` to ``path``."""
         Path(path).write_text(self.to_toml())
 
 
-def run_toml(nominal: Params, controller: ControllerConfig) -> str:
+def run_toml(nominal: Params, controller: ControllerConfig, trajectory: str = "paper") -> str:
     """A run file in the daemon's config schema (``rackfeeder simulate --config``
-    and ``rackfeederd --config`` read it): ``nominal`` as ``[params]`` and
+    and ``rackfeederd --config`` read it): ``nominal`` as ``[params]``,
     ``controller`` as ``preset = "robust"`` plus the keys that differ from that
-    preset."""
+    preset, and ``trajectory`` (``"paper"``, the schema's default, or
+    ``"industrial"``: that scenario with its own limits) as ``[trajectory]
+    source``."""
+    if trajectory not in ("paper", "industrial"):
+        raise ValueError(
+            f"run_toml: trajectory = {trajectory!r}: expected 'paper' or 'industrial' "
+            "(write another [trajectory] by hand)"
+        )
     lines = ["# rackfeeder tune: the controller for the nominal parameters below", ""]
     lines.append("[params]")
     lines += [f"{k} = {v!r}" for k, v in nominal.to_dict().items()]
@@ -113,6 +123,8 @@ def run_toml(nominal: Params, controller: ControllerConfig) -> str:
             raise ValueError(f"to_toml: controller.{k} = None differs from the preset")
         else:
             lines.append(f"{k} = {_toml_value(v)}")
+    if trajectory != "paper":
+        tables += ["", "[trajectory]", f'source = "{trajectory}"']
     return "\n".join(lines + tables) + "\n"
 
 
@@ -319,4 +331,13 @@ def tune(
         for d in fig8(nominal, best.controller, held_pts, test_seeds, bounds, plant=pl, **pool)
     ]
     n_train = len(scored) * len(plant_list) * len(train) * len(trajectories) * len(train_seeds)
-    return TuneResult(nominal, best.controller, scored, n_train, held, bounds, held_fig8)
+    return TuneResult(
+        nominal,
+        best.controller,
+        scored,
+        n_train,
+        held,
+        bounds,
+        held_fig8,
+        study.machine_trajectory(limits) if scenarios is None else "paper",
+    )

@@ -37,6 +37,7 @@ __all__ = [
     "held_out_points",
     "machine_controller",
     "machine_scenarios",
+    "machine_trajectory",
     "payload_told",
     "points",
     "summary",
@@ -134,6 +135,13 @@ def machine_controller(p: Params, limits: Limits, ts: float = 0.003) -> Controll
     )
 
 
+def machine_trajectory(limits: Limits) -> str:
+    """The run file's ``[trajectory] source`` for a machine with ``limits``: the
+    first of :func:`machine_scenarios` (``"paper"`` for ``Limits.paper()``, else
+    ``"industrial"``)."""
+    return "paper" if limits == Limits.paper() else "industrial"
+
+
 def machine_scenarios(p: Params, limits: Limits) -> dict[str, Trajectory]:
     """The two scenarios of the study for machine ``p``.
 
@@ -141,7 +149,7 @@ def machine_scenarios(p: Params, limits: Limits) -> dict[str, Trajectory]:
     ``scenarios.mixed`` with a 3 m y move; another machine: the industrial
     scenario and ``mixed`` with a 30 m y move under ``limits``.
     """
-    if limits == Limits.paper():
+    if machine_trajectory(limits) == "paper":
         return {"paper": scenarios.paper(p), "mixed": scenarios.mixed(p, y_long=3.0)}
     return {
         "industrial": scenarios.industrial(p),

@@ -15,6 +15,10 @@ pub enum TrajSource {
     /// The paper's Fig. 4 scenario (optionally only its first `moves` moves).
     #[default]
     Paper,
+    /// The industrial scenario for the mast length l
+    /// (`rf_traj::industrial_waypoints`; default limits `Limits::INDUSTRIAL`
+    /// and dwell `INDUSTRIAL_DWELL`; optionally only its first `moves` moves).
+    Industrial,
     /// `waypoints` with `limits` and `dwell`.
     Waypoints,
     /// A CSV exported by the planner (`csv`).
@@ -39,7 +43,7 @@ pub enum DwellOpt {
 #[serde(deny_unknown_fields, default)]
 pub struct TrajectorySection {
     pub source: TrajSource,
-    /// Paper scenario: use only the first `moves` moves (1..=4).
+    /// Paper or industrial scenario: use only the first `moves` moves (1..=4).
     pub moves: Option<usize>,
     /// `[[y_K, x_K], ...]` in m (source = "waypoints").
     pub waypoints: Vec<[f64; 2]>,
@@ -79,7 +83,9 @@ impl TrajectorySection {
         ctrl: &ControllerConfig,
     ) -> Result<Trajectory, ConfigError> {
         let t = self;
+        let industrial = t.source == TrajSource::Industrial;
         let limits = match t.limits {
+            None if industrial => Limits::INDUSTRIAL,
             None => Limits::PAPER,
             Some(l) => {
                 l.validate().map_err(|e| {
@@ -89,14 +95,20 @@ impl TrajectorySection {
             }
         };
         let dwell: rf_traj::Dwell = match &t.dwell {
+            None if industrial => rf_traj::INDUSTRIAL_DWELL.into(),
             None => rf_traj::PAPER_DWELL.into(),
             Some(DwellOpt::Uniform(d)) => (*d).into(),
             Some(DwellOpt::Each(v)) => v.clone().into(),
         };
         let traj = match t.source {
-            TrajSource::Paper => {
-                let wp = rf_traj::paper_waypoints(params.l)
-                    .map_err(|e| ConfigError::invalid("params.l", params.l, e.to_string()))?;
+            TrajSource::Paper | TrajSource::Industrial => {
+                let (name, wp) = if industrial {
+                    ("industrial", rf_traj::industrial_waypoints(params.l))
+                } else {
+                    ("paper", rf_traj::paper_waypoints(params.l))
+                };
+                let wp =
+                    wp.map_err(|e| ConfigError::invalid("params.l", params.l, e.to_string()))?;
                 let n = match t.moves {
                     None => wp.len(),
                     Some(m) if (1..wp.len()).contains(&m) => m + 1,
@@ -104,12 +116,12 @@ impl TrajectorySection {
                         return err(
                             "trajectory.moves",
                             m,
-                            "must be in 1..=4 (the paper has 4 moves)",
+                            "must be in 1..=4 (the scenario has 4 moves)",
                         )
                     }
                 };
                 rf_traj::plan_moves(&wp[..n], &limits, dwell, ts)
-                    .map_err(|e| ConfigError::invalid("trajectory", "paper", e.to_string()))?
+                    .map_err(|e| ConfigError::invalid("trajectory", name, e.to_string()))?
             }
             TrajSource::Waypoints => {
                 if t.waypoints.is_empty() {
