@@ -197,14 +197,9 @@ impl Reference {
         let (lo, hi) = self.x_K_range;
         if !(0.0..=1.0).contains(&(lo / p.l)) || !(0.0..=1.0).contains(&(hi / p.l)) {
             // The error of the first sample outside the beam, as recompute's.
-            let k = (0..self.x.len())
-                .find(|&k| !(0.0..=1.0).contains(&(self.x[k][0] / p.l)))
-                .unwrap_or(0);
-            return Err(ControlError::PlannedHeightOutsideBeam {
-                t: self.time(k),
-                x_K: self.x[k][0],
-                l: p.l,
-            });
+            if let Some(e) = (0..self.x.len()).find_map(|k| self.kappa_at(k, p).err()) {
+                return Err(e);
+            }
         }
         let from = from.min(self.y.len() - 1);
         self.pending = Some(Pending {
@@ -225,25 +220,43 @@ impl Reference {
             return Ok(());
         };
         let n = self.y.len();
-        let to = to.min(n - 1);
-        let result = (|| {
-            if from < self.fresh.0 {
-                let mut cache = None;
-                for k in from..self.fresh.0 {
-                    self.compute(k, &t.p, &t.cfg, &t.model, &mut cache)?;
-                }
-                self.fresh.0 = from;
-            }
-            while self.fresh.1 <= to {
-                self.compute(self.fresh.1, &t.p, &t.cfg, &t.model, &mut t.cache)?;
-                self.fresh.1 += 1;
-            }
-            Ok(())
-        })();
+        let result = self.fill(from, to.min(n - 1), &mut t);
         if self.fresh != (0, n) {
             self.pending = Some(t);
         }
         result
+    }
+
+    /// Extends `fresh` over `from..=to` with the samples for `t`'s parameters.
+    fn fill(&mut self, from: usize, to: usize, t: &mut Pending) -> Result<(), ControlError> {
+        if from < self.fresh.0 {
+            let mut cache = None;
+            for k in from..self.fresh.0 {
+                self.compute(k, &t.p, &t.cfg, &t.model, &mut cache)?;
+            }
+            self.fresh.0 = from;
+        }
+        while self.fresh.1 <= to {
+            self.compute(self.fresh.1, &t.p, &t.cfg, &t.model, &mut t.cache)?;
+            self.fresh.1 += 1;
+        }
+        Ok(())
+    }
+
+    /// κ = x_Kd / l of sample k, or the error for a planned height outside
+    /// the beam.
+    fn kappa_at(&self, k: usize, p: &Params) -> Result<f64, ControlError> {
+        let x_K = self.x[k][0];
+        let kappa = x_K / p.l;
+        if (0.0..=1.0).contains(&kappa) {
+            Ok(kappa)
+        } else {
+            Err(ControlError::PlannedHeightOutsideBeam {
+                t: self.time(k),
+                x_K,
+                l: p.l,
+            })
+        }
     }
 
     /// Computes sample k for the parameters `p` with the design model
@@ -256,15 +269,7 @@ impl Reference {
         model: &DesignModel,
         cache: &mut Cached,
     ) -> Result<(), ControlError> {
-        let x_K = self.x[k][0];
-        let kappa = x_K / p.l;
-        if !(0.0..=1.0).contains(&kappa) {
-            return Err(ControlError::PlannedHeightOutsideBeam {
-                t: self.time(k),
-                x_K,
-                l: p.l,
-            });
-        }
+        let kappa = self.kappa_at(k, p)?;
         let (map, ab) = match *cache {
             Some((kl, map, ab)) if kl.to_bits() == kappa.to_bits() => (map, ab),
             _ => {

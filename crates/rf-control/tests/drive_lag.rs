@@ -502,6 +502,17 @@ fn a_lag_switched_off_is_estimated_but_stays_nominal() {
 
 /// The outputs of `obs` fed the measurements and commands of the lag test
 /// above for 400 steps.
+/// The modal observer for `q` (default noise levels, one sample of delay).
+fn new_one(q: Params) -> rf_control::modal_observer::ModalKalmanObserver {
+    rf_control::modal_observer::ModalKalmanObserver::new(
+        q,
+        TS,
+        rf_control::KalmanTuning::default(),
+        1,
+    )
+    .unwrap()
+}
+
 fn modal_outputs(obs: &mut rf_control::modal_observer::ModalKalmanObserver) -> Vec<[f64; 6]> {
     use rf_control::Measurement;
     (0..400)
@@ -523,11 +534,8 @@ fn modal_outputs(obs: &mut rf_control::modal_observer::ModalKalmanObserver) -> V
 #[test]
 #[allow(non_snake_case)]
 fn the_modal_observer_rebuilds_only_the_grid_points_a_cycle_needs_and_the_same_bits() {
-    use rf_control::modal_observer::{ModalKalmanObserver, KAPPA_GRID};
-    use rf_control::KalmanTuning;
+    use rf_control::modal_observer::KAPPA_GRID;
     let p = Params::lab_rig();
-    let tuning = KalmanTuning::default();
-    let new_one = |q: Params| ModalKalmanObserver::new(q, TS, tuning, 1).unwrap();
     let q = with_lags(1.2, 0.9)
         .with("m_K", 1.7 * p.m_K)
         .and_then(|q| q.with("E", 0.92 * p.E))
@@ -570,11 +578,7 @@ fn bits(trace: &[[f64; 6]]) -> Vec<[u64; 6]> {
 #[test]
 #[allow(non_snake_case)]
 fn the_modal_observer_takes_new_beam_parameters_in_place_as_if_built_for_them() {
-    use rf_control::modal_observer::ModalKalmanObserver;
-    use rf_control::KalmanTuning;
     let p = Params::lab_rig();
-    let tuning = KalmanTuning::default();
-    let new_one = |q: Params| ModalKalmanObserver::new(q, TS, tuning, 1).unwrap();
     let built_for_p = modal_outputs(&mut new_one(p));
     for (m_K, E, T_1y, T_1x) in [
         (1.5, 0.9, 1.2, 0.9),
