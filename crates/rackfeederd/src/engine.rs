@@ -275,9 +275,8 @@ impl Engine {
             // A running segment's reference is not the new loop's.
             RunState::Running if self.orders => false,
             RunState::Running => {
-                let r = self.ctrl.controller().reference();
                 let k = self.k.min(self.n.saturating_sub(1));
-                r.y[k][1..].iter().all(|v| *v == 0.0) && r.x[k][1..].iter().all(|v| *v == 0.0)
+                self.ctrl.controller().reference().rests(k)
             }
         }
     }
