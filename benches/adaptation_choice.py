@@ -192,16 +192,25 @@ HEADER = [
 ]
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _setup(
+    doc: str, argv: Sequence[str] | None
+) -> tuple[argparse.Namespace, list[dict[str, float]], list[dict[str, float]], dict]:
+    """The command line (``--workers``, ``--machines``, ``--write``), the
+    training and held-out points, and each machine's run-file controller."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--machines", nargs="+", default=list(MACHINES), choices=list(MACHINES))
     ap.add_argument("--write", action="store_true", help="write the choice into the run files")
     args = ap.parse_args(argv)
-    t0 = time.perf_counter()
     train = points(ISSUE_BOX, "train", samples=4, seed=0)
     held = held_out_points(ISSUE_BOX, samples=8, seed=1)
     tuned = {m: load_run(TUNED / f"{m}.toml")["controller"] for m in args.machines}
+    return args, train, held, tuned
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    t0 = time.perf_counter()
+    args, train, held, tuned = _setup(__doc__, argv)
     lines = ["### Training (chosen on these)", ""]
     lines += [
         "| candidate | "
@@ -240,20 +249,30 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
             )
         lines.append("")
-    lines.append(
-        f"{len(held)} held-out points x 2 scenarios x seeds [1, 2] x N = 3, 6 = "
-        f"{len(held) * 8} runs per row; training {len(train)} points x 2 scenarios x seed 0 x "
-        f"N = 3, 6 = {len(train) * 4} runs per candidate and machine. "
-        f"Wall clock {time.perf_counter() - t0:.0f} s (--workers {args.workers})."
-    )
+    lines.append(_footer(held, train, time.perf_counter() - t0, args.workers))
     print("\n".join(lines))
     if args.write:
         for m, c in chosen.items():
-            path = TUNED / f"{m}.toml"
-            run = load_run(path)
-            cfg = _variant(run["controller"], CANDIDATES[c])
-            path.write_text(run_toml(run["params"], cfg, machine_trajectory(MACHINES[m][1]())))
+            _write(m, lambda cfg, c=c: _variant(cfg, CANDIDATES[c]))
     return 0
+
+
+def _footer(held: Sequence[object], train: Sequence[object], seconds: float, workers: int) -> str:
+    """The run counts and the wall clock under the tables."""
+    return (
+        f"{len(held)} held-out points x 2 scenarios x seeds [1, 2] x N = 3, 6 = "
+        f"{len(held) * 8} runs per row; training {len(train)} points x 2 scenarios x seed 0 x "
+        f"N = 3, 6 = {len(train) * 4} runs per candidate and machine. "
+        f"Wall clock {seconds:.0f} s (--workers {workers})."
+    )
+
+
+def _write(machine: str, change: Callable[[rf.ControllerConfig], rf.ControllerConfig]) -> None:
+    """Rewrites the machine's run file with ``change`` applied to its controller."""
+    path = TUNED / f"{machine}.toml"
+    run = load_run(path)
+    cfg = change(run["controller"])
+    path.write_text(run_toml(run["params"], cfg, machine_trajectory(MACHINES[machine][1]())))
 
 
 if __name__ == "__main__":

@@ -381,9 +381,12 @@ _ANNOUNCED_WORST = {"m_K": 2.0, "E": 0.9, "T_1y": 0.8, "T_1x": 1.1}
         ("lab_rig", "paper", _WORST, 6, False, False),
         # The payload announced (the adaptation's prior): 1.5 mm in every move.
         ("lab_rig", "paper", _NOMINAL, 3, True, True),
-        # Light, stiff, slow drive: the first move's 2.1 mm is over 1.5 mm.
+        # Light, stiff, slow drive: the first move's 1.6 mm (before any
+        # estimate: the announced prior's weight does not change it) is over 1.5 mm.
         ("lab_rig", "paper", _LIGHT, 3, True, False),
-        # The held-out worst of the announced case in docs/robustness.md.
+        # A held-out worst corner of the announced case in docs/robustness.md
+        # (first / later moves 1.61 / 1.38 mm; 1.64 / 1.65 mm with the
+        # announced prior weighted as the unknown one).
         ("lab_rig", "paper", _ANNOUNCED_WORST, 3, True, False),
         ("industrial_mast", "industrial", _WORST, 3, True, True),
         # The corner where N = 6 diverged with row 3d and the earlier tune.
@@ -467,7 +470,7 @@ def test_in_motion_joint_adaptation_at_pinned_lab_rig_corners() -> None:
     assert max(m.max_abs_e_y for m in b.moves) < max(m.max_abs_e_y for m in a.moves)
 
 
-def test_payload_told_turns_the_prior_shift_off_and_tightens_the_bounds() -> None:
+def test_payload_told_marks_the_payload_known_and_tightens_the_bounds() -> None:
     p = rf.Params.lab_rig()
     c = rf.ControllerConfig.robust()
     c = dataclasses.replace(
@@ -475,12 +478,46 @@ def test_payload_told_turns_the_prior_shift_off_and_tightens_the_bounds() -> Non
     )
     b = Bounds.for_machine(p, rf.Limits.paper())
     told_c, design, told_b = payload_told(p, c, b)
-    assert told_c.adaptation.prior_factor == 1.0 and told_c.adaptation.enabled
+    assert told_c.adaptation.payload_known and told_c.adaptation.enabled
     assert dataclasses.replace(told_c, adaptation=c.adaptation) == c
     heavy = p.replace(m_K=2.0 * p.m_K, E=0.9 * p.E)
     assert design(heavy) == p.replace(m_K=heavy.m_K)
     assert told_b.first_move == told_b.later_moves == pytest.approx(1.5e-3)
     assert told_b.rest == b.rest
+
+
+def test_a_known_payload_starts_unshifted_and_its_weight_acts_only_when_told() -> None:
+    """``payload_known`` (the study's announced case): the model starts on the
+    design m_K, without the prior shift, bit for bit as with the shift off;
+    ``announced_weight_factor`` changes nothing unless the payload is told."""
+    from rackfeeder.tuning import RIG_PLANT
+
+    p = rf.Params.lab_rig()
+    base = rf.ControllerConfig.robust()
+    traj = rf.plan_moves([(0.2, 0.3), (1.2, 1.1), (0.4, 0.6)], dwell=0.6)
+    plant = p.replace(m_K=1.8 * p.m_K, E=0.92 * p.E)
+    told = p.replace(m_K=plant.m_K)
+
+    def run(design: rf.Params, **adaptation: object) -> rf.SimResult:
+        ad = dataclasses.replace(
+            base.adaptation, enabled=True, in_motion=3, stiffness=True, max_kappa=0.8, **adaptation
+        )
+        c = dataclasses.replace(base, adaptation=ad)
+        return rf.simulate(traj, params=design, plant_params=plant, controller=c, plant=RIG_PLANT)
+
+    known = run(told, payload_known=True, prior_factor=1.35)
+    assert known.m_K_model is not None and known.m_K_model[0] == told.m_K
+    unshifted = run(told, prior_factor=1.0)
+    np.testing.assert_array_equal(known.u_y, unshifted.u_y)
+    # Told, a heavier m_K prior keeps the model's m_K nearer the told value.
+    heavy = run(told, payload_known=True, announced_weight_factor=30.0)
+    assert heavy.m_K_model is not None
+    swing = np.max(np.abs(known.m_K_model / told.m_K - 1.0))
+    assert np.max(np.abs(heavy.m_K_model / told.m_K - 1.0)) < 0.5 * swing
+    # Not told (the nominal design, payload unknown): the factor does nothing.
+    np.testing.assert_array_equal(
+        run(p, announced_weight_factor=30.0).u_y, run(p, announced_weight_factor=1.0).u_y
+    )
 
 
 def test_the_adaptations_prior_is_the_model_simulate_starts_on() -> None:

@@ -22,6 +22,7 @@ from rackfeeder.telemetry import (
     COLUMNS,
     ESTIMATE_COLUMNS,
     INT_COLUMNS,
+    MODEL_COLUMNS,
     TelemetryError,
     decode_flags,
     plot_telemetry,
@@ -48,6 +49,8 @@ def _row(i: int, n: int) -> dict[str, object]:
         "v_1_hat": 1e-3 * math.sin(0.3 * i) if tracking else math.nan,
         "y_S_dot_hat": 0.01 if tracking else math.nan,
         "v_1_dot_hat": -0.02 if tracking else math.nan,
+        "m_K_model": 7.5 + (i > n // 2), "m_K_raw": math.nan if i <= n // 2 else 8.5,
+        "E_model": 7e10, "adapt": int(i > n // 2), "T_1y_model": 0.02, "T_1x_model": 0.025,
     }  # fmt: skip
 
 
@@ -90,12 +93,15 @@ def test_read_log_reads_daemon_telemetry_for_identification(tmp_path: Path) -> N
 
 
 def test_older_files_without_estimates_and_comments(tmp_path: Path) -> None:
-    old = tuple(c for c in COLUMNS if c not in ESTIMATE_COLUMNS)
+    old = tuple(c for c in COLUMNS if c not in ESTIMATE_COLUMNS + MODEL_COLUMNS)
     write_telemetry(tmp_path / "old.csv", n=20, columns=old)
     text = (tmp_path / "old.csv").read_text()
     (tmp_path / "old.csv").write_text("# rackfeederd telemetry\n" + text)
     tel = rf.read_telemetry(tmp_path / "old.csv")
-    assert all(np.isnan(tel[c]).all() and tel[c].size == 20 for c in ESTIMATE_COLUMNS)
+    assert tuple(tel)[: len(COLUMNS)] == COLUMNS
+    absent = [c for c in ESTIMATE_COLUMNS + MODEL_COLUMNS if c != "adapt"]
+    assert all(np.isnan(tel[c]).all() and tel[c].size == 20 for c in absent)
+    np.testing.assert_array_equal(tel["adapt"], np.zeros(20, np.int64))
     assert tel["cycle"][-1] == 19
 
 
@@ -186,6 +192,9 @@ def test_daemon_telemetry_matches_rf_simulate(daemon: Path, tmp_path: Path) -> N
     cfg.write_text(REALISTIC_TOML)
     res = _run_daemon(daemon, cfg)
     assert "stop reason: trajectory end" in res.stderr
+    # The one list of columns: the daemon's header is rf.telemetry.COLUMNS.
+    header = (tmp_path / "telemetry.csv").read_text().split("\n", 1)[0]
+    assert tuple(header.split(",")) == COLUMNS
     tel = rf.read_telemetry(tmp_path / "telemetry.csv")
     traj = rf.plan_moves(WAYPOINTS, dwell=0.3)
     sim = rf.simulate(
@@ -205,6 +214,10 @@ def test_daemon_telemetry_matches_rf_simulate(daemon: Path, tmp_path: Path) -> N
         ("x_K", sim.x_K), ("y_S", sim.y_S), ("v_1", sim.v_1), ("y_Kd", sim.y_Kd),
     ]:  # fmt: skip
         np.testing.assert_array_equal(tel[col][:n], ref, err_msg=col)
+    # The design model: the lab rig's, unchanged (no adaptation, no lag estimate).
+    lab = rf.Params.lab_rig()
+    for col, want in [("m_K_model", lab.m_K), ("T_1y_model", lab.T_1y), ("T_1x_model", lab.T_1x)]:
+        np.testing.assert_array_equal(tel[col], want, err_msg=col)
     # The estimate is there in every cycle, also after the move (the estimator
     # follows the machine outside a run).
     assert np.isfinite(tel["v_1_hat"]).all()

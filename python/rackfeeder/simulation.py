@@ -135,7 +135,9 @@ class AdaptationSettings:
     first mode at kappa = 0.5); ``prior_factor`` the m_K prior (times the
     nominal) until an estimate or a payload replaces it, which the model
     starts on; ``prior_weight`` the prior's weight (samples of
-    a 1 m/s^2 acceleration). With ``in_motion`` = n > 0 the estimate is also
+    a 1 m/s^2 acceleration), ``announced_weight_factor`` times more for m_K while
+    it is a told payload (announced, or the design m_K with ``payload_known``,
+    which also drops the ``prior_factor`` shift). With ``in_motion`` = n > 0 the estimate is also
     applied up to n times during a move: as soon as it becomes valid, then at
     least ``min_samples`` samples apart. With ``stiffness``
     the beam's Young's modulus E is estimated jointly (plausible within
@@ -151,6 +153,8 @@ class AdaptationSettings:
     max_factor: float = _A["max_factor"]
     prior_factor: float = _A["prior_factor"]
     prior_weight: float = _A["prior_weight"]
+    announced_weight_factor: float = _A["announced_weight_factor"]
+    payload_known: bool = _A["payload_known"]
     max_rel_std_error: float = _A["max_rel_std_error"]
     min_samples: int = _A["min_samples"]
     min_excitation: float = _A["min_excitation"]

@@ -8,7 +8,9 @@ The columns are documented in docs/daemon.md (section "Telemetry"):
 :data:`COLUMNS` in file order. Integer columns (:data:`INT_COLUMNS`) come back
 as ``int64``, the others as ``float64`` (NaN where the daemon wrote NaN, e.g.
 the estimate columns when the controller did not run). Two derived columns
-are added: ``e_y = y_K - y_Kd`` and ``e_x = x_K - x_Kd``.
+are added: ``e_y = y_K - y_Kd`` and ``e_x = x_K - x_Kd``. Files written
+before the estimate or the model columns (:data:`MODEL_COLUMNS`) existed are
+read with those columns NaN (``adapt`` 0).
 
 :func:`rackfeeder.read_log` reads the same file for identification (the
 columns ``t, v_S, v_K, y_S, x_K`` and ``v_1`` as ``v_1_gauge``).
@@ -37,6 +39,7 @@ __all__ = [
     "ESTIMATE_COLUMNS",
     "FLAGS",
     "INT_COLUMNS",
+    "MODEL_COLUMNS",
     "TelemetryError",
     "add_cli_parser",
     "plot_telemetry",
@@ -46,17 +49,28 @@ __all__ = [
 #: The estimated-state columns (``ControlLoop::last_estimate()``).
 ESTIMATE_COLUMNS = ("y_S_hat", "v_1_hat", "y_S_dot_hat", "v_1_dot_hat")
 
-#: Every column of the daemon's telemetry CSV, in file order (docs/daemon.md).
+#: The controller's design model per cycle: its m_K, the adaptation's last
+#: raw m_K, its E, what became of the estimate, its drive lags.
+MODEL_COLUMNS = ("m_K_model", "m_K_raw", "E_model", "adapt", "T_1y_model", "T_1x_model")
+
+#: Every column of the daemon's telemetry CSV, in file order (docs/daemon.md;
+#: the same as ``rackfeederd::telemetry::COLUMNS``, tested against the daemon).
 COLUMNS = (
     "cycle", "t", "k", "state", "y_Kd", "x_Kd", "y_K", "x_K", "y_S", "v_1",
     "v_S", "v_K", "u_d", "lateness_ns", "compute_ns", "missed", "flags", "bad_run",
     "mono_ns",
-) + ESTIMATE_COLUMNS  # fmt: skip
+) + ESTIMATE_COLUMNS + MODEL_COLUMNS  # fmt: skip
 
 #: Columns holding integers (returned as int64).
 INT_COLUMNS = frozenset(
-    ("cycle", "k", "state", "lateness_ns", "compute_ns", "missed", "flags", "bad_run", "mono_ns")
-)
+    (
+        "cycle", "k", "state", "lateness_ns", "compute_ns", "missed", "flags", "bad_run",
+        "mono_ns", "adapt",
+    )
+)  # fmt: skip
+
+#: Columns a file may lack (written before they existed).
+_OPTIONAL = ESTIMATE_COLUMNS + MODEL_COLUMNS
 
 #: The ``state`` column's values.
 STATES = {0: "idle", 1: "running", 2: "stopping", 3: "faulted", 4: "done"}
@@ -81,13 +95,14 @@ def read_telemetry(path: str | os.PathLike[str]) -> dict[str, Array]:
 
     Every documented column (:data:`COLUMNS`) is returned, plus ``e_y`` and
     ``e_x``. Lines starting with ``#`` are ignored, other unknown columns
-    are kept (as float64). Files written before the estimate columns
-    existed are accepted: those columns are then all NaN. A missing
+    are kept (as float64). Files written before the estimate or the model
+    columns existed are accepted: those columns are then all NaN (``adapt``
+    0, none). A missing
     documented column or a malformed value raises :class:`TelemetryError`
     naming it."""
     path = Path(path)
     header, rows = read_table(path, TelemetryError)
-    missing = [c for c in COLUMNS if c not in header and c not in ESTIMATE_COLUMNS]
+    missing = [c for c in COLUMNS if c not in header and c not in _OPTIONAL]
     if missing:
         raise TelemetryError(
             f"{path}: missing column(s) {', '.join(missing)} (have: {', '.join(header)})"
@@ -104,9 +119,9 @@ def read_telemetry(path: str | os.PathLike[str]) -> dict[str, Array]:
     for name, col in zip(header, cells, strict=True):
         out[name] = _convert(path, name, col)
     n = len(cells[0]) if cells else 0
-    for name in ESTIMATE_COLUMNS:
+    for name in _OPTIONAL:
         if name not in out:
-            out[name] = np.full(n, math.nan)
+            out[name] = np.zeros(n, np.int64) if name in INT_COLUMNS else np.full(n, math.nan)
     out["e_y"] = out["y_K"] - out["y_Kd"]
     out["e_x"] = out["x_K"] - out["x_Kd"]
     ordered = {c: out[c] for c in COLUMNS}

@@ -236,6 +236,15 @@ pub fn status(s: &Shared) -> Value {
             "accepted": s.adapt_accepted.load(Relaxed),
             "fallbacks": s.adapt_fallbacks.load(Relaxed),
         },
+        "drive_lag": {
+            "T_1y_model": f64::from_bits(s.T_1y_model.load(Relaxed)),
+            "T_1x_model": f64::from_bits(s.T_1x_model.load(Relaxed)),
+            "T_1y_raw": f64::from_bits(s.T_1y_raw.load(Relaxed)),
+            "T_1x_raw": f64::from_bits(s.T_1x_raw.load(Relaxed)),
+            "T_1y_valid": s.lags_valid.load(Relaxed) & 1 != 0,
+            "T_1x_valid": s.lags_valid.load(Relaxed) & 2 != 0,
+            "updates": s.lag_updates.load(Relaxed),
+        },
         "telemetry_dropped": s.telemetry_dropped.load(Relaxed),
         "param_swaps": s.param_swaps.load(Relaxed),
         "params_pending": s.params_pending.load(Relaxed) != 0,
@@ -275,6 +284,7 @@ fn handle(line: &str, ctx: &mut ControlContext) -> Value {
         "status" => {
             let mut s = status(&ctx.shared);
             s["adaptation"]["enabled"] = json!(ctx.ctrl_cfg.adaptation.enabled);
+            s["drive_lag"]["enabled"] = json!(ctx.ctrl_cfg.drive_lag.enabled);
             if let Some(book) = &ctx.orders {
                 s["orders"] = book.status(&ctx.shared);
                 s["orders"]["subscribers"] = json!(ctx.subscribers);

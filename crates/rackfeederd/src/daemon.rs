@@ -278,6 +278,8 @@ impl Daemon {
             m_K_raw: self.m_K_raw(),
             E_model: model.E,
             adapt: AdaptState::of(self.engine.control_loop()) as u8,
+            T_1y_model: model.T_1y,
+            T_1x_model: model.T_1x,
         };
         if self.telemetry.push(rec).is_err() {
             self.dropped += 1;
@@ -310,6 +312,22 @@ impl Daemon {
         let (accepted, fallbacks) = ctrl.adapter().map_or((0, 0), |a| a.counts());
         s.adapt_accepted.store(accepted, Relaxed);
         s.adapt_fallbacks.store(fallbacks, Relaxed);
+        let model = ctrl.controller().params();
+        s.T_1y_model.store(model.T_1y.to_bits(), Relaxed);
+        s.T_1x_model.store(model.T_1x.to_bits(), Relaxed);
+        let lags = ctrl.drive_lag();
+        let (y, x) = lags.map_or((None, None), |l| {
+            let (y, x) = l.estimates();
+            (Some(y), Some(x))
+        });
+        let raw = |e: Option<rf_control::drive_lag::LagEstimate>| e.map_or(f64::NAN, |e| e.raw);
+        s.T_1y_raw.store(raw(y).to_bits(), Relaxed);
+        s.T_1x_raw.store(raw(x).to_bits(), Relaxed);
+        let valid = |e: Option<rf_control::drive_lag::LagEstimate>| e.is_some_and(|e| e.valid);
+        s.lags_valid
+            .store(u8::from(valid(y)) | (u8::from(valid(x)) << 1), Relaxed);
+        s.lag_updates
+            .store(lags.map_or(0, |l| l.updates()), Relaxed);
         s.state.store(self.engine.state() as u8, Relaxed);
         s.reason.store(self.engine.stop_reason() as u8, Relaxed);
         s.cycles.store(self.cycle_no, Relaxed);

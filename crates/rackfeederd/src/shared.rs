@@ -69,6 +69,16 @@ pub struct Shared {
     pub adapt: AtomicU8,
     pub adapt_accepted: AtomicU64,
     pub adapt_fallbacks: AtomicU64,
+    /// The drive-lag estimate: the model's T_1y and T_1x and the raw
+    /// least-squares values \[s\] (f64 bits; raw NaN before any data or
+    /// with the estimate off), which of them are valid (bit 0 T_1y, bit 1
+    /// T_1x), and how many times the model's lags were changed.
+    pub T_1y_model: AtomicU64,
+    pub T_1x_model: AtomicU64,
+    pub T_1y_raw: AtomicU64,
+    pub T_1x_raw: AtomicU64,
+    pub lags_valid: AtomicU8,
+    pub lag_updates: AtomicU64,
     pub lateness: Histogram,
     pub compute: Histogram,
 }
@@ -110,6 +120,12 @@ impl Shared {
             adapt: AtomicU8::new(0),
             adapt_accepted: z(),
             adapt_fallbacks: z(),
+            T_1y_model: AtomicU64::new(f64::NAN.to_bits()),
+            T_1x_model: AtomicU64::new(f64::NAN.to_bits()),
+            T_1y_raw: AtomicU64::new(f64::NAN.to_bits()),
+            T_1x_raw: AtomicU64::new(f64::NAN.to_bits()),
+            lags_valid: AtomicU8::new(0),
+            lag_updates: z(),
             lateness: Histogram::new(),
             compute: Histogram::new(),
         }

@@ -89,6 +89,11 @@ record! {
         /// What became of it ([`AdaptState`](crate::state::AdaptState) code):
         /// 0 none yet / off, 1 accepted, 2 fallback (prior kept).
         pub adapt: u8,
+        /// The carriage and cage drive lags, eqs. (9) and (14), of the
+        /// controller's design model in this cycle \[s\] (change with the
+        /// online drive-lag estimate, `controller.drive_lag`).
+        pub T_1y_model: f64,
+        pub T_1x_model: f64,
     }
 }
 
@@ -195,6 +200,8 @@ mod tests {
             m_K_raw: f64::NAN,
             E_model: 7e10,
             adapt: 2,
+            T_1y_model: 0.0625,
+            T_1x_model: 0.03,
         };
         let mut line = String::new();
         r.csv_line(&mut line);
@@ -202,7 +209,7 @@ mod tests {
             line,
             "7,0.021,-1,3,0.30000000000000004,-1e-300,5e-324,1.0,-0.0,\
              1.7976931348623157e308,2.5,-2.5,0.3333333333333333,-12,34,5,6,8,\
-             18446744073709551615,NaN,inf,-inf,1e21,12.5,NaN,70000000000.0,2\n"
+             18446744073709551615,NaN,inf,-inf,1e21,12.5,NaN,70000000000.0,2,0.0625,0.03\n"
         );
         let back = read_csv(&format!("{}\n{line}", COLUMNS.join(","))).unwrap();
         let bits = |r: &Record| {

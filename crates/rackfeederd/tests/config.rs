@@ -200,16 +200,28 @@ fn online_adaptation_is_read_and_run_by_the_daemon_and_bad_settings_name_the_key
 }
 
 #[test]
-fn drive_lag_estimation_is_refused_by_the_daemon_not_ignored() {
+fn drive_lag_estimation_needs_the_udp_links_delay_stated() {
     let body = "[controller]\npreset = \"robust\"\n[controller.drive_lag]\nenabled = true\n";
-    let cfg = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
-    let on = cfg.controller_config().map(|c| c.drive_lag.enabled);
-    let refused = cfg.prepare().err();
-    assert!(on.unwrap());
+    // The sim backend: the plant's delay is known.
+    let sim = DaemonConfig::from_toml_str(body, Path::new(".")).unwrap();
+    let p = sim.prepare().unwrap();
+    assert!(p.ctrl.drive_lag.enabled);
+    // The udp backend: refused unless controller.delay_steps states it.
+    let udp = format!("[io]\nbackend = \"udp\"\n{body}");
+    let refused = DaemonConfig::from_toml_str(&udp, Path::new("."))
+        .unwrap()
+        .prepare()
+        .err();
     assert!(
-        matches!(&refused, Some(ConfigError::Invalid { key, .. }) if key == "controller.drive_lag.enabled"),
+        matches!(&refused, Some(ConfigError::Invalid { key, .. }) if key == "controller.delay_steps"),
         "{refused:?}"
     );
+    let stated = udp.replace("\"robust\"\n", "\"robust\"\ndelay_steps = 1\n");
+    let p = DaemonConfig::from_toml_str(&stated, Path::new("."))
+        .unwrap()
+        .prepare()
+        .unwrap();
+    assert_eq!((p.ctrl.drive_lag.enabled, p.observer_delay), (true, 1));
 }
 
 #[test]

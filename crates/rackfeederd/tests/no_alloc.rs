@@ -207,6 +207,18 @@ fn order_cycles_with_online_adaptation_allocate_nothing() {
     order_cycles_allocate_nothing_with("noalloc-orders-adaptive", &sections);
 }
 
+/// The same with the drive-lag estimate on as well, on a plant with a
+/// slower carriage drive (its lags reach the model between the orders'
+/// moves), and the orders' payloads weighted as announced.
+#[test]
+fn order_cycles_with_drive_lag_estimate_allocate_nothing() {
+    let sections = format!(
+        "{MODAL_TRUTH}[controller.adaptation]\nenabled = true\nannounced_weight_factor = 30.0\n\
+         [controller.drive_lag]\nenabled = true\n[plant_params]\nT_1y = 0.024\n"
+    );
+    order_cycles_allocate_nothing_with("noalloc-orders-drive-lag", &sections);
+}
+
 fn order_cycles_allocate_nothing_with(name: &str, sections: &str) {
     use rackfeederd::orders::{plan, Event, MoveRequest};
     let dir = tmpdir(name);
@@ -315,6 +327,13 @@ fn order_cycles_allocate_nothing_with(name: &str, sections: &str) {
             assert_eq!(m, a.applied_m_K());
         }
     }
+    // With the drive-lag estimate, its lags are the model's (kept through
+    // the orders' new plans).
+    if let Some(l) = d.engine.control_loop().drive_lag() {
+        let model = d.engine.control_loop().controller().params();
+        assert!(l.updates() >= 1, "{l:?}");
+        assert_eq!((model.T_1y, model.T_1x), l.applied());
+    }
 }
 
 /// The online adaptation on (row 3d on the truth plant with a heavier
@@ -322,12 +341,39 @@ fn order_cycles_allocate_nothing_with(name: &str, sections: &str) {
 /// and its estimate updates the model inside the counted cycles.
 #[test]
 fn sim_cycles_with_online_adaptation_allocate_nothing() {
-    let dir = tmpdir("noalloc-adaptive");
-    let extra = "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n\
-                 [plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
-                 [plant_params]\nm_K = 9.0\n";
+    let d = adaptive_cycles_allocate_nothing("noalloc-adaptive", "", "");
+    assert!(d.engine.control_loop().drive_lag().is_none());
+}
+
+/// The same with the drive-lag estimate on, on a plant with a slower
+/// carriage drive: the model's lags change after the first move, inside the
+/// counted cycles.
+#[test]
+#[allow(non_snake_case)]
+fn sim_cycles_with_drive_lag_estimate_allocate_nothing() {
+    let d = adaptive_cycles_allocate_nothing(
+        "noalloc-drive-lag",
+        "[controller.drive_lag]\nenabled = true\n",
+        "T_1y = 0.024\n",
+    );
+    let l = d.engine.control_loop().drive_lag().unwrap();
+    assert!(l.updates() >= 1, "{l:?}");
+    let T_1y = d.engine.control_loop().controller().params().T_1y;
+    assert!(T_1y == l.applied().0 && T_1y > 0.02, "model T_1y {T_1y}");
+}
+
+/// Row 3d with adaptation (plus `sections`) on the truth plant with a
+/// heavier cage (plus `plant_params`), two paper moves run to the end under
+/// the counting allocator; both moves' m_K estimates are accepted.
+fn adaptive_cycles_allocate_nothing(name: &str, sections: &str, plant_params: &str) -> Daemon {
+    let dir = tmpdir(name);
+    let extra = format!(
+        "[controller]\npreset = \"robust\"\n[controller.adaptation]\nenabled = true\n\
+         {sections}[plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\ndelay_steps = 1\n\
+         [plant_params]\nm_K = 9.0\n{plant_params}"
+    );
     let cfg = config(
-        &first_move_toml(extra).replace("moves = 1", "moves = 2"),
+        &first_move_toml(&extra).replace("moves = 1", "moves = 2"),
         &dir,
     );
     let p = cfg.prepare().unwrap();
@@ -346,4 +392,5 @@ fn sim_cycles_with_online_adaptation_allocate_nothing() {
     assert_eq!(a.counts().0, 2, "both moves' estimates accepted");
     let m = d.engine.control_loop().controller().params().m_K;
     assert!(m > p.params.m_K && m == a.applied_m_K(), "model m_K {m}");
+    d
 }

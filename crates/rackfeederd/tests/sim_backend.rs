@@ -202,7 +202,7 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
 }
 
 /// Runs `cfg` with the fast clock and checks it against `rf_control::simulate`
-/// bit for bit, the model's m_K and E per cycle included.
+/// bit for bit, the model's m_K, E and drive lags per cycle included.
 fn run_adaptive(
     cfg: &rackfeederd::DaemonConfig,
     dir: &std::path::Path,
@@ -219,6 +219,16 @@ fn run_adaptive(
     for (k, r) in recs.iter().enumerate().take(n) {
         assert_eq!(r.m_K_model.to_bits(), sim.m_K_model[k].to_bits(), "k = {k}");
         assert_eq!(r.E_model.to_bits(), sim.E_model[k].to_bits(), "k = {k}");
+        assert_eq!(
+            r.T_1y_model.to_bits(),
+            sim.T_1y_model[k].to_bits(),
+            "k = {k}"
+        );
+        assert_eq!(
+            r.T_1x_model.to_bits(),
+            sim.T_1x_model[k].to_bits(),
+            "k = {k}"
+        );
     }
     (p, recs)
 }
@@ -289,4 +299,42 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
     let first_end = (p.traj.moves()[0].t_end / 0.003) as usize;
     let during = &recs[first_end - 1];
     assert!(during.E_model < p.params.E, "{during:?}");
+}
+
+/// The drive-lag estimate on a plant whose carriage and cage drives are
+/// slower and faster than nominal: the same lags per cycle as
+/// `rf_control::simulate`, changed after the first move towards the plant's.
+#[test]
+#[allow(non_snake_case)]
+fn fast_with_drive_lag_estimate_matches_simulate_bit_identically() {
+    let dir = tmpdir("fast-drive-lag");
+    let toml = ADAPTIVE
+        .replace(
+            "enabled = true\n",
+            "enabled = true\n[controller.drive_lag]\nenabled = true\n",
+        )
+        .replace("m_K = 9.0\n", "m_K = 9.0\nT_1y = 0.024\nT_1x = 0.02\n");
+    let cfg = config(
+        &first_move_toml(&toml).replace("moves = 1", "moves = 2"),
+        &dir,
+    );
+    let (p, recs) = run_adaptive(&cfg, &dir);
+    assert!(p.ctrl.drive_lag.enabled);
+    let (T_1y, T_1x) = (p.params.T_1y, p.params.T_1x);
+    assert!(
+        T_1y < 0.024 && T_1x > 0.02,
+        "the nominal lags {T_1y}, {T_1x}"
+    );
+    assert_eq!((recs[0].T_1y_model, recs[0].T_1x_model), (T_1y, T_1x));
+    // Changed at rest after the first move, towards the plant's lags.
+    let first_end = (p.traj.moves()[0].t_end / 0.003) as usize;
+    assert!(recs[..first_end]
+        .iter()
+        .all(|r| (r.T_1y_model, r.T_1x_model) == (T_1y, T_1x)));
+    let last = recs[p.traj.len() - 1];
+    assert!(
+        (last.T_1y_model - 0.024).abs() < (T_1y - 0.024).abs()
+            && (last.T_1x_model - 0.02).abs() < (T_1x - 0.02).abs(),
+        "{last:?}"
+    );
 }

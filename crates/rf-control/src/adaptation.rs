@@ -124,8 +124,11 @@ pub struct CageMassEstimator {
     f_k: Filtered,
     /// Prior of θ = (m_K / m_K,nom, E / E_nom).
     prior: Vector2<f64>,
-    /// Weights of the prior on θ.
+    /// Weights of the prior on θ (m_K's for a prior that is not told).
     weight: Vector2<f64>,
+    /// Whether the m_K prior is a told payload (weighted
+    /// `announced_weight_factor` times more).
+    told: bool,
     /// Σ r rᵀ of r = (φ̃, ψ̃, b₀): the normalised regressors of θ and the
     /// part of the row free of m_K and E.
     gram: Matrix3<f64>,
@@ -178,6 +181,7 @@ impl CageMassEstimator {
             f_k: Filtered::new(omega, ts),
             prior: Vector2::new(1.0, 1.0),
             weight,
+            told: false,
             gram: Matrix3::zeros(),
             s_aa: 0.0,
             n: 0,
@@ -212,6 +216,23 @@ impl CageMassEstimator {
         self.gram = Matrix3::zeros();
         self.s_aa = 0.0;
         self.n = 0;
+    }
+
+    /// Whether the m_K prior is a told payload (from the next estimate on it
+    /// weighs `announced_weight_factor` times `prior_weight`).
+    pub fn set_told(&mut self, told: bool) {
+        self.told = told;
+    }
+
+    /// The prior's weights on θ now.
+    fn weights(&self) -> Vector2<f64> {
+        match self.told {
+            true => Vector2::new(
+                self.weight[0] * self.settings.announced_weight_factor,
+                self.weight[1],
+            ),
+            false => self.weight,
+        }
     }
 
     /// The plausible range of E \[Pa\].
@@ -299,8 +320,9 @@ impl CageMassEstimator {
         let (theta, std) = if self.settings.stiffness {
             let s = Matrix2::new(g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]);
             let s_b = Vector2::new(g[(0, 2)], g[(1, 2)]);
-            let a = s + Matrix2::from_diagonal(&self.weight);
-            let rhs = self.weight.component_mul(&self.prior) - s_b;
+            let weight = self.weights();
+            let a = s + Matrix2::from_diagonal(&weight);
+            let rhs = weight.component_mul(&self.prior) - s_b;
             let theta = a
                 .try_inverse()
                 .map_or(Vector2::repeat(f64::NAN), |ai| ai * rhs);
@@ -318,7 +340,7 @@ impl CageMassEstimator {
             let e = self.prior[1];
             let s_pb = g[(0, 2)] + e * g[(0, 1)];
             let s_bb = g[(2, 2)] + 2.0 * e * g[(1, 2)] + e * e * g[(1, 1)];
-            let (w, s_pp) = (self.weight[0], g[(0, 0)]);
+            let (w, s_pp) = (self.weights()[0], g[(0, 0)]);
             let denom = w + s_pp;
             let m = if denom > 0.0 {
                 (w * self.prior[0] - s_pb) / denom
@@ -425,6 +447,12 @@ impl MoveAdapter {
             });
         }
         let windows = MoveAdapter::windows(moves, settle);
+        let mut est = est;
+        if est.settings.payload_known {
+            // The design m_K is told: no prior shift.
+            est.set_told(true);
+            est.reset(Some(est.nominal.m_K));
+        }
         let e = est.estimate();
         let (applied, m_nom) = (e.m_K, est.nominal.m_K);
         Ok(MoveAdapter {
@@ -477,10 +505,13 @@ impl MoveAdapter {
     /// announced with the next move, cage included): the data so far are
     /// forgotten and the prior becomes `m_told` plus the correction learned
     /// so far (applied − told), or `m_told` alone if that sum lies outside
-    /// the plausible range. Before any estimate was applied, the nominal m_K
-    /// told keeps the prior `prior_factor` times it (no payload announced
-    /// counts as an unknown one) and any other value is taken as told. Returns the cage mass the controller's model
-    /// should use now. Allocation-free.
+    /// the plausible range. A value other than the nominal m_K (or any, with
+    /// `payload_known`) is a told payload: its prior weighs
+    /// `announced_weight_factor` times more until the next call. The nominal
+    /// m_K counts as no payload announced (an unknown one): before any
+    /// estimate was applied it keeps the prior `prior_factor` times it.
+    /// Returns the cage mass the controller's model should use now.
+    /// Allocation-free.
     pub fn announce(&mut self, m_told: f64) -> f64 {
         let (lo, hi) = self.est.range();
         let m_nom = self.est.nominal.m_K;
@@ -488,13 +519,15 @@ impl MoveAdapter {
         // m_K, the value the model started on) stands for an unknown
         // payload: a payload told replaces it, the nominal m_K (no payload,
         // or 0 kg) keeps it.
+        let told = self.est.settings.payload_known || m_told != m_nom;
         let corrected = if self.learned {
             m_told + (self.applied - self.told)
-        } else if m_told == m_nom {
+        } else if !told {
             self.est.settings.prior_factor * m_nom
         } else {
             m_told
         };
+        self.est.set_told(told);
         self.told = m_told;
         self.applied = if corrected.is_finite() && corrected >= lo && corrected <= hi {
             corrected

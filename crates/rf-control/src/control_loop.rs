@@ -325,7 +325,9 @@ impl ControlLoop {
     /// The estimator alone, for cycles in which the controller does not run
     /// (idle, stopping, open-loop commands): updates it with `input` and
     /// records `applied`, the commands sent this cycle \[m/s\], so that a
-    /// run can start from a converged estimate. Allocation-free.
+    /// run can start from a converged estimate. With the drive-lag
+    /// estimate, zero commands count as rest: once they have lasted the
+    /// settle time its lags update the model. Allocation-free.
     pub fn observe(&mut self, input: &Input, applied: (f64, f64)) -> Result<(), ControlError> {
         let (state, _) = self.estimate(input)?;
         self.last_estimate = state;
@@ -334,9 +336,17 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(applied.0, applied.1),
             _ => {}
         }
-        if let Some(l) = &mut self.lags {
-            l.measure(Some(positions(input)));
-            l.record(applied);
+        let Some(l) = &mut self.lags else {
+            return Ok(());
+        };
+        l.measure(Some(positions(input)));
+        l.record(applied);
+        // Commanded to stand still, the drives settle as at a planned rest:
+        // the lags learned in the last moves reach the model before the
+        // next plan (an order arriving after an idle spell).
+        if let Some((t_y, t_x)) = l.at_rest(applied == (0.0, 0.0)) {
+            let p = *self.ctrl.params();
+            self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
         }
         Ok(())
     }

@@ -191,8 +191,16 @@ fn falls_back_to_the_prior_when_unexcited_and_takes_an_announced_payload() {
 fn settings_are_validated_by_field() {
     let p = Params::lab_rig();
     type Edit = fn(&mut AdaptationSettings);
-    let cases: [(Edit, &str); 17] = [
+    let cases: [(Edit, &str); 19] = [
         (|s| s.min_excitation = -1.0, "adaptation.min_excitation"),
+        (
+            |s| s.announced_weight_factor = 0.5,
+            "adaptation.announced_weight_factor",
+        ),
+        (
+            |s| s.announced_weight_factor = f64::INFINITY,
+            "adaptation.announced_weight_factor",
+        ),
         (|s| s.prior_factor = 0.49, "adaptation.prior_factor"),
         (|s| s.prior_factor = f64::NAN, "adaptation.prior_factor"),
         (
@@ -675,4 +683,126 @@ fn e_prior_is_the_nominal_e_every_move_and_its_weight_pulls_towards_it() {
     );
     let next = ad.estimator().estimate();
     assert!(!next.valid && next.E == nominal.E, "{next:?}");
+}
+
+/// A told payload's prior weighs `announced_weight_factor` times more: the
+/// same estimate as m_K's prior weight scaled by it with E's kept (the
+/// weights of the regularised least squares, module docs), only while the
+/// m_K is told; `payload_known` makes the design m_K told from the start,
+/// without the `prior_factor` shift.
+#[test]
+#[allow(non_snake_case)]
+fn a_told_payload_weighs_the_announced_factor_times_and_only_while_told() {
+    use rf_control::adaptation::MoveAdapter;
+    let nominal = Params::lab_rig();
+    let truth = with_m_K_E(1.5, 0.9);
+    let base = AdaptationSettings {
+        announced_weight_factor: 30.0,
+        stiffness_prior_factor: 30.0,
+        prior_weight: 100.0,
+        ..joint(true)
+    };
+    let fit = |s: AdaptationSettings, told: bool| {
+        let mut est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        est.set_told(told);
+        drive(
+            &mut DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap(),
+            &mut est,
+            2.0,
+            None,
+        );
+        est.estimate()
+    };
+    let told = fit(base, true);
+    let scaled = fit(
+        AdaptationSettings {
+            prior_weight: 30.0 * 100.0,
+            stiffness_prior_factor: 30.0 / 30.0,
+            announced_weight_factor: 1.0,
+            ..base
+        },
+        false,
+    );
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    assert!(rel(told.m_K, scaled.m_K) < 1e-9, "{told:?} {scaled:?}");
+    assert!(rel(told.E, scaled.E) < 1e-9, "{told:?} {scaled:?}");
+    // The heavier m_K prior holds m_K nearer the prior (the nominal m_K
+    // here) and leaves E, under its own heavy prior, freer to follow the
+    // softer beam.
+    let untold = fit(base, false);
+    let off = |e: &rf_control::adaptation::CageMassEstimate| rel(e.raw, nominal.m_K);
+    assert!(off(&told) < 0.7 * off(&untold), "{told:?} {untold:?}");
+    assert!(
+        rel(told.E, truth.E) < 0.5 * rel(untold.E, truth.E),
+        "{told:?} {untold:?}"
+    );
+    // Not told, the factor does nothing: the default factor's bits.
+    let default = fit(
+        AdaptationSettings {
+            announced_weight_factor: 1.0,
+            ..base
+        },
+        false,
+    );
+    assert_eq!(untold, default);
+    // The adapter: a payload announced is told, the nominal m_K is not.
+    let s = AdaptationSettings {
+        prior_factor: 1.35,
+        ..base
+    };
+    let adapter = |s: AdaptationSettings| {
+        let est = CageMassEstimator::new(nominal, CageInertia::AsPrinted, TS, s).unwrap();
+        MoveAdapter::new(est, [(0.0, 2.0)], 0.5).unwrap()
+    };
+    let moved = |mut ad: MoveAdapter, m: f64| {
+        ad.announce(m);
+        let mut plant = DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+        drive_adapter(&mut plant, &mut ad);
+        ad.applied_m_K()
+    };
+    let m_told = nominal.m_K + 2.0;
+    let strong = moved(adapter(s), m_told);
+    let weak = moved(
+        adapter(AdaptationSettings {
+            announced_weight_factor: 1.0,
+            ..s
+        }),
+        m_told,
+    );
+    assert!(
+        rel(strong, m_told) < 0.5 * rel(weak, m_told),
+        "{strong} {weak}"
+    );
+    // Told the nominal m_K again (no payload): the factor does nothing.
+    let a = moved(adapter(s), nominal.m_K);
+    let b = moved(
+        adapter(AdaptationSettings {
+            announced_weight_factor: 1.0,
+            ..s
+        }),
+        nominal.m_K,
+    );
+    assert_eq!(a.to_bits(), b.to_bits());
+    // payload_known: the design m_K is told from the start, unshifted, and
+    // its prior weighs the factor more.
+    let known = |f: f64| {
+        adapter(AdaptationSettings {
+            payload_known: true,
+            announced_weight_factor: f,
+            ..s
+        })
+    };
+    assert_eq!(known(30.0).applied_m_K(), nominal.m_K);
+    let run = |mut ad: MoveAdapter| {
+        let mut plant = DesignPlant::new(truth, 0.0, 0.5 * nominal.l, 4).unwrap();
+        drive_adapter(&mut plant, &mut ad);
+        ad.applied_m_K()
+    };
+    let (strong, weak) = (run(known(30.0)), run(known(1.0)));
+    assert!(
+        rel(strong, nominal.m_K) < 0.5 * rel(weak, nominal.m_K),
+        "{strong} {weak}"
+    );
+    // Told the nominal m_K with payload_known, it stays told.
+    assert_eq!(moved(known(30.0), nominal.m_K).to_bits(), strong.to_bits());
 }

@@ -314,19 +314,23 @@ fn lag_config() -> ControllerConfig {
     }
 }
 
+/// The paper scenario, a loop with the drive-lag estimate on the lab rig's
+/// nominal parameters (one-sample delay), the design plant `truth` at the
+/// plan's start and the rig's sensors on it.
+fn lag_loop_on(truth: Params) -> (rf_traj::Trajectory, ControlLoop, DesignPlant, Sensors) {
+    let p = Params::lab_rig();
+    let traj = rf_traj::paper_scenario(p.l, TS).unwrap();
+    let lp = ControlLoop::new(p, lag_config(), &traj, 1).unwrap();
+    let plant = DesignPlant::new(truth, traj.y[0][0], traj.x[0][0], 4).unwrap();
+    let first = SensorInput::new(&plant.state(), 0.0);
+    let sensors = Sensors::new(SensorConfig::default(), &first, 0.0).unwrap();
+    (traj, lp, plant, sensors)
+}
+
 #[test]
 fn the_loop_learns_the_lags_between_moves_without_allocating() {
-    let p = Params::lab_rig();
-    let truth = with_lags(1.2, 0.9);
-    let traj = rf_traj::paper_scenario(p.l, TS).unwrap();
-    let mut lp = ControlLoop::new(p, lag_config(), &traj, 1).unwrap();
-    let mut plant = DesignPlant::new(truth, traj.y[0][0], traj.x[0][0], 4).unwrap();
-    let mut sensors = Sensors::new(
-        SensorConfig::default(),
-        &SensorInput::new(&plant.state(), 0.0),
-        0.0,
-    )
-    .unwrap();
+    let (p, truth) = (Params::lab_rig(), with_lags(1.2, 0.9));
+    let (traj, mut lp, mut plant, mut sensors) = lag_loop_on(truth);
     let mut changed_at = None;
     let (_, n) = count_allocations(|| {
         for k in 0..traj.len() {
@@ -614,4 +618,41 @@ fn the_modal_observer_takes_new_beam_parameters_in_place_as_if_built_for_them() 
         b.set_lags(&lags).unwrap();
         assert_eq!(bits(&modal_outputs(&mut a)), bits(&modal_outputs(&mut b)));
     }
+}
+
+/// Outside the controller's cycles (idle, open-loop commands: the daemon's
+/// `ControlLoop::observe`), zero commands count as rest: the lags learned
+/// reach the model only after a settle time of them, never while the drives
+/// are commanded to move. Allocation-free.
+#[test]
+fn observed_cycles_apply_the_lags_only_after_the_settle_time_of_zero_commands() {
+    let (p, truth) = (Params::lab_rig(), with_lags(1.3, 0.8));
+    let (_, mut lp, mut plant, mut sensors) = lag_loop_on(truth);
+    let settle = (lag_config().drive_lag.settle / TS).round() as usize;
+    let mut changes = Vec::with_capacity(16);
+    let mut model = (p.T_1y, p.T_1x);
+    let (_, n) = count_allocations(|| {
+        // Moves of 1.7 s each followed by 0.3 s of rest (shorter than the
+        // settle time), then 1 s of zero commands.
+        for k in 0..4000 {
+            let c = if k < 3000 { command(k) } else { (0.0, 0.0) };
+            let s = plant.state();
+            let m = sensors.sample(&SensorInput::new(&s, s.v_1), k as f64 * TS);
+            lp.observe(&Input::Sensors(m), c).unwrap();
+            let now = lp.controller().params();
+            if (now.T_1y, now.T_1x) != model {
+                model = (now.T_1y, now.T_1x);
+                changes.push(k);
+            }
+            plant.step(c.0, c.1, TS).unwrap();
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations");
+    // The 0.3 s rests are too short: one change, after `settle` samples of
+    // the final stand-still.
+    let last_move = (0..3000).rev().find(|&k| command(k) != (0.0, 0.0)).unwrap();
+    assert_eq!(changes, [last_move + settle], "{changes:?}");
+    assert!((model.0 / truth.T_1y - 1.0).abs() < 0.01, "{model:?}");
+    assert!((model.1 / truth.T_1x - 1.0).abs() < 0.01, "{model:?}");
+    assert_eq!(lp.drive_lag().unwrap().applied(), model);
 }

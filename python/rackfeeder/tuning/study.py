@@ -213,11 +213,12 @@ def payload_told(
     nominal: Params, controller: ControllerConfig, bounds: Bounds
 ) -> tuple[ControllerConfig, Callable[[Params], Params], Bounds]:
     """The case 'payload announced per move': the controller told the plant's
-    m_K from the start. Returns the configuration (the adaptation's prior
-    shift ``prior_factor`` off: a told payload replaces it, as an announced
-    one does in the loop), the ``design`` map for :func:`evaluate`, and the
-    bounds: 3/4 of the later-move bound in every move (1.5 mm on the lab rig)."""
-    ad = dataclasses.replace(controller.adaptation, prior_factor=1.0)
+    m_K from the start. Returns the configuration (``adaptation.payload_known``:
+    the design m_K is a told payload, as an announced one is in the loop: no
+    ``prior_factor`` shift, its prior weighted ``announced_weight_factor``
+    times more), the ``design`` map for :func:`evaluate`, and the bounds: 3/4
+    of the later-move bound in every move (1.5 mm on the lab rig)."""
+    ad = dataclasses.replace(controller.adaptation, payload_known=True)
     told = dataclasses.replace(
         bounds, first_move=0.75 * bounds.later_moves, later_moves=0.75 * bounds.later_moves
     )

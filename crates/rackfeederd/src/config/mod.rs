@@ -239,11 +239,18 @@ impl DaemonConfig {
         self.orders.validate()?;
         let params = self.params()?;
         let ctrl = self.controller_config()?;
-        if ctrl.drive_lag.enabled {
+        // A delay the estimate is not told shifts it by the difference
+        // times t_s (rf_control::drive_lag): the UDP link's must be stated.
+        if ctrl.drive_lag.enabled
+            && self.io.backend == BackendKind::Udp
+            && ctrl.delay_steps.is_none()
+        {
             return Err(ConfigError::invalid(
-                "controller.drive_lag.enabled",
-                true,
-                "false: the daemon does not estimate the drive lags yet (rf.simulate does)",
+                "controller.delay_steps",
+                "none",
+                "the measurement delay of the udp link in samples, given with \
+                 controller.drive_lag.enabled (a delay the estimate is not told shifts \
+                 T_1y and T_1x by the difference times t_s)",
             ));
         }
         let plant_params = self.plant_params()?;

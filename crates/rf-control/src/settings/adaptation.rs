@@ -28,6 +28,17 @@ pub struct AdaptationSettings {
     /// Weight of the prior: it counts as `prior_weight` samples of the
     /// regressor of a 1 m/s² carriage acceleration at κ = 0.5 \[-\] (≥ 0).
     pub prior_weight: f64,
+    /// Weight of the m_K prior while the controller's m_K is a *told*
+    /// payload (announced with a move, or `payload_known`), as a multiple of
+    /// `prior_weight` \[-\] (≥ 1; E's prior weight is unchanged). A
+    /// warehouse knows its payload far better than the data of one move
+    /// estimate it next to an unknown E: a heavier prior leaves the
+    /// adaptation mostly E to learn.
+    pub announced_weight_factor: f64,
+    /// The design m_K the controller is built with is the cage's known mass
+    /// with its payload, as if announced: no `prior_factor` shift, and
+    /// `announced_weight_factor` applies (off: it is the nominal guess).
+    pub payload_known: bool,
     /// The estimate is valid only if its standard error is below this share
     /// of the prior \[-\] (> 0).
     pub max_rel_std_error: f64,
@@ -71,6 +82,8 @@ impl Default for AdaptationSettings {
             max_factor: 3.0,
             prior_factor: 1.0,
             prior_weight: 10.0,
+            announced_weight_factor: 1.0,
+            payload_known: false,
             max_rel_std_error: 0.05,
             min_samples: 100,
             min_excitation: 0.5,
@@ -126,6 +139,13 @@ impl AdaptationSettings {
                 "adaptation.prior_weight",
                 self.prior_weight,
                 "finite and >= 0",
+            );
+        }
+        if !(self.announced_weight_factor.is_finite() && self.announced_weight_factor >= 1.0) {
+            return bad(
+                "adaptation.announced_weight_factor",
+                self.announced_weight_factor,
+                "finite and >= 1",
             );
         }
         if !(self.stiffness_prior_factor.is_finite() && self.stiffness_prior_factor >= 0.0) {
