@@ -17,7 +17,9 @@
 //! φ = v̄₁ ÿ_S^F + g_m v̈_1^F − g_K v_1^F.
 //!
 //! The estimate is the least-squares solution with the prior m_prior (the
-//! nominal m_K, or an announced payload) weighted by `prior_weight`:
+//! nominal m_K, or an announced payload) weighted by `prior_weight` (an
+//! announced payload's `announced_weight_factor` times more; E's prior has
+//! its own weight, `stiffness_prior_factor` times m_K's unannounced one):
 //! m̂ = (w m_prior − Σ φ b) / (w + Σ φ²). It is *valid* only if the data
 //! excited the regression (enough carriage acceleration, a standard error
 //! below `max_rel_std_error` of the prior) and m̂ lies within the plausible range;
