@@ -1,5 +1,6 @@
 //! Hardware-in-the-loop over loopback UDP with the plant-simulator peer:
-//! a short move end to end, and fault injection through the peer.
+//! a short move end to end, fault injection through the peer, and the
+//! drive-lag estimate with the link's delay stated.
 
 mod common;
 use common::*;
@@ -298,5 +299,47 @@ fn a_bogus_maximal_sequence_and_peer_restarts_do_not_lock_the_peer_out() {
     assert!(
         (last.y_K - 0.4).abs() < 1e-3 && (last.x_K - 0.6).abs() < 1e-3,
         "{last:?}"
+    );
+}
+
+/// The drive-lag estimate over UDP: the peer serves the truth plant with a
+/// slower carriage drive (T_1y 0.024 s against the nominal 0.020 s) and
+/// `controller.delay_steps` states the link's delay. With the loopback
+/// peer's own delay stated (0 samples: the frame a cycle reads is the
+/// plant's state after the last command) the model's T_1y ends near the
+/// plant's; one sample too many shifts it by about t_s (3 ms), as the
+/// estimate's docs say a wrong delay does.
+#[test]
+#[allow(non_snake_case)]
+fn drive_lag_estimate_over_udp_with_the_links_delay_stated() {
+    let T_1y = |delay: usize, port: u16| {
+        let extra = format!(
+            "[controller]\npreset = \"robust\"\ndelay_steps = {delay}\n\
+             [controller.drive_lag]\nenabled = true\n\
+             [plant]\nkind = \"truth\"\nmodes = 3\nnoise = true\nseed = 7\n\
+             [plant_params]\nT_1y = 0.024\n[safety]\nmax_deadline_misses = 1000\n"
+        );
+        let dir = tmpdir(&format!("udp-drive-lag-{delay}"));
+        let toml = short_move_toml(port, &extra).replace(
+            "waypoints = [[0.0, 0.45], [0.4, 0.6]]\ndwell = 0.3",
+            "waypoints = [[0.0, 0.45], [0.4, 0.6], [0.0, 0.45]]\ndwell = 0.8",
+        );
+        let cfg = config(&toml, &dir);
+        let p = cfg.prepare().unwrap();
+        assert_eq!(p.observer_delay, delay);
+        let plant = SimPlant::of_config(&p).unwrap();
+        let (s, _) = with_peer(&cfg, &p, plant, vec![]);
+        assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
+        let recs = read_telemetry(&dir);
+        let last = recs.iter().rev().find(|r| r.k >= 0).unwrap();
+        (p.params.T_1y, last.T_1y_model)
+    };
+    let (nominal, stated) = T_1y(0, 47460);
+    let (_, one_late) = T_1y(1, 47470);
+    eprintln!("udp drive lag: nominal {nominal}, delay 0 -> {stated}, delay 1 -> {one_late}");
+    assert!((stated / 0.024 - 1.0).abs() < 0.05, "{stated}");
+    assert!(
+        ((stated - one_late) - 0.003).abs() < 0.001,
+        "{stated} {one_late}"
     );
 }
