@@ -10,6 +10,7 @@ use crate::sim::SimPlant;
 use crate::state::AdaptState;
 use crate::telemetry::{self, Record};
 use crate::udp::{UdpBackend, UdpCounters};
+use rf_control::drive_lag::LagEstimate;
 use rf_control::ControlLoop;
 use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
@@ -316,16 +317,13 @@ impl Daemon {
         s.T_1y_model.store(model.T_1y.to_bits(), Relaxed);
         s.T_1x_model.store(model.T_1x.to_bits(), Relaxed);
         let lags = ctrl.drive_lag();
-        let (y, x) = lags.map_or((None, None), |l| {
-            let (y, x) = l.estimates();
-            (Some(y), Some(x))
-        });
-        let raw = |e: Option<rf_control::drive_lag::LagEstimate>| e.map_or(f64::NAN, |e| e.raw);
-        s.T_1y_raw.store(raw(y).to_bits(), Relaxed);
-        s.T_1x_raw.store(raw(x).to_bits(), Relaxed);
-        let valid = |e: Option<rf_control::drive_lag::LagEstimate>| e.is_some_and(|e| e.valid);
-        s.lags_valid
-            .store(u8::from(valid(y)) | (u8::from(valid(x)) << 1), Relaxed);
+        let (y, x) = lags.map(|l| l.estimates()).unzip();
+        s.T_1y_raw
+            .store(y.map_or(f64::NAN, |e| e.raw).to_bits(), Relaxed);
+        s.T_1x_raw
+            .store(x.map_or(f64::NAN, |e| e.raw).to_bits(), Relaxed);
+        let valid = |e: Option<LagEstimate>| u8::from(e.is_some_and(|e| e.valid));
+        s.lags_valid.store(valid(y) | (valid(x) << 1), Relaxed);
         s.lag_updates
             .store(lags.map_or(0, |l| l.updates()), Relaxed);
         s.state.store(self.engine.state() as u8, Relaxed);

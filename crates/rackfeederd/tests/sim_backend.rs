@@ -201,21 +201,27 @@ fn fast_design_plant_rig_sensors_kalman_matches_simulate_bit_identically() {
     compare_with_simulate(&dir, &cfg);
 }
 
-/// Runs `cfg` with the fast clock and checks it against `rf_control::simulate`
-/// bit for bit, the model's m_K, E and drive lags per cycle included.
+/// Runs `sections` (the first two paper moves) with the fast clock and
+/// checks it against `rf_control::simulate` bit for bit, the model's m_K, E
+/// and drive lags per cycle included.
 fn run_adaptive(
-    cfg: &rackfeederd::DaemonConfig,
-    dir: &std::path::Path,
+    name: &str,
+    sections: &str,
 ) -> (
     rackfeederd::config::Prepared,
     Vec<rackfeederd::telemetry::Record>,
 ) {
+    let dir = tmpdir(name);
+    let cfg = config(
+        &first_move_toml(sections).replace("moves = 1", "moves = 2"),
+        &dir,
+    );
     let p = cfg.prepare().unwrap();
-    let s = run(cfg, &fast()).unwrap();
+    let s = run(&cfg, &fast()).unwrap();
     assert_ends(&s, RunState::Done, StopReason::TrajectoryEnd);
-    let n = compare_with_simulate(dir, cfg);
+    let n = compare_with_simulate(&dir, &cfg);
     let sim = rf_control::simulate(&p.traj, &p.params, &p.ctrl, &p.sim).unwrap();
-    let recs = read_telemetry(dir);
+    let recs = read_telemetry(&dir);
     for (k, r) in recs.iter().enumerate().take(n) {
         assert_eq!(r.m_K_model.to_bits(), sim.m_K_model[k].to_bits(), "k = {k}");
         assert_eq!(r.E_model.to_bits(), sim.E_model[k].to_bits(), "k = {k}");
@@ -244,12 +250,7 @@ const ADAPTIVE: &str =
 #[test]
 #[allow(non_snake_case)]
 fn fast_with_online_adaptation_matches_simulate_bit_identically() {
-    let dir = tmpdir("fast-adaptive");
-    let cfg = config(
-        &first_move_toml(ADAPTIVE).replace("moves = 1", "moves = 2"),
-        &dir,
-    );
-    let (p, recs) = run_adaptive(&cfg, &dir);
+    let (p, recs) = run_adaptive("fast-adaptive", ADAPTIVE);
     assert!(p.ctrl.adaptation.enabled);
     assert_eq!(p.traj.moves().len(), 2);
     // The model starts nominal and is updated once the first move's window
@@ -274,7 +275,6 @@ fn fast_with_online_adaptation_matches_simulate_bit_identically() {
 #[test]
 #[allow(non_snake_case)]
 fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
-    let dir = tmpdir("fast-adaptive-joint");
     let toml = ADAPTIVE
         .replace(
             "enabled = true\n",
@@ -286,11 +286,7 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
             "preset = \"robust\"\n",
             "preset = \"robust\"\nrest_horizon = 35\nrest_deflection = 2e-4\n",
         );
-    let cfg = config(
-        &first_move_toml(&toml).replace("moves = 1", "moves = 2"),
-        &dir,
-    );
-    let (p, recs) = run_adaptive(&cfg, &dir);
+    let (p, recs) = run_adaptive("fast-adaptive-joint", &toml);
     assert!(p.ctrl.adaptation.stiffness && p.ctrl.adaptation.in_motion == 2);
     assert!(p.ctrl.rest_horizon == 35 && p.ctrl.rest_deflection == 2e-4);
     // The model starts on the prior (1.2 x the nominal m_K), not the nominal.
@@ -307,18 +303,13 @@ fn fast_with_in_motion_joint_adaptation_matches_simulate_bit_identically() {
 #[test]
 #[allow(non_snake_case)]
 fn fast_with_drive_lag_estimate_matches_simulate_bit_identically() {
-    let dir = tmpdir("fast-drive-lag");
     let toml = ADAPTIVE
         .replace(
             "enabled = true\n",
             "enabled = true\n[controller.drive_lag]\nenabled = true\n",
         )
         .replace("m_K = 9.0\n", "m_K = 9.0\nT_1y = 0.024\nT_1x = 0.02\n");
-    let cfg = config(
-        &first_move_toml(&toml).replace("moves = 1", "moves = 2"),
-        &dir,
-    );
-    let (p, recs) = run_adaptive(&cfg, &dir);
+    let (p, recs) = run_adaptive("fast-drive-lag", &toml);
     assert!(p.ctrl.drive_lag.enabled);
     let (T_1y, T_1x) = (p.params.T_1y, p.params.T_1x);
     assert!(

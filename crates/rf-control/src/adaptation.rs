@@ -437,7 +437,7 @@ impl MoveAdapter {
     /// For the moves `(t_start, t_end)` of a plan (in time order) and the
     /// estimator `est`; `settle` \[s\] (≥ 0) extends each window after arrival.
     pub fn new(
-        est: CageMassEstimator,
+        mut est: CageMassEstimator,
         moves: impl IntoIterator<Item = (f64, f64)>,
         settle: f64,
     ) -> Result<Self, ControlError> {
@@ -449,7 +449,6 @@ impl MoveAdapter {
             });
         }
         let windows = MoveAdapter::windows(moves, settle);
-        let mut est = est;
         if est.settings.payload_known {
             // The design m_K is told: no prior shift.
             est.set_told(true);
@@ -521,15 +520,15 @@ impl MoveAdapter {
         // m_K, the value the model started on) stands for an unknown
         // payload: a payload told replaces it, the nominal m_K (no payload,
         // or 0 kg) keeps it.
-        let told = self.est.settings.payload_known || m_told != m_nom;
+        let payload = self.est.settings.payload_known || m_told != m_nom;
         let corrected = if self.learned {
             m_told + (self.applied - self.told)
-        } else if !told {
+        } else if !payload {
             self.est.settings.prior_factor * m_nom
         } else {
             m_told
         };
-        self.est.set_told(told);
+        self.est.set_told(payload);
         self.told = m_told;
         self.applied = if corrected.is_finite() && corrected >= lo && corrected <= hi {
             corrected

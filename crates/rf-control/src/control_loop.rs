@@ -336,19 +336,10 @@ impl ControlLoop {
             Estimator::Modal(kf) => kf.record_input(applied.0, applied.1),
             _ => {}
         }
-        let Some(l) = &mut self.lags else {
-            return Ok(());
-        };
-        l.measure(Some(positions(input)));
-        l.record(applied);
         // Commanded to stand still, the drives settle as at a planned rest:
         // the lags learned in the last moves reach the model before the
         // next plan (an order arriving after an idle spell).
-        if let Some((t_y, t_x)) = l.at_rest(applied == (0.0, 0.0)) {
-            let p = *self.ctrl.params();
-            self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
-        }
-        Ok(())
+        self.estimate_lags(input, applied, applied == (0.0, 0.0))
     }
 
     /// A cycle without a usable frame: the Kalman observers' time update
@@ -451,7 +442,8 @@ impl ControlLoop {
         }
         // The adaptation's model update counts as the estimator's time.
         self.adapt(k, &state)?;
-        self.estimate_lags(k, input, (cmd.v_S, cmd.v_K))?;
+        let rests = self.ctrl.reference().rests(k);
+        self.estimate_lags(input, (cmd.v_S, cmd.v_K), rests)?;
         Ok((cmd, [t0, t1, t2, mark()]))
     }
 
@@ -473,20 +465,21 @@ impl ControlLoop {
     }
 
     /// Feeds the drive-lag estimate with this cycle's measured positions
-    /// (the raw ones: the observer's would carry its model's lag) and
-    /// commands; a new estimate updates the model for the next cycle.
+    /// (the raw ones: the observer's would carry its model's lag), commands
+    /// and whether the machine rests; a new estimate updates the model for
+    /// the next cycle.
     fn estimate_lags(
         &mut self,
-        k: usize,
         input: &Input,
         cmd: (f64, f64),
+        rests: bool,
     ) -> Result<(), ControlError> {
         let Some(l) = &mut self.lags else {
             return Ok(());
         };
         l.measure(Some(positions(input)));
         l.record(cmd);
-        if let Some((t_y, t_x)) = l.at_rest(self.ctrl.reference().rests(k)) {
+        if let Some((t_y, t_x)) = l.at_rest(rests) {
             let p = *self.ctrl.params();
             self.set_model(p.with("T_1y", t_y)?.with("T_1x", t_x)?)?;
         }
