@@ -49,12 +49,7 @@ fn start(name: &str, sections: &str, plant_params: &str) -> Running {
         .unwrap()
     });
     let t0 = Instant::now();
-    while !sock.exists() {
-        assert!(t0.elapsed() < Duration::from_secs(5));
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let mut s = UnixStream::connect(&sock).unwrap();
-    let mut r = BufReader::new(s.try_clone().unwrap());
+    let (mut s, mut r) = connect(&sock);
     // The socket is up before the first cycle has published its state.
     while ask(&mut s, &mut r, r#"{"cmd":"status"}"#)["cycles"] == 0 {
         assert!(t0.elapsed() < Duration::from_secs(5));

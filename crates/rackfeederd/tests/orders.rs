@@ -24,18 +24,9 @@ struct Conn {
 
 impl Conn {
     fn open(path: &Path) -> Conn {
-        let t0 = Instant::now();
-        loop {
-            if let Ok(s) = UnixStream::connect(path) {
-                s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-                return Conn {
-                    w: s.try_clone().unwrap(),
-                    r: BufReader::new(s),
-                };
-            }
-            assert!(t0.elapsed() < Duration::from_secs(10), "no socket");
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let (w, r) = connect(path);
+        w.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+        Conn { r, w }
     }
     /// A connection subscribed to the order events.
     fn subscribed(path: &Path) -> Conn {

@@ -10,9 +10,8 @@ use rand::{RngExt, SeedableRng};
 use rf_control::StateMeasurement;
 use rf_model::plant::Plant;
 use rf_model::truth::TruthPlant;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, Write};
 use std::os::unix::fs::PermissionsExt;
-use std::os::unix::net::UnixStream;
 use std::time::Duration;
 
 #[test]
@@ -103,8 +102,7 @@ fn control_socket_status_start_params_stop() {
     }
     let mode = std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o600);
-    let mut s = UnixStream::connect(&sock).unwrap();
-    let mut r = BufReader::new(s.try_clone().unwrap());
+    let (mut s, mut r) = connect(&sock);
     std::thread::sleep(Duration::from_millis(50));
     let st = ask(&mut s, &mut r, r#"{"cmd":"status"}"#);
     assert_eq!(st["state"], "idle", "{st}");

@@ -82,6 +82,29 @@ pub const MODAL_TRUTH: &str =
 pub const ROBUST_TRUTH: &str = "[controller]\npreset = \"robust\"\n[plant]\nkind = \"truth\"\n\
      modes = 3\nnoise = true\ndelay_steps = 1\nseed = 7\n";
 
+/// A connection to the control socket at `path` (writer, reader), retried
+/// for up to 10 s: the socket file appears at bind, before the daemon
+/// listens (a connect in between is refused).
+pub fn connect(
+    path: &Path,
+) -> (
+    std::os::unix::net::UnixStream,
+    std::io::BufReader<std::os::unix::net::UnixStream>,
+) {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Ok(s) = std::os::unix::net::UnixStream::connect(path) {
+            let r = std::io::BufReader::new(s.try_clone().unwrap());
+            return (s, r);
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(10),
+            "no socket"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
 /// One JSON-lines request on the control socket and its reply.
 pub fn ask(
     s: &mut std::os::unix::net::UnixStream,
