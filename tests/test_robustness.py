@@ -535,7 +535,11 @@ def test_the_adaptations_prior_is_the_model_simulate_starts_on() -> None:
     # back (measured within 1.2 %).
     assert np.all(r.m_K_model[: int(1.0 / 0.003)] == 1.35 * p.m_K)
     assert abs(r.m_K_model[-1] / p.m_K - 1.0) < 0.03
-    for field, value in [("prior_factor", "0.3"), ("stiffness_prior_factor", "-1")]:
+    for field, value in [
+        ("prior_factor", "0.3"),
+        ("stiffness_prior_factor", "-1"),
+        ("announced_weight_factor", "0.5"),
+    ]:
         bad = dataclasses.replace(ad, **{field: float(value)})
         with pytest.raises(ValueError, match=f"adaptation.{field} = {value} "):
             rf.simulate(traj, params=p, controller=dataclasses.replace(base, adaptation=bad))
